@@ -1,0 +1,78 @@
+"""The coverage-planning problem every algorithm solves, and the errors it may raise.
+
+Pure: no zenoh, msgpack or wall clock. All geometry is in *pixels of the given grid*, in image
+convention (row 0 = top; see ``common.grid``). The service converts to and from the map frame.
+
+An algorithm is a function ``plan(problem) -> np.ndarray`` returning an (N, 3) float64 array of
+``[row, col, yaw_rad]`` poses in visiting order, where yaw is the *map-frame* heading
+(counter-clockwise from +x = +col; +y = −row). Each pose lies in ``problem.centre_free``; consecutive
+poses are joined by a path through ``problem.centre_free`` (algorithms insert intermediate poses where a
+straight link would leave it). The first pose is near ``problem.start_rc``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import cv2
+import numpy as np
+
+
+class PlanningError(Exception):
+    """Base of the typed failures; ``code`` travels in the reply."""
+
+    code = "PLANNING_FAILED"
+
+
+class InvalidRequest(PlanningError):
+    code = "INVALID_REQUEST"
+
+
+class NoCoverableArea(PlanningError):
+    code = "NO_COVERABLE_AREA"
+
+
+class StartUnreachable(PlanningError):
+    code = "START_UNREACHABLE"
+
+
+class PlanningTimeout(PlanningError):
+    code = "TIMEOUT"
+
+
+class UnknownAlgorithm(PlanningError):
+    code = "UNKNOWN_ALGORITHM"
+
+
+@dataclass(frozen=True)
+class CoverageProblem:
+    """What to cover, where the robot may go, and the robot's size, in grid pixels."""
+
+    free: np.ndarray  # bool (H, W): traversable free space of the a-priori map (not eroded)
+    target: np.ndarray  # bool (H, W): cells still to cover (a subset of ``free``)
+    resolution_m: float
+    robot_radius_m: float  # smallest circle containing the footprint: clearance for turning
+    coverage_radius_m: float  # largest circle inside the footprint: what one pose surely covers
+    start_rc: tuple[float, float]  # (row, col) of the robot now
+    params: Mapping[str, float] = field(default_factory=dict)
+
+    @cached_property
+    def centre_free(self) -> np.ndarray:
+        """Cells where the robot centre may stand and turn: ``free`` eroded by the robot radius."""
+        return erode_disk(self.free, self.robot_radius_m / self.resolution_m)
+
+    @property
+    def grid_spacing_px(self) -> float:
+        """ipa's grid spacing: coverage_radius·√2, in pixels."""
+        return self.coverage_radius_m * np.sqrt(2.0) / self.resolution_m
+
+
+def erode_disk(mask: np.ndarray, radius_px: float) -> np.ndarray:
+    """Cells at least ``radius_px`` from every non-mask cell (exact Euclidean distance transform)."""
+    dist = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return dist > radius_px
+
+
+Algorithm = Callable[[CoverageProblem], np.ndarray]
