@@ -76,3 +76,15 @@ def erode_disk(mask: np.ndarray, radius_px: float) -> np.ndarray:
 
 
 Algorithm = Callable[[CoverageProblem], np.ndarray]
+
+
+def coverable_target(problem: CoverageProblem) -> np.ndarray:
+    """Target cells that a footprint centred somewhere in ``centre_free`` can touch.
+
+    A cell farther than the coverage radius from every admissible centre cannot be covered by any
+    plan (it lies in the wall band), so no algorithm should chase it.
+    """
+    reach_px = problem.coverage_radius_m / problem.resolution_m
+    outside = (~problem.centre_free).astype(np.uint8)
+    dist_to_centre = cv2.distanceTransform(outside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return problem.target & problem.free & (dist_to_centre <= reach_px)
