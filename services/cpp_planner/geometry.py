@@ -1,0 +1,483 @@
+"""Grid geometry shared by the coverage planners: main direction, rotation, grids, grid paths.
+
+Follows ipa_room_exploration's shared helpers (Bormann et al., "Indoor coverage path planning:
+survey, implementation, analysis", ICRA 2018): ``RoomRotator`` (main wall direction, rotation about
+the free-space bounding box), ``GridGenerator`` + ``completeCellTest`` (cell-centre grids), the
+A*-on-a-quarter-resolution-map distance matrix, and ``transformPointPathToPosePath``.
+
+Array layouts, once: points are (N, 2) arrays of ``(row, col)`` pixels of the mask they belong to
+(image convention, see ``common.grid``); poses are (N, 3) ``[row, col, yaw_rad]`` with yaw in the
+*map frame* (counter-clockwise from +col, +y = −row). Angles of directions (``main_direction_rad``,
+``RotatedGrid``) are map-frame too and folded into [0, π).
+
+Path search (``GridPaths``): 8-connected shortest paths with scipy.sparse.csgraph.dijkstra. Chosen
+over scikit-image ``graph.MCP`` / ``pyastar2d`` because scipy is already a dependency and, measured
+on a 700×700 HouseExpo plan, a distance matrix of 300 grid points costs well under a second on the
+quarter-resolution graph (ipa's own downsampling), while a full-resolution path query restricted to
+a corridor around the coarse path costs a few milliseconds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any, TypeVar
+
+import cv2
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from common.grid import image_yaw_to_world
+from services.cpp_planner.problem import (
+    CoverageProblem,
+    InvalidRequest,
+    NoCoverableArea,
+    StartUnreachable,
+    coverable_target,
+)
+
+P = TypeVar("P")
+
+_NEIGHBOURS_8 = ((0, 1), (1, -1), (1, 0), (1, 1))  # half the 8-neighbourhood: edges are undirected
+
+
+# ---------------------------------------------------------------------------------------------
+# Main direction and rotation (ipa RoomRotator)
+# ---------------------------------------------------------------------------------------------
+
+
+def main_direction_rad(free: np.ndarray, *, resolution_m: float = 0.05) -> float:
+    """Dominant wall direction of a free-space mask (map frame, in [0, π)), as ipa's RoomRotator.
+
+    Canny(50, 150) on the mask, then HoughLinesP with min length 1.0, 0.8, … 0.2 m until ≥ 4 lines,
+    then a 36-bin histogram over [0, π) weighted by line length; the answer is the length-weighted
+    mean angle inside the fullest bin. Returns 0 when no line is found.
+    """
+    edges = cv2.Canny(free.astype(np.uint8) * 255, 50, 150, apertureSize=3)
+    lines = np.zeros((0, 4))
+    for min_length_m in (1.0, 0.8, 0.6, 0.4, 0.2):
+        length_px = min_length_m / resolution_m
+        found = cv2.HoughLinesP(
+            edges, 1, np.pi / 180, max(1, int(length_px)),
+            minLineLength=length_px, maxLineGap=1.5 * length_px,
+        )
+        lines = np.zeros((0, 4)) if found is None else found.reshape(-1, 4).astype(float)
+        if len(lines) >= 4:
+            break
+    d_col, d_row = lines[:, 2] - lines[:, 0], lines[:, 3] - lines[:, 1]
+    length = np.hypot(d_col, d_row)
+    if not np.any(length > 0):
+        return 0.0
+    angle = np.mod(image_yaw_to_world(d_row, d_col), np.pi)
+    bins = np.minimum((angle / (np.pi / 36)).astype(int), 35)
+    best = int(np.argmax(np.bincount(bins, weights=length, minlength=36)))
+    in_bin = bins == best
+    return float(np.average(angle[in_bin], weights=length[in_bin]) % np.pi)
+
+
+@dataclass(frozen=True)
+class RotatedGrid:
+    """A mask rotated so that a map-frame direction becomes +col, on a canvas that holds all of it.
+
+    The rotation is about the centre of the mask's True bounding box (as ipa). Sampling is nearest
+    neighbour, so every True pixel of ``mask`` maps back (rounded) onto a True pixel of the input.
+    """
+
+    mask: np.ndarray  # bool (H', W'), rotated
+    forward: np.ndarray  # 2×3 affine, original (col, row) → rotated (col, row)
+    original_shape: tuple[int, int]
+
+    @classmethod
+    def of(cls, mask: np.ndarray, angle_rad: float) -> RotatedGrid:
+        rows, cols = np.nonzero(mask)
+        if len(rows) == 0:
+            return cls(mask.copy(), np.array([[1.0, 0, 0], [0, 1.0, 0]]), mask.shape)
+        centre = ((cols.min() + cols.max()) / 2.0, (rows.min() + rows.max()) / 2.0)
+        forward = cv2.getRotationMatrix2D(centre, -math.degrees(angle_rad), 1.0)
+        h, w = mask.shape
+        corners = np.array([[0, 0, 1], [w, 0, 1], [0, h, 1], [w, h, 1]], float) - [0.5, 0.5, 0]
+        moved = corners @ forward.T
+        forward[:, 2] -= moved.min(axis=0) - 0.5
+        size = np.ceil(moved.max(axis=0) - moved.min(axis=0)).astype(int) + 1
+        rotated = cv2.warpAffine(
+            mask.astype(np.uint8), forward, (int(size[0]), int(size[1])), flags=cv2.INTER_NEAREST
+        )
+        return cls(rotated > 0, forward, mask.shape)
+
+    def from_original(self, rc: np.ndarray) -> np.ndarray:
+        """(N, 2) fractional (row, col) of the input mask → rotated (row, col)."""
+        return _apply_affine(self.forward, rc)
+
+    def to_original(self, rc: np.ndarray) -> np.ndarray:
+        """(N, 2) fractional (row, col) of the rotated mask → input (row, col)."""
+        return _apply_affine(cv2.invertAffineTransform(self.forward), rc)
+
+
+def _apply_affine(affine: np.ndarray, rc: np.ndarray) -> np.ndarray:
+    rc = np.asarray(rc, float).reshape(-1, 2)
+    xy = rc[:, ::-1] @ affine[:, :2].T + affine[:, 2]
+    return xy[:, ::-1]
+
+
+# ---------------------------------------------------------------------------------------------
+# Grids of cell centres (ipa GridGenerator + completeCellTest)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CellLattice:
+    """Square cells of ``spacing_px`` from the mask's bounding-box corner, and their centres."""
+
+    centres: np.ndarray  # float (I, J, 2) row, col of each cell's (possibly moved) centre
+    free: np.ndarray  # bool (I, J): the cell holds at least one mask pixel
+
+
+def cell_lattice(
+    mask: np.ndarray, *, spacing_px: float, horizontal_spacing_px: float | None = None
+) -> CellLattice:
+    """ipa's cell grid: centres at ``min + spacing/2 + k·spacing``, ``completeCellTest`` if blocked.
+
+    A cell whose centre pixel is blocked but which holds mask pixels gets, as its centre, the most
+    central free pixel of the cell (maximum of the distance transform inside the cell).
+    """
+    if spacing_px < 1:
+        raise InvalidRequest(f"grid spacing must be ≥ 1 px, got {spacing_px:.3f}")
+    rows, cols = np.nonzero(mask)
+    if len(rows) == 0:
+        return CellLattice(np.zeros((0, 0, 2)), np.zeros((0, 0), bool))
+    row_edges = _cell_edges(rows.min(), rows.max(), spacing_px)
+    col_edges = _cell_edges(cols.min(), cols.max(), horizontal_spacing_px or spacing_px)
+    centres = np.zeros((len(row_edges) - 1, len(col_edges) - 1, 2))
+    free = np.zeros(centres.shape[:2], bool)
+    for i, (r0, r1) in enumerate(zip(row_edges[:-1], row_edges[1:], strict=True)):
+        for j, (c0, c1) in enumerate(zip(col_edges[:-1], col_edges[1:], strict=True)):
+            centre = _cell_centre(mask[r0:r1, c0:c1])
+            if centre is not None:
+                centres[i, j] = (r0 + centre[0], c0 + centre[1])
+                free[i, j] = True
+    return CellLattice(centres, free)
+
+
+def _cell_edges(lo: int, hi: int, spacing_px: float) -> np.ndarray:
+    count = max(1, math.ceil((hi - lo + 1) / spacing_px))
+    edges = lo + np.floor(np.arange(count + 1) * spacing_px).astype(int)
+    edges[-1] = max(edges[-1], hi + 1)
+    return edges
+
+
+def _cell_centre(cell: np.ndarray) -> tuple[int, int] | None:
+    """Centre pixel of a cell patch if free, else its most central free pixel, else None."""
+    h, w = cell.shape
+    if cell[h // 2, w // 2]:
+        return h // 2, w // 2
+    if not cell.any():
+        return None
+    padded = np.pad(cell.astype(np.uint8), 1)
+    dist = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    rows, cols = np.indices(cell.shape)
+    off_centre = np.hypot(rows - h // 2, cols - w // 2)
+    r, c = np.unravel_index(int(np.argmax(dist - 1e-3 * off_centre)), dist.shape)  # ties: central
+    return int(r), int(c)
+
+
+def grid_points(
+    mask: np.ndarray, *, spacing_px: float, horizontal_spacing_px: float | None = None
+) -> np.ndarray:
+    """(N, 2) int cell centres on an (already eroded) mask, in boustrophedon order.
+
+    Rows of cells from top to bottom; each row is walked left-to-right, then right-to-left.
+    """
+    lattice = cell_lattice(mask, spacing_px=spacing_px, horizontal_spacing_px=horizontal_spacing_px)
+    ordered = []
+    for i in range(lattice.free.shape[0]):
+        row = lattice.centres[i][lattice.free[i]]
+        ordered.append(row if i % 2 == 0 else row[::-1])
+    if not ordered:
+        return np.zeros((0, 2), int)
+    return np.concatenate(ordered).astype(int)
+
+
+# ---------------------------------------------------------------------------------------------
+# Straight lines and grid paths
+# ---------------------------------------------------------------------------------------------
+
+
+def straight_line_free(mask: np.ndarray, a_rc, b_rc) -> bool:
+    """True when every pixel the segment a→b passes (sampled every ≤ 0.25 px) is in ``mask``."""
+    return bool(lines_free(mask, np.reshape(a_rc, (1, 2)), np.reshape(b_rc, (1, 2)))[0])
+
+
+def lines_free(
+    mask: np.ndarray, a_rc: np.ndarray, b_rc: np.ndarray, *, step_px: float = 0.25
+) -> np.ndarray:
+    """Vectorised ``straight_line_free`` for (P, 2) segment ends; returns (P,) bool.
+
+    Samples every ``step_px`` along each segment, rounded to pixels; an end off the grid is blocked.
+    """
+    a, b = np.asarray(a_rc, float).reshape(-1, 2), np.asarray(b_rc, float).reshape(-1, 2)
+    h, w = mask.shape
+    on_grid = np.all((np.rint(a) >= 0) & (np.rint(a) < (h, w)), axis=1)
+    on_grid &= np.all((np.rint(b) >= 0) & (np.rint(b) < (h, w)), axis=1)
+    result = np.zeros(len(a), bool)
+    todo = np.flatnonzero(on_grid)
+    steps = np.ceil(np.abs(b[todo] - a[todo]).max(axis=1, initial=0) / step_px).astype(int) + 1
+    order = np.argsort(steps)  # similar lengths share a chunk, so little sampling is wasted
+    for chunk in np.array_split(order, max(1, int(steps.sum()) // 1_000_000 + 1)):
+        if len(chunk) == 0:
+            continue
+        idx = todo[chunk]
+        t = np.linspace(0.0, 1.0, int(steps[chunk].max()))
+        pts = a[idx, None] + t[None, :, None] * (b[idx] - a[idx])[:, None] + 0.5
+        result[idx] = np.all(mask[pts[..., 0].astype(int), pts[..., 1].astype(int)], axis=1)
+    return result
+
+
+def _grid_graph(mask: np.ndarray, *, step_px: float = 1.0) -> tuple[csr_matrix, np.ndarray]:
+    """8-connected undirected graph over True pixels: (graph, node index image with −1 = none)."""
+    index = np.full(mask.shape, -1, np.int64)
+    index[mask] = np.arange(int(mask.sum()))
+    heads, tails, weights = [], [], []
+    h, w = mask.shape
+    for dr, dc in _NEIGHBOURS_8:
+        src = index[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)]
+        dst = index[max(0, dr) : h + min(0, dr) or None, max(0, dc) : w + min(0, dc) or None]
+        both = (src >= 0) & (dst >= 0)
+        heads.append(src[both])
+        tails.append(dst[both])
+        weights.append(np.full(int(both.sum()), step_px * math.hypot(dr, dc)))
+    n = int(mask.sum())
+    graph = csr_matrix(
+        (np.concatenate(weights), (np.concatenate(heads), np.concatenate(tails))), shape=(n, n)
+    )
+    return graph, index
+
+
+class GridPaths:
+    """Shortest 8-connected paths and path lengths on a bool traversable mask (pixels).
+
+    Reachability is exact (8-connected components at full resolution). Lengths are the straight
+    distance when the segment is free, else the length of a Dijkstra path on the mask downsampled by
+    ``coarse_factor`` (ipa: 0.25), never less than the straight distance. ``path`` returns a real
+    full-resolution path through the mask, string-pulled to straight free links.
+    """
+
+    def __init__(self, traversable: np.ndarray, *, coarse_factor: int = 4) -> None:
+        self.mask = np.asarray(traversable, bool)
+        self.coarse_factor = int(coarse_factor)
+        _, labels = cv2.connectedComponents(self.mask.astype(np.uint8), connectivity=8)
+        self.labels = np.where(self.mask, labels, -1)
+
+    @cached_property
+    def _coarse(self) -> tuple[csr_matrix, np.ndarray]:
+        k = self.coarse_factor
+        h, w = self.mask.shape
+        padded = np.zeros((-(-h // k) * k, -(-w // k) * k), bool)
+        padded[:h, :w] = self.mask
+        coarse = padded.reshape(padded.shape[0] // k, k, padded.shape[1] // k, k).any(axis=(1, 3))
+        return _grid_graph(coarse, step_px=float(k))
+
+    def _coarse_nodes(self, rc: np.ndarray) -> np.ndarray:
+        cells = np.asarray(rc, float).reshape(-1, 2).round().astype(int) // self.coarse_factor
+        return self._coarse[1][cells[:, 0], cells[:, 1]]
+
+    def label_of(self, rc: np.ndarray) -> np.ndarray:
+        """(N,) component label of each point (−1 when outside the mask)."""
+        pts = np.asarray(rc, float).reshape(-1, 2).round().astype(int)
+        h, w = self.mask.shape
+        inside = (pts[:, 0] >= 0) & (pts[:, 0] < h) & (pts[:, 1] >= 0) & (pts[:, 1] < w)
+        labels = np.full(len(pts), -1)
+        labels[inside] = self.labels[pts[inside, 0], pts[inside, 1]]
+        return labels
+
+    def distances(self, sources_rc: np.ndarray, targets_rc: np.ndarray) -> np.ndarray:
+        """(S, T) path lengths in px; inf where unreachable or off the mask."""
+        src = np.asarray(sources_rc, float).reshape(-1, 2)
+        dst = np.asarray(targets_rc, float).reshape(-1, 2)
+        src_nodes, dst_nodes = self._coarse_nodes(src), self._coarse_nodes(dst)
+        unique_src, inverse = np.unique(src_nodes, return_inverse=True)
+        coarse = dijkstra(self._coarse[0], directed=False, indices=unique_src)
+        coarse = coarse[inverse][:, dst_nodes]
+        straight = np.linalg.norm(src[:, None] - dst[None], axis=2)
+        result = np.maximum(coarse, straight)
+        pairs = np.argwhere(np.isfinite(result))
+        visible = lines_free(self.mask, src[pairs[:, 0]], dst[pairs[:, 1]], step_px=1.0)
+        rows, cols = pairs[visible, 0], pairs[visible, 1]
+        result[rows, cols] = straight[rows, cols]
+        same = self.label_of(src)[:, None] == self.label_of(dst)[None, :]
+        return np.where(same & (self.label_of(src)[:, None] >= 0), result, np.inf)
+
+    def distance(self, a_rc, b_rc) -> float:
+        return float(self.distances(np.reshape(a_rc, (1, 2)), np.reshape(b_rc, (1, 2)))[0, 0])
+
+    def path(self, a_rc, b_rc) -> np.ndarray | None:
+        """(K, 2) int pixels a … b, each link a free straight segment; None if unreachable."""
+        a = np.rint(np.asarray(a_rc, float)).astype(int)
+        b = np.rint(np.asarray(b_rc, float)).astype(int)
+        la, lb = self.label_of(np.stack([a, b]))
+        if la < 0 or la != lb:
+            return None
+        if straight_line_free(self.mask, a, b):
+            return np.stack([a, b])
+        corridor = self._corridor(a, b)
+        pixels = _dijkstra_pixels(corridor, a, b) if corridor is not None else None
+        if pixels is None:
+            pixels = _dijkstra_pixels(self.labels == la, a, b)
+        return None if pixels is None else _string_pull(self.mask, pixels)
+
+    def _corridor(self, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+        """Mask pixels within one coarse cell of the coarse shortest path a→b."""
+        graph, index = self._coarse
+        na, nb = self._coarse_nodes(np.stack([a, b]))
+        _, pred = dijkstra(graph, directed=False, indices=int(na), return_predecessors=True)
+        if pred[nb] < 0 and na != nb:
+            return None
+        node, cells = int(nb), np.zeros(index.shape, np.uint8)
+        flat = np.flatnonzero(index >= 0)
+        while node >= 0:
+            cells.flat[flat[node]] = 1
+            node = int(pred[node])
+        cells = cv2.dilate(cells, np.ones((3, 3), np.uint8))
+        k = self.coarse_factor
+        up = np.kron(cells, np.ones((k, k), np.uint8))[: self.mask.shape[0], : self.mask.shape[1]]
+        return self.mask & (up > 0)
+
+
+def _dijkstra_pixels(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """Shortest 8-connected pixel chain a→b inside ``mask`` (both ends must be in it)."""
+    graph, index = _grid_graph(mask)
+    ia, ib = int(index[a[0], a[1]]), int(index[b[0], b[1]])
+    if ia < 0 or ib < 0:
+        return None
+    _, pred = dijkstra(graph, directed=False, indices=ia, return_predecessors=True)
+    if ib != ia and pred[ib] < 0:
+        return None
+    flat = np.flatnonzero(index >= 0)
+    chain, node = [], ib
+    while node >= 0:
+        chain.append(flat[node])
+        node = int(pred[node])
+    rows, cols = np.unravel_index(np.array(chain[::-1]), mask.shape)
+    return np.stack([rows, cols], axis=1)
+
+
+def _string_pull(mask: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+    """Keep the fewest pixels of a chain such that every link is a free straight segment."""
+    kept, i = [0], 0
+    while i < len(pixels) - 1:
+        ahead = pixels[i + 1 :]
+        free = lines_free(mask, np.repeat(pixels[i : i + 1], len(ahead), axis=0), ahead)
+        j = i + 1 + (int(np.flatnonzero(free).max()) if free.any() else 0)
+        kept.append(j)
+        i = j
+    return pixels[kept]
+
+
+# ---------------------------------------------------------------------------------------------
+# Points → connected points → poses (ipa transformPointPathToPosePath)
+# ---------------------------------------------------------------------------------------------
+
+
+def connect(points_rc: np.ndarray, paths: GridPaths) -> np.ndarray:
+    """Insert grid-path points wherever a straight link between consecutive points leaves the mask.
+
+    Raises ValueError if two consecutive points are not connected in ``paths.mask``.
+    """
+    pts = np.asarray(points_rc, float).reshape(-1, 2)
+    if len(pts) < 2:
+        return pts.copy()
+    straight = lines_free(paths.mask, pts[:-1], pts[1:])
+    out = [pts[:1]]
+    for k in range(len(pts) - 1):
+        if not straight[k]:
+            via = paths.path(pts[k], pts[k + 1])
+            if via is None:
+                raise ValueError(f"points {pts[k]} and {pts[k + 1]} are not connected")
+            out.append(via[1:-1].astype(float))
+        out.append(pts[k + 1 : k + 2])
+    return np.concatenate(out)
+
+
+def poses_from_points(rc: np.ndarray) -> np.ndarray:
+    """(N, 2) points → (M, 3) ``[row, col, yaw_rad]``; repeats dropped, yaw = heading of arrival.
+
+    The first pose faces the second point; a single point gets yaw 0.
+    """
+    pts = np.asarray(rc, float).reshape(-1, 2)
+    if len(pts) == 0:
+        return np.zeros((0, 3))
+    keep = np.concatenate([[True], np.any(np.diff(pts, axis=0) != 0, axis=1)])
+    pts = pts[keep]
+    if len(pts) == 1:
+        return np.array([[pts[0, 0], pts[0, 1], 0.0]])
+    step = np.diff(pts, axis=0)
+    yaw = image_yaw_to_world(step[:, 0], step[:, 1])
+    return np.column_stack([pts, np.concatenate([yaw[:1], yaw])])
+
+
+# ---------------------------------------------------------------------------------------------
+# Steps every grid planner shares
+# ---------------------------------------------------------------------------------------------
+
+
+def params_from(cls: type[P], params: Mapping[str, Any]) -> P:
+    """Build the frozen parameter dataclass ``cls`` from a request mapping (unknown key → error)."""
+    known = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(params) - set(known))
+    if unknown:
+        raise InvalidRequest(f"unknown parameter(s) {unknown}; known: {sorted(known)}")
+    values = {}
+    for name, value in params.items():
+        kind = type(known[name].default)
+        try:
+            values[name] = kind(value)
+        except (TypeError, ValueError) as exc:
+            raise InvalidRequest(f"parameter {name}={value!r} is not a {kind.__name__}") from exc
+        if kind is float and not math.isfinite(values[name]):
+            raise InvalidRequest(f"parameter {name} must be finite")
+    return cls(**values)
+
+
+def checked_target(problem: CoverageProblem) -> np.ndarray:
+    """Validate the problem, return ``coverable_target``; InvalidRequest / NoCoverableArea."""
+    if problem.free.ndim != 2 or problem.free.shape != problem.target.shape:
+        raise InvalidRequest("free and target must be 2-D masks of the same shape")
+    sizes = (problem.resolution_m, problem.robot_radius_m, problem.coverage_radius_m)
+    if not all(math.isfinite(v) and v > 0 for v in sizes):
+        raise InvalidRequest("resolution, robot radius and coverage radius must be positive")
+    if not all(math.isfinite(v) for v in problem.start_rc):
+        raise InvalidRequest("start must be finite")
+    target = coverable_target(problem)
+    if not target.any():
+        raise NoCoverableArea("no target cell can be touched by a footprint in free space")
+    return target
+
+
+def start_pixel(problem: CoverageProblem) -> np.ndarray:
+    """The ``centre_free`` pixel nearest the start (StartUnreachable beyond a robot radius)."""
+    centre_free = problem.centre_free
+    if not centre_free.any():
+        raise StartUnreachable("free space is narrower than the robot everywhere")
+    h, w = centre_free.shape
+    r, c = (int(round(v)) for v in problem.start_rc)
+    if not (0 <= r < h and 0 <= c < w):
+        raise StartUnreachable(f"start {problem.start_rc} lies outside the grid")
+    snapped, dist_px = snap_into(centre_free, np.array([[r, c]]))
+    if dist_px[0] > max(problem.robot_radius_m / problem.resolution_m, 1.5):
+        raise StartUnreachable(f"start {problem.start_rc} is {dist_px[0]:.0f} px from free space")
+    return snapped[0]
+
+
+def snap_into(mask: np.ndarray, rc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest True pixel of ``mask`` for each point: ((N, 2) int pixels, (N,) distance px)."""
+    pts = np.rint(np.asarray(rc, float).reshape(-1, 2)).astype(int)
+    pts = np.clip(pts, 0, np.array(mask.shape) - 1)
+    dist, labels = cv2.distanceTransformWithLabels(
+        (~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    zero_rc = np.argwhere(mask)  # the zero pixels of the transform, in the raster order of labels
+    label = labels[pts[:, 0], pts[:, 1]]
+    return zero_rc[label - 1], dist[pts[:, 0], pts[:, 1]].astype(float)

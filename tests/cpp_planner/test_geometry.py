@@ -1,0 +1,121 @@
+"""Unit tests of the shared planner geometry (direction, rotation, grids, grid paths, poses)."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from services.cpp_planner import geometry as g
+
+
+def rotated_rectangle(angle_deg: float, size=(300, 150), canvas=400) -> np.ndarray:
+    """A filled rectangle whose long side points at ``angle_deg`` (map frame, CCW from +col)."""
+    img = np.zeros((canvas, canvas), np.uint8)
+    box = cv2.boxPoints(((canvas / 2, canvas / 2), size, -angle_deg))
+    cv2.fillPoly(img, [np.rint(box).astype(np.int32)], 1)
+    return img > 0
+
+
+def wall_room() -> np.ndarray:
+    """200×200 free square with a wall from the top down to row 150 at col 100."""
+    free = np.zeros((200, 200), bool)
+    free[5:195, 5:195] = True
+    free[:150, 95:105] = False
+    return free
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 17.0, 30.0, 75.0, 120.0])
+def test_main_direction_finds_long_walls(angle_deg):
+    found = math.degrees(g.main_direction_rad(rotated_rectangle(angle_deg), resolution_m=0.05))
+    diff = (found - angle_deg + 90) % 180 - 90
+    assert abs(diff) < 3.0 or abs(abs(diff) - 90) < 3.0
+
+
+def test_rotated_grid_aligns_and_round_trips():
+    free = rotated_rectangle(30.0)
+    rot = g.RotatedGrid.of(free, math.radians(30.0))
+    rows, cols = np.nonzero(rot.mask)
+    assert abs((rows.max() - rows.min() + 1) - 150) <= 3
+    assert abs((cols.max() - cols.min() + 1) - 300) <= 3
+    back = np.rint(rot.to_original(np.argwhere(rot.mask))).astype(int)
+    assert free[back[:, 0], back[:, 1]].all()
+    pts = np.array([[100.25, 150.5], [10.0, 390.0]])
+    np.testing.assert_allclose(rot.to_original(rot.from_original(pts)), pts, atol=1e-9)
+
+
+def test_grid_points_cover_rectangle_and_stay_inside():
+    mask = np.zeros((100, 130), bool)
+    mask[10:90, 10:120] = True
+    pts = g.grid_points(mask, spacing_px=20.0)
+    assert len(pts) == 4 * 6
+    assert mask[pts[:, 0], pts[:, 1]].all()
+    assert pts[0].tolist() == [20, 20]
+    assert np.all(np.diff(pts[6:12, 1]) < 0)  # the second row runs right-to-left
+
+
+def test_complete_cell_test_moves_blocked_centre_into_cell():
+    mask = np.zeros((40, 40), bool)
+    mask[0:20, 0:6] = True  # the first cell's centre (10, 10) is blocked, its left strip is free
+    lattice = g.cell_lattice(mask, spacing_px=20.0)
+    centre = lattice.centres[0, 0]
+    assert lattice.free[0, 0]
+    assert mask[int(centre[0]), int(centre[1])]
+    assert 0 <= centre[1] < 6 and 5 <= centre[0] <= 15
+
+
+def test_grid_paths_route_around_wall_with_free_links():
+    free = wall_room()
+    paths = g.GridPaths(free)
+    a, b = (50, 50), (50, 150)
+    assert not g.straight_line_free(free, a, b)
+    route = paths.path(a, b)
+    assert route is not None and len(route) >= 3
+    assert route[0].tolist() == [50, 50] and route[-1].tolist() == [50, 150]
+    assert all(g.straight_line_free(free, p, q) for p, q in zip(route[:-1], route[1:], strict=True))
+    length = np.linalg.norm(np.diff(route, axis=0), axis=1).sum()
+    shortest = 2 * math.hypot(150 - 50, 50)  # around the wall tip (≈ row 150)
+    assert shortest <= length <= shortest * 1.1
+    assert shortest * 0.95 <= paths.distance(a, b) <= shortest * 1.15
+    assert paths.distance(a, (60, 60)) == pytest.approx(math.hypot(10, 10))
+
+
+def test_grid_paths_report_unreachable():
+    free = wall_room()
+    free[140:, 95:105] = False  # now the wall cuts the room in two
+    paths = g.GridPaths(free)
+    assert paths.path((50, 50), (50, 150)) is None
+    assert math.isinf(paths.distance((50, 50), (50, 150)))
+    matrix = paths.distances(np.array([[50, 50], [60, 60]]), np.array([[50, 150], [70, 70]]))
+    assert np.isinf(matrix[:, 0]).all() and np.isfinite(matrix[:, 1]).all()
+
+
+def test_connect_inserts_detour_only_where_needed():
+    free = wall_room()
+    pts = np.array([[50, 50], [60, 60], [50, 150]])
+    joined = g.connect(pts, g.GridPaths(free))
+    assert joined[:2].tolist() == [[50, 50], [60, 60]] and joined[-1].tolist() == [50, 150]
+    assert len(joined) > 3
+    links = zip(joined[:-1], joined[1:], strict=True)
+    assert all(g.straight_line_free(free, p, q) for p, q in links)
+
+
+def test_poses_from_points_headings_and_duplicates():
+    poses = g.poses_from_points(np.array([[10, 10], [10, 20], [10, 20], [0, 20], [0, 10]]))
+    assert poses.shape == (4, 3)
+    wrapped = np.angle(np.exp(1j * (poses[:, 2] - [0.0, 0.0, math.pi / 2, math.pi])))
+    np.testing.assert_allclose(wrapped, 0.0, atol=1e-12)
+
+
+def test_snap_into_finds_nearest_true_pixel():
+    rng = np.random.default_rng(3)
+    mask = rng.random((40, 50)) > 0.8
+    pts = rng.integers(0, 40, (100, 2))
+    snapped, dist = g.snap_into(mask, pts)
+    assert mask[snapped[:, 0], snapped[:, 1]].all()
+    true_rc = np.argwhere(mask)
+    brute = np.sqrt(((pts[:, None] - true_rc[None]) ** 2).sum(axis=2)).min(axis=1)
+    np.testing.assert_allclose(np.linalg.norm(snapped - pts, axis=1), brute, atol=1e-9)
+    np.testing.assert_allclose(dist, brute, atol=0.1)
