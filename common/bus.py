@@ -1,0 +1,270 @@
+"""Zenoh plumbing shared by every service: session config, typed publishers, subscribers that only
+hand data off to channels, queryables drained by the service loop, and drop counters.
+
+Default transport: peer mode listening on 127.0.0.1 only, multicast scouting on the loopback
+interface — a demo never talks to the network. ``--mode client --connect tcp/router:7447`` (or
+``COVNAV_ZENOH_MODE`` / ``COVNAV_ZENOH_CONNECT`` / ``COVNAV_ZENOH_LISTEN``) joins a router instead.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Generic, TypeVar
+
+import zenoh
+
+from common import messages as m
+from common.keys import ALIVE_TEMPLATE, Key, key
+
+T = TypeVar("T")
+M = TypeVar("M", bound=m.Message)
+
+log = logging.getLogger("covnav.bus")
+
+
+@dataclass(frozen=True)
+class BusConfig:
+    robot: str = "r1"
+    mode: str = "peer"  # peer | client | router
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ("tcp/127.0.0.1:0",)
+    multicast_interface: str = "lo"  # "" disables multicast scouting
+
+
+def zenoh_config(bus: BusConfig) -> zenoh.Config:
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(bus.mode))
+    if bus.connect:
+        conf.insert_json5("connect/endpoints", json.dumps(list(bus.connect)))
+    if bus.listen or bus.mode == "router":
+        conf.insert_json5("listen/endpoints", json.dumps(list(bus.listen)))
+    if bus.multicast_interface and bus.mode == "peer":
+        conf.insert_json5("scouting/multicast/enabled", "true")
+        conf.insert_json5("scouting/multicast/interface", json.dumps(bus.multicast_interface))
+    else:
+        conf.insert_json5("scouting/multicast/enabled", "false")
+    return conf
+
+
+class Latest(Generic[T]):
+    """Latest-value channel: a callback writes, the loop reads the newest (or waits for a new one)."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._value: T | None = None
+        self._seq = 0
+        self._seen = 0
+
+    def put(self, value: T) -> None:
+        with self._cond:
+            self._value = value
+            self._seq += 1
+            self._cond.notify_all()
+
+    def peek(self) -> T | None:
+        with self._cond:
+            return self._value
+
+    def take_new(self, timeout_s: float = 0.0) -> T | None:
+        """The newest value if one arrived since the last take, waiting up to ``timeout_s``."""
+        with self._cond:
+            if self._seq == self._seen and timeout_s > 0:
+                self._cond.wait_for(lambda: self._seq != self._seen, timeout=timeout_s)
+            if self._seq == self._seen:
+                return None
+            self._seen = self._seq
+            return self._value
+
+
+class Fifo(Generic[T]):
+    """Bounded FIFO channel for commands and events (oldest dropped and counted when full)."""
+
+    def __init__(self, maxlen: int = 256) -> None:
+        self._cond = threading.Condition()
+        self._items: deque[T] = deque()
+        self._maxlen = maxlen
+        self.overflows = 0
+
+    def put(self, value: T) -> None:
+        with self._cond:
+            if len(self._items) >= self._maxlen:
+                self._items.popleft()
+                self.overflows += 1
+            self._items.append(value)
+            self._cond.notify_all()
+
+    def get(self, timeout_s: float = 0.0) -> T | None:
+        with self._cond:
+            if not self._items and timeout_s > 0:
+                self._cond.wait_for(lambda: bool(self._items), timeout=timeout_s)
+            return self._items.popleft() if self._items else None
+
+    def drain(self) -> list[T]:
+        with self._cond:
+            items = list(self._items)
+            self._items.clear()
+            return items
+
+
+@dataclass
+class DropCounter:
+    """Counts rejected payloads per key; logs the first of each reason, then every 100th."""
+
+    service: str
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def reject(self, where: str, reason: str) -> None:
+        n = self.counts.get(where, 0) + 1
+        self.counts[where] = n
+        if n == 1 or n % 100 == 0:
+            log.warning("%s: dropped payload on %s (%d so far): %s", self.service, where, n, reason)
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+
+class Node:
+    """One service's session: everything declared up front, closed on exit."""
+
+    def __init__(self, service: str, bus: BusConfig) -> None:
+        self.service = service
+        self.bus = bus
+        self.drops = DropCounter(service)
+        self.session = zenoh.open(zenoh_config(bus))
+        self._declared: list = []
+        token_key = ALIVE_TEMPLATE.format(robot=bus.robot, service=service)
+        self._declared.append(self.session.liveliness().declare_token(token_key))
+
+    def expr(self, name: str) -> str:
+        return key(name).expr(self.bus.robot)
+
+    # --- publish / subscribe ---------------------------------------------------------------------
+
+    def publisher(self, name: str) -> Publisher:
+        k = key(name)
+        congestion = zenoh.CongestionControl.BLOCK if k.reliable else zenoh.CongestionControl.DROP
+        pub = self.session.declare_publisher(k.expr(self.bus.robot), congestion_control=congestion)
+        self._declared.append(pub)
+        return Publisher(k, pub)
+
+    def subscribe(self, name: str, sink: Latest[M] | Fifo[M],
+                  accept: Callable[[M], str | None] | None = None) -> Latest[M] | Fifo[M]:
+        """Decode each sample of ``name`` into ``sink``; rejects are counted, never raised.
+
+        ``accept`` may return a reason string to reject a message that decodes but is unusable.
+        """
+        k = key(name)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                msg = m.decode(sample.payload.to_bytes(), k.message)
+            except m.MessageError as exc:
+                self.drops.reject(k.name, str(exc))
+                return
+            reason = accept(msg) if accept else None
+            if reason:
+                self.drops.reject(k.name, reason)
+                return
+            sink.put(msg)
+
+        self._declared.append(self.session.declare_subscriber(k.expr(self.bus.robot), on_sample))
+        return sink
+
+    # --- request / reply -------------------------------------------------------------------------
+
+    def queryable(self, name: str) -> Queryable:
+        k = key(name)
+        channel = zenoh.handlers.FifoChannel(64)
+        q = self.session.declare_queryable(k.expr(self.bus.robot), channel)
+        self._declared.append(q)
+        return Queryable(k, q, self.drops)
+
+    def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
+        """Send a query and return the first decoded reply; raises RequestError."""
+        k = key(name)
+        assert k.reply is not None, f"{name} is not a queryable"
+        replies = self.session.get(k.expr(self.bus.robot), payload=m.encode(msg),
+                                   timeout=timeout_s)
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            try:
+                return m.decode(reply.ok.payload.to_bytes(), k.reply)
+            except m.MessageError as exc:
+                raise RequestError(f"{name}: undecodable reply: {exc}") from exc
+        raise RequestError(f"{name}: no reply within {timeout_s:.1f} s (is the service running?)")
+
+    def alive_services(self) -> set[str]:
+        """Names of the services whose liveliness tokens are visible now."""
+        prefix = ALIVE_TEMPLATE.format(robot=self.bus.robot, service="")
+        names = set()
+        for reply in self.session.liveliness().get(prefix + "*", timeout=1.0):
+            if reply.ok is not None:
+                names.add(str(reply.ok.key_expr)[len(prefix):])
+        return names
+
+    def close(self) -> None:
+        for entity in reversed(self._declared):
+            try:
+                entity.undeclare()
+            except zenoh.ZError:
+                pass
+        self._declared.clear()
+        self.session.close()
+
+    def __enter__(self) -> Node:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class RequestError(RuntimeError):
+    pass
+
+
+class Publisher:
+    def __init__(self, k: Key, pub: zenoh.Publisher) -> None:
+        self.key = k
+        self._pub = pub
+
+    def put(self, msg: m.Message) -> None:
+        assert isinstance(msg, self.key.message), f"{self.key.name} carries {self.key.message.__name__}"
+        self._pub.put(m.encode(msg))
+
+
+class Queryable:
+    """Queries wait in a channel; the service loop takes them with ``poll`` and answers each."""
+
+    def __init__(self, k: Key, q: zenoh.Queryable, drops: DropCounter) -> None:
+        self.key = k
+        self._q = q
+        self._drops = drops
+
+    def poll(self, handler: Callable[[m.Message], m.Message],
+             on_invalid: Callable[[str], m.Message]) -> int:
+        """Answer every waiting query; undecodable ones get ``on_invalid(reason)``. Returns count."""
+        answered = 0
+        while True:
+            query = self._q.try_recv()
+            if query is None:
+                return answered
+            reply = self._answer(query, handler, on_invalid)
+            query.reply(query.key_expr, m.encode(reply))
+            query.drop()
+            answered += 1
+
+    def _answer(self, query: zenoh.Query, handler, on_invalid) -> m.Message:
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        try:
+            request = m.decode(payload, self.key.message)
+        except m.MessageError as exc:
+            self._drops.reject(self.key.name, str(exc))
+            return on_invalid(str(exc))
+        return handler(request)

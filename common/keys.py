@@ -1,0 +1,79 @@
+"""Every Zenoh key expression of covnav, with its message type, kind, rate and delivery policy.
+
+``{robot}`` in a template is the robot id (default ``r1``). This table is the wire contract;
+``docs/interfaces.md`` is generated from it (``covnav interfaces``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from common import messages as m
+
+
+@dataclass(frozen=True)
+class Key:
+    name: str
+    template: str
+    message: type[m.Message]
+    kind: str  # pub | queryable
+    rate_hz: float  # expected rate (0 = on event)
+    reliable: bool  # True: BLOCK congestion control, must not be dropped
+    reply: type[m.Message] | None = None  # queryables: the reply type
+    doc: str = ""
+
+    def expr(self, robot: str) -> str:
+        return self.template.format(robot=robot)
+
+
+_KEYS = (
+    Key("clock", "covnav/{robot}/sim/clock", m.Clock, "pub", 50, False, doc="sim time"),
+    Key("lidar", "covnav/{robot}/sim/lidar/points", m.LidarPoints, "pub", 10, False,
+        doc="3D lidar revolution, sensor frame"),
+    Key("odom", "covnav/{robot}/sim/odom", m.Odometry, "pub", 50, False, doc="wheel odometry"),
+    Key("ground_truth", "covnav/{robot}/sim/ground_truth", m.GroundTruth, "pub", 50, False,
+        doc="true pose + collision count, evaluation only"),
+    Key("obstacles", "covnav/{robot}/sim/obstacles", m.ObstacleRequest, "queryable", 0, True,
+        reply=m.Reply, doc="add/remove unmapped obstacles"),
+    Key("cmd_vel", "covnav/{robot}/cmd_vel", m.CmdVel, "pub", 20, False, doc="velocity command"),
+    Key("scan", "covnav/{robot}/perception/scan", m.LaserScan, "pub", 10, False, doc="2D laser scan"),
+    Key("cloud2d", "covnav/{robot}/perception/cloud2d", m.Cloud2D, "pub", 10, False,
+        doc="2D obstacle cloud, base frame"),
+    Key("pose", "covnav/{robot}/localizer/pose", m.PoseEstimate, "pub", 10, False,
+        doc="robot pose in the map frame"),
+    Key("map", "covnav/map", m.MapRequest, "queryable", 0, True, reply=m.MapMsg,
+        doc="a-priori occupancy map + area of interest"),
+    Key("coverage_plan", "covnav/{robot}/planner/coverage", m.CoveragePlanRequest, "queryable", 0,
+        True, reply=m.CoveragePlanReply, doc="coverage path planning"),
+    Key("goal", "covnav/{robot}/local_planner/goal", m.Goal, "pub", 0, True,
+        doc="waypoint goal (re-sent until acknowledged)"),
+    Key("goal_status", "covnav/{robot}/local_planner/status", m.GoalStatus, "pub", 2, True,
+        doc="goal state, re-published while active"),
+    Key("progress", "covnav/{robot}/coverage/progress", m.CoverageProgress, "pub", 2, True,
+        doc="covered fraction of the region"),
+    Key("coverage_map", "covnav/{robot}/coverage/map", m.CoverageMap, "pub", 1, False,
+        doc="covered mask"),
+    Key("coverage_cmd", "covnav/{robot}/coverage/command", m.CoverageCommand, "queryable", 0, True,
+        reply=m.CoverageStatus, doc="reset / uncovered mask"),
+    Key("plan", "covnav/{robot}/executive/plan", m.Path, "pub", 0, True,
+        doc="the coverage plan being executed"),
+    Key("executive_state", "covnav/{robot}/executive/state", m.ExecutiveState, "pub", 2, True,
+        doc="mission state and BT snapshot"),
+    Key("mission", "covnav/{robot}/executive/mission", m.MissionCommand, "queryable", 0, True,
+        reply=m.ExecutiveState, doc="start / pause / resume / cancel / status"),
+)
+
+KEYS: dict[str, Key] = {k.name: k for k in _KEYS}
+ALIVE_TEMPLATE = "covnav/{robot}/alive/{service}"
+
+
+def key(name: str) -> Key:
+    return KEYS[name]
+
+
+def by_expr(expr: str, robot: str) -> Key | None:
+    """The registered key whose expression (for ``robot``) is ``expr``."""
+    for k in _KEYS:
+        if k.expr(robot) == expr:
+            return k
+    return None

@@ -1,0 +1,486 @@
+"""Every message that crosses a service boundary, and the one encode/decode for all of them.
+
+Wire format: a msgpack map ``{"_type": <class name>, "_v": SCHEMA_VERSION, <field>: <value>, ...}``.
+numpy arrays travel as ``{"__nd__": [dtype, shape, bytes]}``; nested messages as their own maps.
+``stamp`` is always sim seconds (the simulator owns time).
+
+``decode(payload, expected)`` validates everything it returns: type name, schema version, field
+presence and types, array dtypes and shapes, finiteness where a field must be finite. Anything wrong
+raises ``MessageError`` with a one-line reason; callers drop the payload and count it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, ClassVar, TypeVar
+
+import msgpack
+import numpy as np
+
+SCHEMA_VERSION = 1
+
+
+class MessageError(ValueError):
+    """A payload that does not decode or validate."""
+
+
+def _array(dtype: str, ndim: int | None = None, cols: int | None = None, finite: bool = True):
+    """Field metadata: an ndarray of ``dtype``, with optional rank / column count / finiteness."""
+    return field(metadata={"dtype": dtype, "ndim": ndim, "cols": cols, "finite": finite})
+
+
+@dataclass(frozen=True, kw_only=True)
+class Message:
+    """Base: every message has a stamp in sim seconds."""
+
+    stamp: float
+    finite_fields: ClassVar[tuple[str, ...]] = ()
+
+    def validate(self) -> None:
+        """Per-type semantic checks beyond field types; raise MessageError."""
+        for name in ("stamp", *self.finite_fields):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise MessageError(f"{type(self).__name__}.{name} is not finite ({value})")
+
+
+# --- simulator -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class Clock(Message):
+    real_time_factor: float = 0.0  # measured sim seconds per wall second (0 = unknown)
+    paused: bool = False
+
+
+@dataclass(frozen=True, kw_only=True)
+class LidarPoints(Message):
+    """One lidar revolution, points in the sensor frame (x forward, y left, z up)."""
+
+    points: np.ndarray = _array("float32", ndim=2, cols=3)
+    ring: np.ndarray = _array("uint16", ndim=1)
+    sensor_in_base: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # x, y, z [m], yaw [rad]
+    frame: str = "lidar"
+
+    def validate(self) -> None:
+        super().validate()
+        if self.ring.shape[0] != self.points.shape[0]:
+            raise MessageError("LidarPoints.ring length differs from points")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Odometry(Message):
+    """Wheel odometry in the odom frame."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+    v_mps: float = 0.0
+    w_radps: float = 0.0
+    finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad", "v_mps", "w_radps")
+
+
+@dataclass(frozen=True, kw_only=True)
+class GroundTruth(Message):
+    """True base pose in the map frame, for evaluation only."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+    collisions: int = 0  # collision onsets since the sim started
+    in_contact: bool = False
+    finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ObstacleRequest(Message):
+    """Add or remove an unmapped obstacle. ``shape`` is 'box' (size = x, y, z) or 'cylinder' (r, h)."""
+
+    action: str = "add"  # add | remove | clear
+    obstacle_id: str = ""
+    shape: str = "box"
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+    size_m: tuple[float, ...] = (0.6, 0.6, 0.6)
+    finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Reply(Message):
+    """Generic typed outcome of a request: ``code`` is OK or an error name."""
+
+    code: str = "OK"
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return self.code == "OK"
+
+
+# --- map -----------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class MapRequest(Message):
+    pass
+
+
+@dataclass(frozen=True, kw_only=True)
+class MapMsg(Message):
+    """The a-priori occupancy map (map_saver values) and the area of interest, as PNG bytes."""
+
+    name: str = ""
+    image_png: bytes = b""
+    region_png: bytes = b""  # 255 = inside the area of interest; same grid
+    resolution_m: float = 0.05
+    origin_x_m: float = 0.0
+    origin_y_m: float = 0.0
+    finite_fields: ClassVar[tuple[str, ...]] = ("resolution_m", "origin_x_m", "origin_y_m")
+
+    def validate(self) -> None:
+        super().validate()
+        if self.resolution_m <= 0:
+            raise MessageError("MapMsg.resolution_m must be positive")
+
+
+# --- perception / localization -------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class LaserScan(Message):
+    """Planar scan in the base frame: ranges[i] at angle_min + i·angle_increment; inf = no return."""
+
+    ranges: np.ndarray = _array("float32", ndim=1, finite=False)
+    angle_min_rad: float = -math.pi
+    angle_increment_rad: float = 2 * math.pi / 720
+    range_max_m: float = 5.0
+    valid: bool = True
+    finite_fields: ClassVar[tuple[str, ...]] = ("angle_min_rad", "angle_increment_rad", "range_max_m")
+
+    def validate(self) -> None:
+        super().validate()
+        if np.isnan(self.ranges).any():
+            raise MessageError("LaserScan.ranges contains NaN")
+
+    def points(self) -> np.ndarray:
+        """(K, 2) float32 points of the finite returns, base frame."""
+        angles = self.angle_min_rad + self.angle_increment_rad * np.arange(self.ranges.size)
+        ok = np.isfinite(self.ranges)
+        r = self.ranges[ok]
+        return np.stack([r * np.cos(angles[ok]), r * np.sin(angles[ok])], axis=1).astype(np.float32)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Cloud2D(Message):
+    """Planar obstacle points in the base frame, voxel-downsampled."""
+
+    points: np.ndarray = _array("float32", ndim=2, cols=2)
+    valid: bool = True
+
+
+@dataclass(frozen=True, kw_only=True)
+class PoseEstimate(Message):
+    """Robot base pose in the map frame with its covariance over (x, y, yaw)."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+    covariance: np.ndarray = _array("float64", ndim=2, cols=3)
+    source: str = ""  # which localizer published it
+    valid: bool = True
+    finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad")
+
+
+# --- planning ------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class CoveragePlanRequest(Message):
+    """Plan a coverage path. Masks are PNG bytes on the map grid (255 = true)."""
+
+    free_png: bytes = b""  # traversable free space of the a-priori map
+    target_png: bytes = b""  # cells still to cover
+    resolution_m: float = 0.05
+    origin_x_m: float = 0.0
+    origin_y_m: float = 0.0
+    robot_radius_m: float = 0.58
+    coverage_radius_m: float = 0.40
+    start_x_m: float = 0.0
+    start_y_m: float = 0.0
+    start_yaw_rad: float = 0.0
+    algorithm: str = "boustrophedon"
+    params: dict[str, float] = field(default_factory=dict)
+    finite_fields: ClassVar[tuple[str, ...]] = (
+        "resolution_m", "origin_x_m", "origin_y_m", "robot_radius_m", "coverage_radius_m",
+        "start_x_m", "start_y_m", "start_yaw_rad",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class CoveragePlanReply(Message):
+    """Ordered poses (x, y, yaw) in the map frame, or an error code with a message."""
+
+    code: str = "OK"
+    message: str = ""
+    poses: np.ndarray = _array("float64", ndim=2, cols=3)
+    stats: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.code == "OK"
+
+
+@dataclass(frozen=True, kw_only=True)
+class Path(Message):
+    """A plan as published for viewers: poses (x, y, yaw), map frame."""
+
+    poses: np.ndarray = _array("float64", ndim=2, cols=3)
+    label: str = ""
+
+
+# --- local planner -------------------------------------------------------------------------------
+
+
+class GoalState(str, Enum):
+    ACTIVE = "active"
+    SUCCEEDED = "succeeded"
+    ABORTED = "aborted"
+    TIMED_OUT = "timed_out"
+    CANCELED = "canceled"
+
+
+@dataclass(frozen=True, kw_only=True)
+class Goal(Message):
+    """Drive to a pose. ``yaw_tolerance_rad`` < 0 means: position only."""
+
+    goal_id: str = ""
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+    tolerance_m: float = 0.15
+    yaw_tolerance_rad: float = -1.0
+    timeout_s: float = 60.0
+    prev_x_m: float = math.nan  # previous waypoint, for segment alignment (NaN = none)
+    prev_y_m: float = math.nan
+    cancel: bool = False
+    finite_fields: ClassVar[tuple[str, ...]] = (
+        "x_m", "y_m", "yaw_rad", "tolerance_m", "yaw_tolerance_rad", "timeout_s",
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class GoalStatus(Message):
+    goal_id: str = ""
+    state: str = GoalState.ACTIVE.value
+    reason: str = ""
+    planner: str = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class CmdVel(Message):
+    v_mps: float = 0.0
+    w_radps: float = 0.0
+    finite_fields: ClassVar[tuple[str, ...]] = ("v_mps", "w_radps")
+
+
+# --- coverage ------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class CoverageProgress(Message):
+    """Covered share of the area of interest, by the localizer's pose (belief) and ground truth."""
+
+    fraction: float = 0.0
+    covered_m2: float = 0.0
+    region_m2: float = 0.0
+    gt_fraction: float = math.nan
+    mission_id: str = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class CoverageMap(Message):
+    """Covered cells (PNG, 255 = covered) on the map grid, by the localizer's pose."""
+
+    covered_png: bytes = b""
+    mission_id: str = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class CoverageCommand(Message):
+    """Reset the tracker for a new mission (region = PNG mask on the map grid) or query its state."""
+
+    action: str = "status"  # reset | status
+    mission_id: str = ""
+    region_png: bytes = b""
+
+
+@dataclass(frozen=True, kw_only=True)
+class CoverageStatus(Message):
+    code: str = "OK"
+    message: str = ""
+    mission_id: str = ""
+    covered_png: bytes = b""
+    fraction: float = 0.0
+
+
+# --- executive -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class MissionCommand(Message):
+    """start | pause | resume | cancel | status. Region PNG empty = the map's area of interest."""
+
+    command: str = "status"
+    mission_id: str = ""
+    algorithm: str = "boustrophedon"
+    sections: int = 1
+    region_png: bytes = b""
+    params: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExecutiveState(Message):
+    mission_id: str = ""
+    mission_state: str = "idle"  # idle | running | paused | succeeded | failed | canceled
+    message: str = ""
+    section: int = 0
+    sections_total: int = 0
+    plans: int = 0
+    waypoint_index: int = 0
+    waypoints_total: int = 0
+    waypoints_reached: int = 0
+    waypoints_failed: int = 0
+    tree: list[list[Any]] = field(default_factory=list)  # [name, status, depth] per behaviour
+
+
+# --- generic encode / decode ---------------------------------------------------------------------
+
+M = TypeVar("M", bound=Message)
+
+
+def encode(msg: Message) -> bytes:
+    body: dict[str, Any] = {"_type": type(msg).__name__, "_v": SCHEMA_VERSION}
+    for f in dataclasses.fields(msg):
+        body[f.name] = _pack_value(getattr(msg, f.name))
+    return msgpack.packb(body, use_bin_type=True)
+
+
+def decode(payload: bytes, expected: type[M]) -> M:
+    """Decode and validate one message of type ``expected``; raise MessageError otherwise."""
+    try:
+        body = msgpack.unpackb(payload, raw=False, strict_map_key=True)
+    except Exception as exc:  # msgpack raises several unrelated exception types
+        raise MessageError(f"not msgpack: {exc}") from exc
+    if not isinstance(body, dict):
+        raise MessageError("payload is not a map")
+    if body.get("_type") != expected.__name__:
+        raise MessageError(f"expected {expected.__name__}, got {body.get('_type')!r}")
+    if body.get("_v") != SCHEMA_VERSION:
+        raise MessageError(f"schema version {body.get('_v')!r}, this build speaks {SCHEMA_VERSION}")
+    kwargs = {}
+    hints = _hints(expected)
+    for f in dataclasses.fields(expected):
+        if f.name not in body:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise MessageError(f"{expected.__name__}.{f.name} is missing")
+            if f.metadata.get("dtype"):
+                raise MessageError(f"{expected.__name__}.{f.name} is missing")
+            continue
+        kwargs[f.name] = _coerce(body[f.name], hints[f.name], f, expected.__name__)
+    msg = expected(**kwargs)
+    msg.validate()
+    return msg
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _pack_value(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        arr = np.ascontiguousarray(value)
+        return {"__nd__": [arr.dtype.str, list(arr.shape), arr.tobytes()]}
+    if isinstance(value, Enum):
+        return value.value
+    if isinstance(value, tuple):
+        return list(value)
+    return value
+
+
+def _coerce(value: Any, hint: Any, f: dataclasses.Field, owner: str) -> Any:
+    where = f"{owner}.{f.name}"
+    if f.metadata.get("dtype"):
+        return _unpack_array(value, f.metadata, where)
+    origin = typing.get_origin(hint)
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise MessageError(f"{where} must be a number")
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise MessageError(f"{where} must be an integer")
+        return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise MessageError(f"{where} must be a boolean")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise MessageError(f"{where} must be a string")
+        return value
+    if hint is bytes:
+        if not isinstance(value, (bytes, bytearray)):
+            raise MessageError(f"{where} must be bytes")
+        return bytes(value)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value
+        ):
+            raise MessageError(f"{where} must be a list of finite numbers")
+        return tuple(float(v) for v in value)
+    if origin is dict:
+        if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+            raise MessageError(f"{where} must be a map with string keys")
+        return dict(value)
+    if origin is list:
+        if not isinstance(value, list):
+            raise MessageError(f"{where} must be a list")
+        return value
+    raise MessageError(f"{where}: unsupported field type {hint}")
+
+
+def _unpack_array(value: Any, meta: dict[str, Any], where: str) -> np.ndarray:
+    if not (isinstance(value, dict) and isinstance(value.get("__nd__"), list) and len(value["__nd__"]) == 3):
+        raise MessageError(f"{where} must be an array")
+    dtype_str, shape, data = value["__nd__"]
+    try:
+        dtype = np.dtype(dtype_str)
+        shape = tuple(int(s) for s in shape)
+        arr = np.frombuffer(data, dtype=dtype).reshape(shape)
+    except (TypeError, ValueError) as exc:
+        raise MessageError(f"{where}: bad array ({exc})") from exc
+    if dtype != np.dtype(meta["dtype"]):
+        raise MessageError(f"{where} must be {meta['dtype']}, got {dtype}")
+    if meta["ndim"] is not None and arr.ndim != meta["ndim"]:
+        raise MessageError(f"{where} must have {meta['ndim']} dimensions, got shape {arr.shape}")
+    if meta["cols"] is not None and arr.shape[-1] != meta["cols"]:
+        raise MessageError(f"{where} must have {meta['cols']} columns, got shape {arr.shape}")
+    if meta["finite"] and arr.dtype.kind == "f" and not np.isfinite(arr).all():
+        raise MessageError(f"{where} contains NaN or inf")
+    return arr
+
+
+def all_message_types() -> list[type[Message]]:
+    """Every concrete message class, for tests and the recorder."""
+    found: list[type[Message]] = []
+    stack = list(Message.__subclasses__())
+    while stack:
+        cls = stack.pop()
+        found.append(cls)
+        stack.extend(cls.__subclasses__())
+    return sorted(found, key=lambda c: c.__name__)

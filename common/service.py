@@ -1,0 +1,137 @@
+"""Service lifecycle: config (dataclass defaults < env < CLI), logging, SIGTERM/SIGINT, the loop.
+
+A service module calls ``run(NAME, Config, make_loop)``. ``make_loop(node, cfg)`` declares
+everything up front and returns a ``step(timeout_s) -> bool`` function; ``run`` calls it until a
+signal arrives or ``--max-steps`` productive steps have run, then closes the session.
+
+Env overrides: ``COVNAV_<SERVICE>_<FIELD>`` (e.g. ``COVNAV_SIM_SPEED=max``) and the bus options
+``COVNAV_ROBOT``, ``COVNAV_ZENOH_MODE``, ``COVNAV_ZENOH_CONNECT``, ``COVNAV_ZENOH_LISTEN``
+(comma-separated endpoints).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import os
+import signal
+import sys
+import threading
+import typing
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from common.bus import BusConfig, Node
+
+C = TypeVar("C")
+StepFn = Callable[[float], bool]
+
+log = logging.getLogger("covnav.service")
+
+
+def config_parser(service: str, config_cls: type, description: str) -> argparse.ArgumentParser:
+    """An argparse parser with one option per config field, defaults taken from env or the class."""
+    parser = argparse.ArgumentParser(prog=f"covnav run {service}", description=description,
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    hints = typing.get_type_hints(config_cls)
+    group = parser.add_argument_group(f"{service} options (env COVNAV_{service.upper()}_<NAME>)")
+    for f in dataclasses.fields(config_cls):
+        env_name = f"COVNAV_{service.upper()}_{f.name.upper()}"
+        default = _field_default(f)
+        if env_name in os.environ:
+            default = _parse_value(os.environ[env_name], hints[f.name], env_name)
+        help_text = f.metadata.get("help", "")
+        flag = "--" + f.name.replace("_", "-")
+        if hints[f.name] is bool:
+            group.add_argument(flag, default=default, action=argparse.BooleanOptionalAction,
+                               help=help_text)
+        else:
+            group.add_argument(flag, default=default, help=help_text,
+                               type=lambda s, h=hints[f.name], n=flag: _parse_value(s, h, n))
+    bus = parser.add_argument_group("bus (env COVNAV_ROBOT, COVNAV_ZENOH_MODE/CONNECT/LISTEN)")
+    bus.add_argument("--robot", default=os.environ.get("COVNAV_ROBOT", "r1"), help="robot id")
+    bus.add_argument("--mode", default=os.environ.get("COVNAV_ZENOH_MODE", "peer"),
+                     choices=["peer", "client", "router"], help="zenoh mode")
+    bus.add_argument("--connect", default=os.environ.get("COVNAV_ZENOH_CONNECT", ""),
+                     help="comma-separated endpoints to connect to, e.g. tcp/router:7447")
+    bus.add_argument("--listen", default=os.environ.get("COVNAV_ZENOH_LISTEN", "tcp/127.0.0.1:0"),
+                     help="comma-separated endpoints to listen on")
+    run = parser.add_argument_group("run")
+    run.add_argument("--max-steps", type=int, default=0, help="stop after N loop steps (0 = run)")
+    run.add_argument("--log-level", default=os.environ.get("COVNAV_LOG_LEVEL", "INFO"))
+    return parser
+
+
+def _field_default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    raise TypeError(f"config field {f.name} needs a default")
+
+
+def _parse_value(text: str, hint: Any, where: str) -> Any:
+    try:
+        if hint is bool:
+            if text.lower() in ("1", "true", "yes", "on"):
+                return True
+            if text.lower() in ("0", "false", "no", "off"):
+                return False
+            raise ValueError(text)
+        if hint is int:
+            return int(text)
+        if hint is float:
+            return float(text)
+        if typing.get_origin(hint) is tuple:
+            return tuple(float(v) for v in text.split(",") if v.strip())
+        return text
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{where}: cannot read {text!r} as {hint}") from None
+
+
+def setup_logging(level: str, service: str) -> None:
+    logging.basicConfig(level=level.upper(), stream=sys.stderr,
+                        format=f"%(asctime)s %(levelname)-7s {service}: %(message)s",
+                        datefmt="%H:%M:%S")
+
+
+def parse_config(service: str, config_cls: type[C], description: str,
+                 argv: list[str] | None) -> tuple[C, BusConfig, argparse.Namespace]:
+    parser = config_parser(service, config_cls, description)
+    args = parser.parse_args(argv)
+    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(config_cls)}
+    try:
+        cfg = config_cls(**values)
+    except ValueError as exc:
+        parser.error(str(exc))
+    bus = BusConfig(
+        robot=args.robot, mode=args.mode,
+        connect=tuple(e for e in args.connect.split(",") if e),
+        listen=tuple(e for e in args.listen.split(",") if e),
+        multicast_interface="lo" if args.mode == "peer" else "",
+    )
+    return cfg, bus, args
+
+
+def run(service: str, config_cls: type[C], make_loop: Callable[[Node, C], StepFn],
+        argv: list[str] | None = None, description: str = "") -> int:
+    """Parse config, open the session, run the loop until a signal or ``--max-steps``."""
+    cfg, bus, args = parse_config(service, config_cls, description, argv)
+    setup_logging(args.log_level, service)
+    log.info("config %s", cfg)
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    with Node(service, bus) as node:
+        step = make_loop(node, cfg)
+        steps = 0
+        while not stop.is_set():
+            if step(0.1):
+                steps += 1
+                if args.max_steps and steps >= args.max_steps:
+                    break
+        if node.drops.total:
+            log.info("dropped payloads: %s", node.drops.counts)
+    log.info("stopped after %d steps", steps)
+    return 0

@@ -1,0 +1,23 @@
+"""sim: pybullet world + Panther-class robot + OS0-like lidar, and the owner of time.
+
+Reads:  covnav/<robot>/cmd_vel (CmdVel)
+Writes: covnav/<robot>/sim/clock, sim/lidar/points, sim/odom, sim/ground_truth
+Serves: covnav/map (the world's a-priori map + area of interest), covnav/<robot>/sim/obstacles
+Also writes the map as PNG + YAML (map_server conventions) under --map-dir.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from common.service import run
+from services.sim.config import SimConfig
+from services.sim.runner import make_loop
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run("sim", SimConfig, make_loop, argv, description=__doc__ or "")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
