@@ -1,0 +1,88 @@
+"""Benchmark: median milliseconds per perception stage on synthetic OS0-like clouds.
+
+Run: ``python -m services.perception.bench [--repeats N]``. Each stage is timed alone on the
+output of the previous one (the same calls ``pipeline.process`` makes); ``process`` is also
+timed end to end, which is the figure the ≤ 5 ms target is about.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from services.perception.filters import (
+    SensorMount,
+    finite_mask,
+    outside_box_mask,
+    radial_mask,
+    sensor_to_base,
+    z_band_mask,
+)
+from services.perception.outliers import statistical_inlier_mask
+from services.perception.pipeline import PerceptionConfig, process
+from services.perception.scan import points_to_scan
+from services.perception.synthetic import os0_cloud
+from services.perception.voxel import voxel_downsample
+
+SIZES = ((16, 512), (32, 512), (64, 1024))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=50)
+    args = parser.parse_args()
+    mount, cfg = SensorMount(), PerceptionConfig()
+    print(f"median ms over {args.repeats} runs; {cfg}")
+    for n_rings, n_columns in SIZES:
+        rng = np.random.default_rng(0)
+        points, _ = os0_cloud(
+            n_rings=n_rings, n_columns=n_columns, mount=mount, rng=rng, spurious_fraction=0.002
+        )
+        stage_ms = _time_stages(points, mount=mount, cfg=cfg, repeats=args.repeats)
+        cells = "  ".join(f"{name} {ms:.3f}" for name, ms in stage_ms.items())
+        print(f"{n_rings:>2} x {n_columns:<4} ({points.shape[0]} pts): {cells}")
+
+
+def _time_stages(
+    points: np.ndarray, *, mount: SensorMount, cfg: PerceptionConfig, repeats: int
+) -> dict[str, float]:
+    base = sensor_to_base(points, sensor_in_base=mount)
+    keep = finite_mask(base)
+    keep &= outside_box_mask(base, box_min_m=cfg.box_min_m, box_max_m=cfg.box_max_m)
+    keep &= z_band_mask(base, z_min_m=cfg.z_min_m, z_max_m=cfg.z_max_m)
+    keep &= radial_mask(base, max_range_m=cfg.max_range_m)
+    xy = base[keep, :2]
+    scan = points_to_scan(xy, n_bins=cfg.n_scan_bins)
+    hits = scan.winners_xy_m[np.isfinite(scan.ranges_m)]
+    stages: dict[str, Callable[[], object]] = {
+        "to_base": lambda: sensor_to_base(points, sensor_in_base=mount),
+        "finite": lambda: finite_mask(base),
+        "box": lambda: outside_box_mask(base, box_min_m=cfg.box_min_m, box_max_m=cfg.box_max_m),
+        "z": lambda: z_band_mask(base, z_min_m=cfg.z_min_m, z_max_m=cfg.z_max_m),
+        "radial": lambda: radial_mask(base, max_range_m=cfg.max_range_m),
+        "compact": lambda: base[keep, :2],
+        "scan": lambda: points_to_scan(xy, n_bins=cfg.n_scan_bins),
+        "outliers": lambda: statistical_inlier_mask(
+            hits, k=cfg.outlier_k, std_mul=cfg.outlier_std_mul
+        ),
+        "voxel": lambda: voxel_downsample(hits, leaf_m=cfg.voxel_leaf_m),
+        "TOTAL process()": lambda: process(points, sensor_in_base=mount, cfg=cfg),
+    }  # fmt: skip
+    return {name: _median_ms(fn, repeats=repeats) for name, fn in stages.items()}
+
+
+def _median_ms(fn: Callable[[], object], *, repeats: int) -> float:
+    fn()  # warm-up
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - start)
+    return 1e3 * float(np.median(samples))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,146 @@
+"""Lidar cloud → planar scan + 2D obstacle cloud: the thesis' perception chain (§5.2.1, Fig. 5.6).
+
+Stages, each switchable in ``PerceptionConfig``:
+  0. move the points into the BASE frame and drop non-finite ones (no-return slots);
+  1. box filter: the robot's own body and sensor mount;
+  2. z crop: the ground and whatever is too high to be an obstacle (heights in the base frame);
+  3. radial crop to ``max_range_m`` (the thesis used 5 m), horizontal distance from the base;
+  4. 3D → 2D scan: the closest point per azimuth bin (``scan.points_to_scan``);
+  5. statistical outlier filter on the scan points (``outliers.statistical_inlier_mask``);
+  6. 2D cloud from the surviving scan points, voxel-downsampled (``voxel.voxel_downsample``).
+
+Input: float32 (N, 3) points in the SENSOR frame. Output arrays are float32, in the BASE frame.
+Bad input raises ``PerceptionInputError``; the caller drops the cloud and counts it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.perception.filters import (
+    SensorMount,
+    finite_mask,
+    outside_box_mask,
+    radial_mask,
+    sensor_to_base,
+    z_band_mask,
+)
+from services.perception.outliers import statistical_inlier_mask
+from services.perception.scan import points_to_scan
+from services.perception.voxel import voxel_downsample
+
+
+class PerceptionInputError(ValueError):
+    """A cloud that cannot be processed (wrong dtype, shape)."""
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """Every perception parameter, with its default in this one place."""
+
+    use_box_filter: bool = True
+    box_min_m: tuple[float, float, float] = (-0.45, -0.47, -0.10)  # body 0.80 × 0.84 + margin
+    box_max_m: tuple[float, float, float] = (0.45, 0.47, 0.75)  # up to above the sensor head
+    use_z_crop: bool = True
+    z_min_m: float = 0.10  # ground returns below this (base frame, ground at z = 0)
+    z_max_m: float = 1.00  # above the robot's height + margin: not an obstacle
+    use_radial_crop: bool = True
+    max_range_m: float = 5.0  # thesis Fig. 5.4c
+    scan_angle_increment_rad: float = 2.0 * math.pi / 720
+    use_outlier_filter: bool = True
+    outlier_k: int = 8
+    outlier_std_mul: float = 2.0
+    use_voxel_filter: bool = True
+    voxel_leaf_m: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not self.z_min_m < self.z_max_m:
+            raise ValueError("PerceptionConfig: z_min_m must be below z_max_m")
+        if not all(lo < hi for lo, hi in zip(self.box_min_m, self.box_max_m, strict=True)):
+            raise ValueError("PerceptionConfig: box_min_m must be below box_max_m on every axis")
+        if not (self.max_range_m > 0 and self.voxel_leaf_m > 0 and self.outlier_k >= 1):
+            raise ValueError("PerceptionConfig: max_range_m, voxel_leaf_m, outlier_k must be > 0")
+        if not 0 < self.scan_angle_increment_rad <= math.pi:
+            raise ValueError("PerceptionConfig: scan_angle_increment_rad must be in (0, π]")
+
+    @property
+    def n_scan_bins(self) -> int:
+        return max(1, round(2.0 * math.pi / self.scan_angle_increment_rad))
+
+
+@dataclass(frozen=True)
+class StageCounts:
+    """Points left after each stage (scan stages count non-empty bins / cloud points)."""
+
+    input: int
+    finite: int
+    after_box: int
+    after_z: int
+    after_range: int
+    scan_bins: int
+    after_outliers: int
+    cloud: int
+
+
+@dataclass(frozen=True)
+class PerceptionResult:
+    scan_ranges_m: np.ndarray  # float32 (B,), +inf = no return
+    angle_min_rad: float  # ranges[i] is at angle_min + i · angle_increment (bin centres)
+    angle_increment_rad: float
+    range_max_m: float
+    cloud2d_m: np.ndarray  # float32 (M, 2), base frame
+    counts: StageCounts
+
+
+def process(
+    points_sensor: np.ndarray, *, sensor_in_base: SensorMount, cfg: PerceptionConfig
+) -> PerceptionResult:
+    """Run the whole chain on one lidar revolution."""
+    _check_cloud(points_sensor)
+    points_base = sensor_to_base(points_sensor, sensor_in_base=sensor_in_base)
+    keep, crop_counts = _crop_mask(points_base, cfg=cfg)
+    scan = points_to_scan(points_base[keep, :2], n_bins=cfg.n_scan_bins)
+    hit = np.isfinite(scan.ranges_m)
+    ranges = scan.ranges_m.copy()
+    if cfg.use_outlier_filter:
+        inlier = statistical_inlier_mask(
+            scan.winners_xy_m[hit], k=cfg.outlier_k, std_mul=cfg.outlier_std_mul
+        )
+        ranges[np.flatnonzero(hit)[~inlier]] = np.inf
+    kept_xy = scan.winners_xy_m[np.isfinite(ranges)]
+    cloud = voxel_downsample(kept_xy, leaf_m=cfg.voxel_leaf_m) if cfg.use_voxel_filter else kept_xy
+    counts = StageCounts(
+        points_sensor.shape[0], *crop_counts,
+        int(hit.sum()), int(np.isfinite(ranges).sum()), int(cloud.shape[0]),
+    )  # fmt: skip
+    return PerceptionResult(
+        ranges, scan.angle_min_rad, scan.angle_increment_rad, cfg.max_range_m, cloud, counts
+    )
+
+
+def _check_cloud(points_sensor: object) -> None:
+    if not isinstance(points_sensor, np.ndarray):
+        raise PerceptionInputError(f"cloud must be a numpy array, got {type(points_sensor)}")
+    if points_sensor.dtype != np.float32:
+        raise PerceptionInputError(f"cloud dtype must be float32, got {points_sensor.dtype}")
+    if points_sensor.ndim != 2 or points_sensor.shape[1] != 3:
+        raise PerceptionInputError(f"cloud shape must be (N, 3), got {points_sensor.shape}")
+
+
+def _crop_mask(points_base: np.ndarray, *, cfg: PerceptionConfig) -> tuple[np.ndarray, list[int]]:
+    """Combined keep mask of the finite check and the three crops; the count after each one."""
+    keep = finite_mask(points_base)
+    counts = [int(keep.sum())]
+    if cfg.use_box_filter:
+        keep &= outside_box_mask(points_base, box_min_m=cfg.box_min_m, box_max_m=cfg.box_max_m)
+    counts.append(int(keep.sum()))
+    if cfg.use_z_crop:
+        keep &= z_band_mask(points_base, z_min_m=cfg.z_min_m, z_max_m=cfg.z_max_m)
+    counts.append(int(keep.sum()))
+    if cfg.use_radial_crop:
+        keep &= radial_mask(points_base, max_range_m=cfg.max_range_m)
+    counts.append(int(keep.sum()))
+    return keep, counts
