@@ -1,0 +1,295 @@
+"""Dynamic Window Approach for a skid-steer base, with the special cases that coverage needs.
+
+Fox, Burgard, Thrun, "The Dynamic Window Approach to Collision Avoidance", IEEE RAM 1997; the
+critic set follows Nav2 DWB (GoalDist, GoalAlign, PathAlign, BaseObstacle/ObstacleFootprint,
+PreferForward) and the sample counts its defaults (20 × 20 samples, window = acceleration × one
+control period of 0.05 s).
+
+One cycle (``dwa_control``), everything in the robot base frame:
+1. goal within the position tolerance → rotate in place to the goal yaw (if requested and the
+   swept rectangle is free), else stop: ``GOAL_REACHED``;
+2. goal behind and roughly on the robot's axis, same heading → drive straight back to it
+   (coverage lane-end excursions);
+3. heading error to the goal large (or an in-place turn still under way) and the rotation is
+   free → rotate in place;
+4. otherwise sample (v, ω) in the dynamic window, roll each out at constant velocity for
+   ``sim_time_s``, reject those whose rectangle comes too close to a point, score the rest.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.local_planner.footprint import (
+    Footprint,
+    motion_is_free,
+    pose_clearances_m,
+    rotation_is_free,
+)
+from services.local_planner.motion import (
+    Command,
+    Goal,
+    Kinematics,
+    Reason,
+    RobotState,
+    arc_poses,
+    limited_command,
+    rotation_rate_radps,
+    to_base_frame,
+    validate_inputs,
+    wrap_angle_rad,
+)
+
+
+@dataclass(frozen=True)
+class DwaConfig:
+    """All DWA parameters; the defaults are the only defaults."""
+
+    kinematics: Kinematics = Kinematics()
+    footprint: Footprint = Footprint()
+    v_samples: int = 20
+    w_samples: int = 20
+    sim_time_s: float = 1.5
+    sim_dt_s: float = 0.1
+    allow_reversing: bool = True
+    collision_margin_m: float = 0.03
+    collision_tolerance_m: float = 0.005
+    clearance_cap_m: float = 0.30
+    goal_weight: float = 1.0  # per metre of closest approach to the goal
+    heading_weight: float = 0.6  # per π rad of end-pose heading error to the goal
+    align_weight: float = 0.3  # per metre of mean lateral offset from prev_waypoint → goal
+    clearance_weight: float = 0.2  # 0 at clearance_cap_m, 1 at contact
+    speed_weight: float = 0.4  # per max_v_mps of deviation from the approach speed
+    reverse_weight: float = 0.5  # per max_reverse_v_mps of reversing in the sampled case
+    approach_decel_mps2: float = 0.5  # the approach speed is √(2·a·distance)
+    rotate_in_place_above_rad: float = 0.785  # Nav2 RPP rotate_to_heading_min_angle
+    rotate_until_rad: float = 0.15  # an in-place turn under way continues down to this error
+    reverse_lateral_tolerance_m: float = 0.10
+    reverse_max_distance_m: float = 1.5
+    reverse_yaw_tolerance_rad: float = 0.35
+    reverse_heading_gain: float = 1.5  # ω per rad of error while reversing
+    path_step_m: float = 0.05  # sampling of straight reverse paths for the collision check
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """The goal and previous waypoint in the base frame, computed once per cycle."""
+
+    goal_x_m: float
+    goal_y_m: float
+    prev_x_m: float | None
+    prev_y_m: float | None
+
+    @property
+    def goal_distance_m(self) -> float:
+        return math.hypot(self.goal_x_m, self.goal_y_m)
+
+    @property
+    def goal_bearing_rad(self) -> float:
+        return math.atan2(self.goal_y_m, self.goal_x_m)
+
+
+def dwa_control(
+    state: RobotState,
+    goal: Goal,
+    obstacles_base: np.ndarray,
+    *,
+    prev_waypoint: tuple[float, float] | None,
+    cfg: DwaConfig,
+) -> Command:
+    """One DWA control cycle: the command for ``cmd_vel`` (before the safety check).
+
+    ``prev_waypoint`` is the map-frame (x, y) the robot came from (None for the first goal);
+    ``obstacles_base`` is a float32 (M, 2) cloud in the base frame. Raises ``InvalidInputError``.
+    """
+    points = validate_inputs(state, goal, obstacles_base)
+    frame = _base_frame(state, goal, prev_waypoint)
+    if frame.goal_distance_m <= goal.xy_tolerance_m:
+        return _final_rotation(state, goal, points, cfg)
+    special = _reverse_to_goal(state, goal, frame, points, cfg)
+    if special is None:
+        special = _rotate_toward_goal(state, frame, points, cfg)
+    if special is not None:
+        return special
+    return _sample_window(state, goal, frame, points, cfg)
+
+
+def _base_frame(state: RobotState, goal: Goal, prev_waypoint: tuple[float, float] | None) -> _Frame:
+    goal_x, goal_y = to_base_frame(state, goal.x_m, goal.y_m)
+    if prev_waypoint is None or not all(math.isfinite(c) for c in prev_waypoint):
+        return _Frame(goal_x, goal_y, None, None)
+    prev_x, prev_y = to_base_frame(state, float(prev_waypoint[0]), float(prev_waypoint[1]))
+    return _Frame(goal_x, goal_y, prev_x, prev_y)
+
+
+def _final_rotation(state: RobotState, goal: Goal, points: np.ndarray, cfg: DwaConfig) -> Command:
+    """In position: turn to the requested yaw if the swept rectangle is free, else stop."""
+    kin = cfg.kinematics
+    if goal.yaw_rad is None:
+        return limited_command(state, 0.0, 0.0, reason=Reason.GOAL_REACHED, kin=kin)
+    error_rad = float(wrap_angle_rad(goal.yaw_rad - state.yaw_rad))
+    if abs(error_rad) <= goal.yaw_tolerance_rad:
+        return limited_command(state, 0.0, 0.0, reason=Reason.GOAL_REACHED, kin=kin)
+    if not rotation_is_free(
+        points, 0.0, error_rad, footprint=cfg.footprint, margin_m=cfg.collision_margin_m
+    ):
+        return limited_command(state, 0.0, 0.0, reason=Reason.YAW_BLOCKED, kin=kin)
+    w = rotation_rate_radps(error_rad, kin=kin, max_w_radps=kin.max_w_radps)
+    return limited_command(state, 0.0, w, reason=Reason.ROTATE_TO_GOAL_YAW, kin=kin)
+
+
+def _reverse_to_goal(
+    state: RobotState, goal: Goal, frame: _Frame, points: np.ndarray, cfg: DwaConfig
+) -> Command | None:
+    """Drive straight back to a goal behind the robot on its axis; None when it does not apply."""
+    if not cfg.allow_reversing or frame.goal_x_m >= 0.0:
+        return None
+    if abs(frame.goal_y_m) > cfg.reverse_lateral_tolerance_m:
+        return None
+    if frame.goal_distance_m > cfg.reverse_max_distance_m:
+        return None
+    if goal.yaw_rad is not None:
+        if abs(float(wrap_angle_rad(goal.yaw_rad - state.yaw_rad))) > cfg.reverse_yaw_tolerance_rad:
+            return None
+    if not _straight_path_is_free(frame.goal_x_m, frame.goal_y_m, points, cfg):
+        return None
+    kin = cfg.kinematics
+    speed = min(
+        kin.max_reverse_v_mps, math.sqrt(2.0 * cfg.approach_decel_mps2 * frame.goal_distance_m)
+    )
+    back_error_rad = float(wrap_angle_rad(frame.goal_bearing_rad - math.pi))
+    w = cfg.reverse_heading_gain * back_error_rad
+    return limited_command(state, -speed, w, reason=Reason.REVERSE_TO_GOAL, kin=kin)
+
+
+def _straight_path_is_free(x_m: float, y_m: float, points: np.ndarray, cfg: DwaConfig) -> bool:
+    """Whether sliding the rectangle (heading unchanged) from the origin to (x, y) is free."""
+    steps = max(1, math.ceil(math.hypot(x_m, y_m) / cfg.path_step_m))
+    fractions = np.linspace(0.0, 1.0, steps + 1)
+    poses = np.stack([fractions * x_m, fractions * y_m, np.zeros_like(fractions)], axis=1)
+    clearances = pose_clearances_m(
+        points, poses, footprint=cfg.footprint, cap_m=cfg.clearance_cap_m
+    )
+    return bool(
+        motion_is_free(
+            clearances[1:],
+            current_clearance_m=float(clearances[0]),
+            margin_m=cfg.collision_margin_m,
+            tolerance_m=cfg.collision_tolerance_m,
+        )
+    )
+
+
+def _rotate_toward_goal(
+    state: RobotState, frame: _Frame, points: np.ndarray, cfg: DwaConfig
+) -> Command | None:
+    """Turn on the spot toward the goal when the heading error is large and the turn is free."""
+    kin = cfg.kinematics
+    bearing_rad = frame.goal_bearing_rad
+    turning_in_place = (
+        abs(state.v_mps) < 0.05
+        and abs(state.w_radps) > 0.2
+        and state.w_radps * bearing_rad > 0.0
+        and abs(bearing_rad) > cfg.rotate_until_rad
+    )
+    if abs(bearing_rad) <= cfg.rotate_in_place_above_rad and not turning_in_place:
+        return None
+    if not rotation_is_free(
+        points, 0.0, bearing_rad, footprint=cfg.footprint, margin_m=cfg.collision_margin_m
+    ):
+        return None
+    w = rotation_rate_radps(bearing_rad, kin=kin, max_w_radps=kin.max_w_radps)
+    return limited_command(state, 0.0, w, reason=Reason.ROTATE_TO_HEADING, kin=kin)
+
+
+def _sample_window(
+    state: RobotState, goal: Goal, frame: _Frame, points: np.ndarray, cfg: DwaConfig
+) -> Command:
+    """Score the (v, ω) samples of the dynamic window; brake when none is collision-free."""
+    v, w = _window_samples(state, cfg)
+    times_s = cfg.sim_dt_s * np.arange(1, round(cfg.sim_time_s / cfg.sim_dt_s) + 1)
+    poses = arc_poses(v, w, times_s)
+    clearances = pose_clearances_m(
+        points, poses, footprint=cfg.footprint, cap_m=cfg.clearance_cap_m
+    )
+    current = pose_clearances_m(
+        points, np.zeros((1, 3)), footprint=cfg.footprint, cap_m=cfg.clearance_cap_m
+    )
+    free = motion_is_free(
+        clearances,
+        current_clearance_m=float(current[0]),
+        margin_m=cfg.collision_margin_m,
+        tolerance_m=cfg.collision_tolerance_m,
+    )
+    if not free.any():
+        return limited_command(state, 0.0, 0.0, reason=Reason.BLOCKED, kin=cfg.kinematics)
+    costs = _trajectory_costs(poses, v, clearances, goal=goal, frame=frame, cfg=cfg)
+    costs[~free] = np.inf
+    best = int(np.argmin(costs))
+    return Command(float(v[best]), float(w[best]), Reason.TRACKING)
+
+
+def _window_samples(state: RobotState, cfg: DwaConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Flattened (v, ω) grid over the velocities reachable within one control period."""
+    kin = cfg.kinematics
+    v_min = -kin.max_reverse_v_mps if cfg.allow_reversing else 0.0
+    dv = kin.accel_mps2 * kin.control_period_s
+    dw = kin.accel_w_radps2 * kin.control_period_s
+    v_lo = min(max(v_min, state.v_mps - dv), kin.max_v_mps)
+    v_hi = max(min(kin.max_v_mps, state.v_mps + dv), v_min)
+    w_lo = min(max(-kin.max_w_radps, state.w_radps - dw), kin.max_w_radps)
+    w_hi = max(min(kin.max_w_radps, state.w_radps + dw), -kin.max_w_radps)
+    v_grid, w_grid = np.meshgrid(
+        np.linspace(v_lo, v_hi, cfg.v_samples), np.linspace(w_lo, w_hi, cfg.w_samples)
+    )
+    return v_grid.ravel(), w_grid.ravel()
+
+
+def _trajectory_costs(
+    poses: np.ndarray,
+    v: np.ndarray,
+    clearances: np.ndarray,
+    *,
+    goal: Goal,
+    frame: _Frame,
+    cfg: DwaConfig,
+) -> np.ndarray:
+    """Weighted sum of the critics for trajectories ``poses`` (T, S, 3); lower is better."""
+    kin = cfg.kinematics
+    to_goal_x = frame.goal_x_m - poses[..., 0]
+    to_goal_y = frame.goal_y_m - poses[..., 1]
+    closest_m = np.hypot(to_goal_x, to_goal_y).min(axis=1)
+    travel_yaw = poses[:, -1, 2] + np.where(v < 0.0, math.pi, 0.0)
+    heading_error = np.abs(
+        wrap_angle_rad(np.arctan2(to_goal_y[:, -1], to_goal_x[:, -1]) - travel_yaw)
+    )
+    heading_error = np.where(closest_m <= goal.xy_tolerance_m, 0.0, heading_error)
+    approach_mps = min(
+        kin.max_v_mps, math.sqrt(2.0 * cfg.approach_decel_mps2 * frame.goal_distance_m)
+    )
+    clearance_cost = np.clip(
+        (cfg.clearance_cap_m - clearances.min(axis=1)) / cfg.clearance_cap_m, 0, 1
+    )
+    return (
+        cfg.goal_weight * closest_m
+        + cfg.heading_weight * heading_error / math.pi
+        + cfg.align_weight * _lateral_offsets_m(poses, frame)
+        + cfg.clearance_weight * clearance_cost
+        + cfg.speed_weight * np.abs(v - approach_mps) / kin.max_v_mps
+        + cfg.reverse_weight * np.maximum(-v, 0.0) / kin.max_reverse_v_mps
+    )
+
+
+def _lateral_offsets_m(poses: np.ndarray, frame: _Frame) -> np.ndarray:
+    """Mean distance (capped at 1 m) of each trajectory from the line prev_waypoint → goal."""
+    if frame.prev_x_m is None or frame.prev_y_m is None:
+        return np.zeros(poses.shape[0])
+    seg_x, seg_y = frame.goal_x_m - frame.prev_x_m, frame.goal_y_m - frame.prev_y_m
+    length_m = math.hypot(seg_x, seg_y)
+    if length_m < 0.05:
+        return np.zeros(poses.shape[0])
+    cross = (poses[..., 0] - frame.prev_x_m) * seg_y - (poses[..., 1] - frame.prev_y_m) * seg_x
+    return np.minimum(np.abs(cross) / length_m, 1.0).mean(axis=1)
