@@ -1,0 +1,563 @@
+"""``covnav bench cpp``: the thesis' coverage-planner benchmark (§5.1, Table 5.2).
+
+For every map (ROS YAML, PNG/PGM/JPG, HouseExpo JSON; see ``maps.py``) that passes the
+``--max-px`` filter, and every algorithm asked for, it plans once and computes the §5.1.1 metrics
+(``metrics.py``).
+Maps with the same file stem are loaded once (the first path given wins), so
+``--maps json_original json_reconstructed`` prefers the original HouseExpo JSONs.
+
+The start pose of every map is the admissible centre cell (``problem.centre_free``) nearest the
+centroid of the free space (the free cell nearest it if no centre is admissible). The compute time
+``time_s`` is the wall time of ``plan(problem)`` on a freshly built problem, so the robot-radius
+erosion counts when an algorithm uses it. A planner failure is recorded as its error code in the CSV
+and the run goes on; ``--timeout-s`` bounds each plan (SIGALRM in the worker → TIMEOUT).
+
+One process per map (``ProcessPoolExecutor``, ``--jobs`` default = all cores); a plain-text progress
+bar on stderr. Outputs in ``--out`` (default ``out/bench_cpp/``): ``per_map.csv`` (one row per map ×
+algorithm), ``summary.md`` (Table 5.2 layout, ours beside the thesis, targets, scale slope),
+``figures/<map>__<algorithm>.png`` for the first ``--figures`` maps. ``--results FILE`` also writes
+the summary there. With ``--json`` the last stdout line is
+``{"maps": N, "algorithms": {name: {metric: {"mean", "std", "median"}}}}``.
+
+``--scale`` is the ipa building-map run: default maps ``../shared/data/ipa_maps`` (ground-truth
+segmentation images excluded), 0.05 m/px, no size filter; the summary reports compute time against
+free area and the log-log slope per algorithm.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import fnmatch
+import importlib
+import json
+import math
+import os
+import shlex
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from services.cpp_planner import figures, maps
+from services.cpp_planner.metrics import PlanMetrics, plan_metrics, swept_disc_mask
+from services.cpp_planner.problem import (
+    Algorithm,
+    CoverageProblem,
+    PlanningError,
+    PlanningTimeout,
+    erode_disk,
+)
+
+ALGORITHM_NAMES = ("grid_tsp", "boustrophedon", "neural_network", "convex_spp",
+                   "energy_functional", "contour_lines")
+ALGORITHMS_PACKAGE = "services.cpp_planner.algorithms"
+METRIC_NAMES = tuple(f.name for f in fields(PlanMetrics))
+CSV_MAP_COLUMNS = ("map", "source", "height_px", "width_px", "resolution_m", "free_area_m2",
+                   "start_row", "start_col", "algorithm", "status", "message")
+
+# Thesis Table 5.2 (mean, std) per algorithm: C% (poses only), Tc [s], P_len [m], θ_T [rad], ρ_path.
+THESIS_TABLE_5_2 = {
+    "grid_tsp": {"coverage_pose_pct": (98.93, 1.29), "time_s": (3.47, 3.82),
+                 "path_length_m": (56.045, 35.47), "rotation_rad": (68.01, 31.01),
+                 "density": (1.30, 0.1)},
+    "boustrophedon": {"coverage_pose_pct": (86.56, 5.57), "time_s": (1.34, 0.73),
+                      "path_length_m": (54.25, 35.24), "rotation_rad": (29.89, 12.21),
+                      "density": (0.19, 0.02)},
+    "neural_network": {"coverage_pose_pct": (96.04, 2.65), "time_s": (0.03, 0.03),
+                       "path_length_m": (205.12, 174.65), "rotation_rad": (57.94, 52.51),
+                       "density": (1.46, 0.09)},
+    "convex_spp": {"coverage_pose_pct": (98.93, 0.01), "time_s": (3.37, 3.75),
+                   "path_length_m": (61.80, 33.82), "rotation_rad": (67.39, 30.82),
+                   "density": (1.30, 0.07)},
+    "energy_functional": {"coverage_pose_pct": (96.27, 2.54), "time_s": (0.008, 0.004),
+                          "path_length_m": (75.88, 49.12), "rotation_rad": (38.51, 14.69),
+                          "density": (1.45, 0.10)},
+    "contour_lines": {"coverage_pose_pct": (62.72, 11.16), "time_s": (0.06, 0.02),
+                      "path_length_m": (69.35, 36.55), "rotation_rad": (52.01, 19.12),
+                      "density": (2.22, 0.85)},
+}
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """Every benchmark setting, with its default (the CLI reads its defaults from here)."""
+
+    maps: tuple[str, ...] = ()
+    algorithms: str = "all"
+    resolution_m: float = 0.015
+    robot_radius_m: float = 0.3
+    coverage_radius_m: float = 0.3
+    max_px: int = 700
+    out_dir: str = "out/bench_cpp"
+    results_md: str | None = None
+    is_json: bool = False
+    jobs: int = 0  # 0 = all cores
+    limit: int | None = None
+    timeout_s: float = 120.0
+    n_figure_maps: int = 3
+    exclude: tuple[str, ...] = ()
+    is_scale: bool = False
+
+
+def scale_defaults(cfg: BenchConfig, *, repo_root: Path) -> BenchConfig:
+    """The ``--scale`` run: ipa building maps at 0.05 m/px, no size filter, no segmentations."""
+    maps_given = cfg.maps or (str(repo_root / ".." / "shared" / "data" / "ipa_maps"),)
+    return replace(cfg, maps=maps_given, resolution_m=0.05, max_px=10_000,
+                   exclude=cfg.exclude + ("*_gt_segmentation*",),
+                   out_dir=cfg.out_dir if cfg.out_dir != BenchConfig.out_dir
+                   else "out/bench_cpp_scale")
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        cfg = config_from_args(argv)
+        algorithms, skipped = resolve_algorithms(cfg.algorithms)
+        map_paths = select_maps(cfg)
+    except (ValueError, maps.MapLoadError) as exc:
+        print(f"bench: {exc}", file=sys.stderr)
+        return 2
+    for message in skipped:
+        print(f"bench: skipping {message}", file=sys.stderr)
+    if not algorithms or not map_paths:
+        print("bench: nothing to run (no algorithm available or no map selected)", file=sys.stderr)
+        return 1
+    started = time.strftime("%Y-%m-%d %H:%M:%S")
+    rows = run_all(cfg, algorithms, map_paths)
+    out_dir = Path(cfg.out_dir)
+    write_csv(out_dir / "per_map.csv", rows)
+    command = "python -m services.cpp_planner.bench " + shlex.join(argv)
+    summary = summary_markdown(cfg, rows, algorithms=list(algorithms), skipped=skipped,
+                               command=command, started=started)
+    for target in [out_dir / "summary.md"] + ([Path(cfg.results_md)] if cfg.results_md else []):
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(summary)
+    print(summary)
+    if cfg.is_json:
+        print(json.dumps(summary_json(rows, algorithms=list(algorithms))))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    d = BenchConfig()
+    p = argparse.ArgumentParser(prog="covnav bench cpp", description=__doc__.split("\n")[0])
+    p.add_argument("--maps", nargs="+", default=list(d.maps), metavar="PATH",
+                   help="map files or folders (*.yaml, *.png, *.pgm, *.jpg, *.json)")
+    p.add_argument("--algorithms", default=d.algorithms, help="all, or a,b,c")
+    p.add_argument("--resolution", type=float, default=None, dest="resolution_m",
+                   help=f"m/px for images and HouseExpo JSON (default {d.resolution_m})")
+    p.add_argument("--robot-radius", type=float, default=d.robot_radius_m, dest="robot_radius_m")
+    p.add_argument("--coverage-radius", type=float, default=d.coverage_radius_m,
+                   dest="coverage_radius_m")
+    p.add_argument("--max-px", type=int, default=None, dest="max_px",
+                   help=f"keep maps whose raster is ≤ N × N px (default {d.max_px})")
+    p.add_argument("--out", default=d.out_dir, dest="out_dir")
+    p.add_argument("--results", default=d.results_md, dest="results_md",
+                   help="also write the summary markdown here (e.g. docs/results_cpp.md)")
+    p.add_argument("--json", action="store_true", dest="is_json")
+    p.add_argument("--jobs", type=int, default=d.jobs, help="worker processes (0 = all cores)")
+    p.add_argument("--limit", type=int, default=d.limit, help="first N maps only")
+    p.add_argument("--timeout-s", type=float, default=d.timeout_s, dest="timeout_s")
+    p.add_argument("--figures", type=int, default=d.n_figure_maps, dest="n_figure_maps",
+                   help="draw figures for the first N maps")
+    p.add_argument("--exclude", action="append", default=list(d.exclude), metavar="GLOB",
+                   help="skip map files whose name matches (repeatable)")
+    p.add_argument("--scale", action="store_true", dest="is_scale",
+                   help="ipa building maps, 0.05 m/px, compute time vs free area")
+    return p
+
+
+def config_from_args(argv: list[str]) -> BenchConfig:
+    """Parsed and validated settings; ValueError with the reason."""
+    args = vars(build_parser().parse_args(argv))
+    explicit = {k: v for k, v in args.items() if v is not None}
+    explicit["maps"] = tuple(args["maps"])
+    explicit["exclude"] = tuple(args["exclude"])
+    cfg = BenchConfig(**explicit)
+    if cfg.is_scale:
+        scaled = scale_defaults(cfg, repo_root=Path(__file__).resolve().parents[2])
+        cfg = replace(scaled, **{k: explicit[k] for k in ("resolution_m", "max_px")
+                                 if k in explicit})
+    if not cfg.maps:
+        raise ValueError("--maps is required (files or folders), unless --scale")
+    sizes = (cfg.resolution_m, cfg.robot_radius_m, cfg.coverage_radius_m, cfg.timeout_s)
+    if not all(math.isfinite(v) and v > 0 for v in sizes):
+        raise ValueError("resolution, radii and timeout must be positive numbers")
+    if cfg.max_px < 1 or cfg.jobs < 0 or (cfg.limit is not None and cfg.limit < 1):
+        raise ValueError("--max-px and --limit must be ≥ 1, --jobs ≥ 0")
+    return cfg
+
+
+def resolve_algorithms(requested: str) -> tuple[dict[str, Algorithm], list[str]]:
+    """Planner functions by name (registry first, else module by module) and skip messages."""
+    available, skipped = _available_algorithms()
+    if requested.strip() == "all":
+        return available, skipped
+    names = [n.strip() for n in requested.split(",") if n.strip()]
+    unknown = [n for n in names if n not in available and n not in ALGORITHM_NAMES]
+    if unknown:
+        raise ValueError(f"unknown algorithm(s) {unknown}; known: {list(ALGORITHM_NAMES)}")
+    chosen = {n: available[n] for n in names if n in available}
+    return chosen, [m for m in skipped if m.split(":")[0] in names]
+
+
+def _available_algorithms() -> tuple[dict[str, Algorithm], list[str]]:
+    package = importlib.import_module(ALGORITHMS_PACKAGE)
+    registry = getattr(package, "registry", None)
+    if callable(registry):
+        try:
+            found = dict(registry())
+            ordered = [n for n in ALGORITHM_NAMES if n in found] + sorted(set(found) - set(
+                ALGORITHM_NAMES))
+            return {n: found[n] for n in ordered}, []
+        except Exception as exc:  # noqa: BLE001 - a half-written registry must not stop the bench
+            print(f"bench: registry() failed ({exc!r}); importing modules one by one",
+                  file=sys.stderr)
+    found, skipped = {}, []
+    for name in ALGORITHM_NAMES:
+        module_name = f"{ALGORITHMS_PACKAGE}.{name}"
+        try:
+            found[name] = importlib.import_module(module_name).plan
+        except ModuleNotFoundError as exc:
+            if exc.name != module_name:
+                skipped.append(f"{name}: import failed: {exc}")
+            else:
+                skipped.append(f"{name}: module {module_name} does not exist yet")
+        except Exception as exc:  # noqa: BLE001 - a module being written may not import yet
+            skipped.append(f"{name}: import failed: {exc!r}")
+    return found, skipped
+
+
+def select_maps(cfg: BenchConfig) -> list[Path]:
+    """Map files after exclusion, de-duplication by stem, the size filter and ``--limit``."""
+    chosen: dict[str, Path] = {}
+    for path in maps.find_map_files(list(cfg.maps)):
+        if any(fnmatch.fnmatch(path.name, pattern) for pattern in cfg.exclude):
+            continue
+        if path.stem in chosen:
+            continue
+        if path.suffix.lower() == ".png" and path.with_suffix(".yaml").exists():
+            continue  # the image of a ROS map YAML: the YAML carries its resolution
+        if maps.fits_max_px(path, max_px=cfg.max_px, resolution_m=cfg.resolution_m):
+            chosen[path.stem] = path
+    selected = list(chosen.values())
+    return selected[: cfg.limit] if cfg.limit else selected
+
+
+def run_all(cfg: BenchConfig, algorithms: dict[str, Algorithm],
+            map_paths: list[Path]) -> list[dict]:
+    """Rows (one per map × algorithm) in map order; a progress bar on stderr."""
+    figure_dir = Path(cfg.out_dir) / "figures"
+    tasks = [(path, cfg, algorithms, figure_dir if i < cfg.n_figure_maps else None)
+             for i, path in enumerate(map_paths)]
+    results: dict[int, list[dict]] = {}
+    progress = _Progress(len(tasks))
+    for index, rows in _run_tasks(tasks, jobs=cfg.jobs or os.cpu_count() or 1):
+        results[index] = rows
+        progress.step(sum(r["status"] != "OK" for r in rows))
+    progress.close()
+    return [row for i in sorted(results) for row in results[i]]
+
+
+def _run_tasks(tasks: list[tuple], *, jobs: int) -> Iterator[tuple[int, list[dict]]]:
+    if jobs == 1:
+        for index, task in enumerate(tasks):
+            yield index, bench_map(*task)
+        return
+    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
+        futures = {pool.submit(bench_map, *task): i for i, task in enumerate(tasks)}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+
+
+def bench_map(path: Path, cfg: BenchConfig, algorithms: dict[str, Algorithm],
+              figure_dir: Path | None) -> list[dict]:
+    """Plan one map with every algorithm; one row per algorithm (a map-level failure: one row)."""
+    try:
+        grid = maps.load_map(path, resolution_m=cfg.resolution_m)
+    except maps.MapLoadError as exc:
+        return [{"map": path.stem, "source": str(path), "algorithm": "*",
+                 "status": "MAP_LOAD_ERROR", "message": str(exc)}]
+    start_rc = start_cell(grid.free, robot_radius_px=cfg.robot_radius_m / grid.resolution_m)
+    base = {"map": grid.name, "source": str(path), "height_px": grid.free.shape[0],
+            "width_px": grid.free.shape[1], "resolution_m": grid.resolution_m,
+            "free_area_m2": round(grid.free_area_m2, 4),
+            "start_row": start_rc[0], "start_col": start_rc[1]}
+    rows = []
+    for name, plan in algorithms.items():
+        problem = CoverageProblem(free=grid.free, target=grid.free, resolution_m=grid.resolution_m,
+                                  robot_radius_m=cfg.robot_radius_m,
+                                  coverage_radius_m=cfg.coverage_radius_m, start_rc=start_rc)
+        row = {**base, "algorithm": name}
+        row.update(_plan_and_measure(plan, problem, timeout_s=cfg.timeout_s,
+                                     figure_path=figure_dir / f"{grid.name}__{name}.png"
+                                     if figure_dir else None))
+        rows.append(row)
+    return rows
+
+
+def start_cell(free: np.ndarray, *, robot_radius_px: float) -> tuple[float, float]:
+    """The admissible centre cell nearest the free-space centroid (else the nearest free cell)."""
+    centre_free = erode_disk(free, robot_radius_px)
+    candidates = np.argwhere(centre_free if centre_free.any() else free)
+    if len(candidates) == 0:
+        return (free.shape[0] / 2.0, free.shape[1] / 2.0)
+    centroid = np.argwhere(free).mean(axis=0) if free.any() else candidates.mean(axis=0)
+    nearest = candidates[int(np.argmin(np.sum((candidates - centroid) ** 2, axis=1)))]
+    return float(nearest[0]), float(nearest[1])
+
+
+def _plan_and_measure(plan: Algorithm, problem: CoverageProblem, *, timeout_s: float,
+                      figure_path: Path | None) -> dict:
+    """Status, message and metrics of one plan; failures become their error code."""
+    try:
+        with _alarm(timeout_s):
+            t0 = time.perf_counter()
+            poses = np.asarray(plan(problem), dtype=float).reshape(-1, 3)
+            time_s = time.perf_counter() - t0
+    except PlanningError as exc:
+        return {"status": exc.code, "message": str(exc)}
+    except Exception as exc:  # noqa: BLE001 - one planner crash must not end the benchmark
+        return {"status": "CRASH", "message": f"{type(exc).__name__}: {exc}"}
+    result = plan_metrics(problem, poses, time_s=time_s)
+    if figure_path is not None:
+        covered = swept_disc_mask(problem.free.shape, poses[:, :2], is_swept=True,
+                                  radius_px=problem.coverage_radius_m / problem.resolution_m)
+        title = (f"{figure_path.stem.replace('__', ' / ')}  {len(poses)} poses  "
+                 f"C_path {result.coverage_path_pct:.1f}%  C_pose {result.coverage_pose_pct:.1f}%")
+        figures.save_plan_figure(figure_path, problem.free, poses, target=problem.target,
+                                 covered=covered, title=title)
+    return {"status": "OK", "message": "", **result.as_dict()}
+
+
+class _alarm:
+    """Raise PlanningTimeout in this (main) thread after ``seconds`` (SIGALRM); no-op elsewhere."""
+
+    def __init__(self, seconds: float) -> None:
+        self.seconds = seconds
+        self.active = hasattr(signal, "setitimer") and _in_main_thread()
+
+    def __enter__(self) -> None:
+        if self.active:
+            self.previous = signal.signal(signal.SIGALRM, self._expire)
+            signal.setitimer(signal.ITIMER_REAL, self.seconds)
+
+    def __exit__(self, *exc_info) -> None:
+        if self.active:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, self.previous)
+
+    def _expire(self, signum, frame) -> None:
+        raise PlanningTimeout(f"no plan within {self.seconds:g} s")
+
+
+def _in_main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+class _Progress:
+    """A plain-text progress bar on stderr (redrawn in place on a terminal, else every 10 %)."""
+
+    def __init__(self, total: int) -> None:
+        self.total, self.done, self.failed = total, 0, 0
+        self.t0 = time.monotonic()
+        self.is_tty = sys.stderr.isatty()
+        self.last_tenth = -1
+
+    def step(self, n_failed: int) -> None:
+        self.done += 1
+        self.failed += n_failed
+        tenth = 10 * self.done // max(self.total, 1)
+        if self.is_tty or tenth != self.last_tenth or self.done == self.total:
+            self.last_tenth = tenth
+            sys.stderr.write(("\r" if self.is_tty else "") + self._line()
+                             + ("" if self.is_tty else "\n"))
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.is_tty:
+            sys.stderr.write("\n")
+
+    def _line(self) -> str:
+        elapsed = time.monotonic() - self.t0
+        eta = elapsed / self.done * (self.total - self.done) if self.done else 0.0
+        filled = int(30 * self.done / max(self.total, 1))
+        return (f"[{'#' * filled}{'.' * (30 - filled)}] {self.done}/{self.total} maps"
+                f"  {self.failed} failed plans  {elapsed:.0f}s elapsed  eta {eta:.0f}s")
+
+
+def write_csv(path: Path, rows: list[dict]) -> Path:
+    """One row per map × algorithm; metric columns empty for failed plans."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=CSV_MAP_COLUMNS + METRIC_NAMES,
+                                extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def metric_stats(rows: list[dict], *, algorithm: str) -> dict[str, dict[str, float]]:
+    """{metric: {mean, std, median}} over the successful plans of one algorithm."""
+    ok = [r for r in rows if r["algorithm"] == algorithm and r["status"] == "OK"]
+    stats = {}
+    for metric in METRIC_NAMES:
+        values = np.array([float(r[metric]) for r in ok])
+        if len(values) == 0:
+            continue
+        stats[metric] = {"mean": float(values.mean()),
+                         "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
+                         "median": float(np.median(values))}
+    return stats
+
+
+def summary_json(rows: list[dict], *, algorithms: list[str]) -> dict:
+    n_maps = len({r["map"] for r in rows})
+    return {"maps": n_maps, "algorithms": {a: metric_stats(rows, algorithm=a) for a in algorithms}}
+
+
+def summary_markdown(cfg: BenchConfig, rows: list[dict], *, algorithms: list[str],
+                     skipped: list[str], command: str, started: str) -> str:
+    """The whole report: settings, Table 5.2 layout, targets, failures, scale."""
+    stats = {a: metric_stats(rows, algorithm=a) for a in algorithms}
+    n_maps = len({r["map"] for r in rows})
+    lines = [
+        "# Coverage-planner benchmark (thesis §5.1, Table 5.2)", "",
+        f"Run {started} on {os.cpu_count()} cores (load average at the end "
+        f"{', '.join(f'{v:.1f}' for v in os.getloadavg())}; other work on the machine inflates "
+        f"times), {n_maps} maps, robot radius {cfg.robot_radius_m} m, coverage radius "
+        f"{cfg.coverage_radius_m} m, resolution {cfg.resolution_m} m/px for images and "
+        f"HouseExpo JSON, maps ≤ {cfg.max_px} px. Start: the admissible centre cell nearest the "
+        "free-space centroid. Command:", "", f"    {command}", "",
+    ]
+    lines += [f"- not run: {m}" for m in skipped] + ([""] if skipped else [])
+    lines += _table_5_2(stats, rows, algorithms=algorithms)
+    lines += _targets_table(stats, rows, algorithms=algorithms)
+    lines += _scale_section(rows, algorithms=algorithms, is_per_map=cfg.is_scale)
+    lines += _failures_section(rows)
+    return "\n".join(lines) + "\n"
+
+
+TABLE_METRICS = (("coverage_pose_pct", "C% poses [%]"), ("coverage_path_pct", "C% path [%]"),
+                 ("coverage_path_reachable_pct", "C% path, reachable [%]"),
+                 ("time_s", "T_c [s]"), ("path_length_m", "P_len [m]"),
+                 ("rotation_rad", "θ_T [rad]"), ("density", "ρ_path"), ("n_poses", "poses"))
+
+
+def _table_5_2(stats: dict, rows: list[dict], *, algorithms: list[str]) -> list[str]:
+    """Ours (mean ± std, then median) beside the thesis' mean ± std, per algorithm."""
+    header = "| # | algorithm | | " + " | ".join(t for _, t in TABLE_METRICS) + " | plans ok |"
+    lines = ["## Table 5.2 layout: ours beside the thesis", "",
+             "C% poses = footprint stamped at each pose only (the thesis' C%); C% path = footprint "
+             "swept along the straight links (Bormann et al.); reachable = over the cells an "
+             "admissible centre can touch.", "", header,
+             "|" + "---|" * (len(TABLE_METRICS) + 4)]
+    for name in algorithms:
+        number = ALGORITHM_NAMES.index(name) + 1 if name in ALGORITHM_NAMES else "-"
+        ours, thesis = stats[name], THESIS_TABLE_5_2.get(name, {})
+        n_ok, n_all = _count_ok(rows, name)
+        mean_cells = [_mean_std(ours.get(m)) for m, _ in TABLE_METRICS]
+        median_cells = [_fmt(ours[m]["median"]) if m in ours else "—" for m, _ in TABLE_METRICS]
+        thesis_cells = [f"{_fmt(thesis[m][0])} ± {_fmt(thesis[m][1])}" if m in thesis else ""
+                        for m, _ in TABLE_METRICS]
+        lines.append(f"| {number} | {name} | ours | " + " | ".join(mean_cells)
+                     + f" | {n_ok}/{n_all} |")
+        lines.append("| | | ours, median | " + " | ".join(median_cells) + " | |")
+        lines.append("| | | thesis | " + " | ".join(thesis_cells) + " | |")
+    return lines + [""]
+
+
+def _targets_table(stats: dict, rows: list[dict], *, algorithms: list[str]) -> list[str]:
+    """Issue 4's targets: coverage ≥ 99 %, median time ≤ thesis mean, length ≤ 1.25 × bound."""
+    lines = ["## Targets", "",
+             "| algorithm | C% path mean (≥ 99) | median T_c [s] | thesis mean T_c [s] | "
+             "ratio | P_len / (area / 2Rc) mean | median | poses outside | links blocked |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name in algorithms:
+        ours = stats[name]
+        if not ours:
+            lines.append(f"| {name} | no successful plan | | | | | | | |")
+            continue
+        thesis_time = THESIS_TABLE_5_2.get(name, {}).get("time_s", (math.nan,))[0]
+        median_time = ours["time_s"]["median"]
+        ok_rows = [r for r in rows if r["algorithm"] == name and r["status"] == "OK"]
+        lines.append(
+            f"| {name} | {_fmt(ours['coverage_path_pct']['mean'])} | {_fmt(median_time)} | "
+            f"{_fmt(thesis_time)} | {_fmt(median_time / thesis_time)} | "
+            f"{_fmt(ours['length_ratio']['mean'])} | {_fmt(ours['length_ratio']['median'])} | "
+            f"{sum(int(r['n_poses_outside']) for r in ok_rows)} | "
+            f"{sum(int(r['n_links_blocked']) for r in ok_rows)} |")
+    return lines + ["", "ratio = our median compute time / the thesis' mean (≤ 1 meets the "
+                    "target); the path-length bound is target area / (2·coverage radius).", ""]
+
+
+def _scale_section(rows: list[dict], *, algorithms: list[str], is_per_map: bool) -> list[str]:
+    """Compute time against free area: the log-log slope per algorithm (and per map if asked)."""
+    lines = ["## Compute time vs free area", "",
+             "| algorithm | maps | log-log slope | max T_c [s] | on map |", "|---|---|---|---|---|"]
+    for name in algorithms:
+        ok = [r for r in rows if r["algorithm"] == name and r["status"] == "OK"]
+        areas = np.array([float(r["free_area_m2"]) for r in ok])
+        times = np.array([max(float(r["time_s"]), 1e-6) for r in ok])
+        if len(np.unique(areas)) < 3:
+            lines.append(f"| {name} | {len(ok)} | too few maps | | |")
+            continue
+        slope = float(np.polyfit(np.log(areas), np.log(times), 1)[0])
+        worst = ok[int(np.argmax(times))]
+        lines.append(f"| {name} | {len(ok)} | {slope:.2f} | {_fmt(times.max())} | "
+                     f"{worst['map']} |")
+    lines.append("")
+    if is_per_map:
+        lines += _per_map_times(rows, algorithms=algorithms)
+    return lines
+
+
+def _per_map_times(rows: list[dict], *, algorithms: list[str]) -> list[str]:
+    by_map: dict[str, dict[str, dict]] = {}
+    for row in rows:
+        by_map.setdefault(row["map"], {})[row["algorithm"]] = row
+    lines = ["| map | free area [m²] | " + " | ".join(f"{a} T_c [s]" for a in algorithms) + " |",
+             "|---|---|" + "---|" * len(algorithms)]
+    for name, per_algo in by_map.items():
+        first = next(iter(per_algo.values()))
+        cells = [(_fmt(float(per_algo[a]["time_s"])) if per_algo[a]["status"] == "OK"
+                  else per_algo[a]["status"]) if a in per_algo else "" for a in algorithms]
+        lines.append(f"| {name} | {_fmt(float(first.get('free_area_m2', math.nan)))} | "
+                     + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def _failures_section(rows: list[dict], *, max_listed: int = 20) -> list[str]:
+    failed = [r for r in rows if r["status"] != "OK"]
+    if not failed:
+        return ["No planner failure.", ""]
+    lines = [f"## Failures ({len(failed)})", ""]
+    for row in failed[:max_listed]:
+        lines.append(f"- {row['algorithm']} on {row['map']}: {row['status']} {row['message']}")
+    if len(failed) > max_listed:
+        lines.append(f"- … {len(failed) - max_listed} more in per_map.csv")
+    return lines + [""]
+
+
+def _count_ok(rows: list[dict], name: str) -> tuple[int, int]:
+    mine = [r for r in rows if r["algorithm"] == name]
+    return sum(r["status"] == "OK" for r in mine), len(mine)
+
+
+def _mean_std(stat: dict[str, float] | None) -> str:
+    return "—" if stat is None else f"{_fmt(stat['mean'])} ± {_fmt(stat['std'])}"
+
+
+def _fmt(value: float) -> str:
+    return "—" if not math.isfinite(value) else f"{value:.4g}"
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
