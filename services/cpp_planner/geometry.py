@@ -260,14 +260,20 @@ class GridPaths:
     """Shortest 8-connected paths and path lengths on a bool traversable mask (pixels).
 
     Reachability is exact (8-connected components at full resolution). Lengths are the straight
-    distance when the segment is free, else the length of a Dijkstra path on the mask downsampled by
-    ``coarse_factor`` (ipa: 0.25), never less than the straight distance. ``path`` returns a real
+    distance when the segment is free (tested for pairs up to ``sight_px`` apart), else the length
+    of a Dijkstra path on the mask downsampled by ``coarse_factor`` (ipa: 0.25), never less than
+    the straight distance. The coarse cells are free if any pixel is: the mask must not hold
+    walls thinner than ``coarse_factor`` px between parts of one component (true for
+    ``centre_free``, whose obstacles are inflated by the robot radius). ``path`` returns a real
     full-resolution path through the mask, string-pulled to straight free links.
     """
 
-    def __init__(self, traversable: np.ndarray, *, coarse_factor: int = 4) -> None:
+    def __init__(
+        self, traversable: np.ndarray, *, coarse_factor: int = 4, sight_px: float = math.inf
+    ) -> None:
         self.mask = np.asarray(traversable, bool)
         self.coarse_factor = int(coarse_factor)
+        self.sight_px = float(sight_px)  # ``distances`` tests straight links only up to this
         _, labels = cv2.connectedComponents(self.mask.astype(np.uint8), connectivity=8)
         self.labels = np.where(self.mask, labels, -1)
 
@@ -303,7 +309,7 @@ class GridPaths:
         coarse = coarse[inverse][:, dst_nodes]
         straight = np.linalg.norm(src[:, None] - dst[None], axis=2)
         result = np.maximum(coarse, straight)
-        pairs = np.argwhere(np.isfinite(result))
+        pairs = np.argwhere(np.isfinite(result) & (straight <= self.sight_px))
         visible = lines_free(self.mask, src[pairs[:, 0]], dst[pairs[:, 1]], step_px=1.0)
         rows, cols = pairs[visible, 0], pairs[visible, 1]
         result[rows, cols] = straight[rows, cols]
@@ -481,3 +487,93 @@ def snap_into(mask: np.ndarray, rc: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     zero_rc = np.argwhere(mask)  # the zero pixels of the transform, in the raster order of labels
     label = labels[pts[:, 0], pts[:, 1]]
     return zero_rc[label - 1], dist[pts[:, 0], pts[:, 1]].astype(float)
+
+
+@dataclass(frozen=True)
+class GridSetup:
+    """What every grid planner derives from a problem before it places its points."""
+
+    coverable: np.ndarray  # bool (H, W): ``coverable_target`` of the problem
+    start_rc: np.ndarray  # int (2,): the ``centre_free`` pixel nearest the start
+    paths: GridPaths  # on ``centre_free``
+    rotation: RotatedGrid  # ``centre_free`` rotated to the room's main direction
+    reach_px: float  # coverage radius in pixels
+
+    @classmethod
+    def of(cls, problem: CoverageProblem) -> GridSetup:
+        coverable = checked_target(problem)
+        start = start_pixel(problem)
+        angle = main_direction_rad(problem.free, resolution_m=problem.resolution_m)
+        return cls(
+            coverable=coverable,
+            start_rc=start,
+            paths=GridPaths(problem.centre_free, sight_px=4 * problem.grid_spacing_px),
+            rotation=RotatedGrid.of(problem.centre_free, angle),
+            reach_px=problem.coverage_radius_m / problem.resolution_m,
+        )
+
+    def to_original(self, rotated_rc: np.ndarray) -> np.ndarray:
+        """Rotated-frame points → (N, 2) int pixels of ``centre_free`` (snapped into it)."""
+        snapped, _ = snap_into(self.paths.mask, self.rotation.to_original(rotated_rc))
+        return snapped
+
+    def useful(self, points_rc: np.ndarray) -> np.ndarray:
+        """(N,) bool: the point reaches a coverable cell and can be driven to from the start."""
+        pts = np.asarray(points_rc, float).reshape(-1, 2)
+        if len(pts) == 0:
+            return np.zeros(0, bool)
+        not_target = (~self.coverable).astype(np.uint8)
+        to_target = cv2.distanceTransform(not_target, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        px = np.rint(pts).astype(int)
+        near = to_target[px[:, 0], px[:, 1]] <= self.reach_px
+        same = self.paths.label_of(pts) == self.paths.label_of(self.start_rc)[0]
+        return near & same
+
+    def gap_points(
+        self, points_rc: np.ndarray, *, tolerance_px: float, rounds: int = 6
+    ) -> np.ndarray:
+        """(M, 2) extra ``centre_free`` pixels so that every reachable coverable cell is in reach.
+
+        Coverable cells farther than coverage radius + ``tolerance_px`` from every point are
+        sampled on a lattice that halves each round (the last round takes every such cell); each
+        sample adds the admissible centre nearest to it, which reaches it by the definition of
+        ``coverable``. The tolerance keeps the wall band from needing one point per pixel: the
+        path between neighbouring points sweeps the last pixels.
+        """
+        reachable = self.coverable & self._start_region()
+        chosen = np.asarray(points_rc, float).reshape(-1, 2)
+        extra = [np.zeros((0, 2), int)]
+        for k in range(rounds):
+            far = self._distance_to(np.concatenate([chosen, *extra])) > self.reach_px + tolerance_px
+            missed = reachable & far
+            step = 1 if k == rounds - 1 else max(1, int(self.reach_px / 2**k))
+            samples = np.argwhere(missed[::step, ::step]) * step
+            if len(samples):
+                extra.append(np.unique(snap_into(self.paths.mask, samples)[0], axis=0))
+        return np.concatenate(extra)
+
+    def _distance_to(self, points_rc: np.ndarray) -> np.ndarray:
+        """Euclidean distance (px) of every pixel to the nearest of the points."""
+        seeds = np.ones(self.coverable.shape, np.uint8)
+        px = np.rint(points_rc).astype(int).reshape(-1, 2)
+        seeds[px[:, 0], px[:, 1]] = 0
+        return cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+
+    def _start_region(self) -> np.ndarray:
+        """Cells a footprint can touch from the start's component of ``centre_free``."""
+        component = self.paths.labels == self.paths.label_of(self.start_rc)[0]
+        dist = cv2.distanceTransform(
+            (~component).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE
+        )
+        return dist <= self.reach_px
+
+    def nearest_to_start(self, points_rc: np.ndarray) -> int:
+        """Index of the point nearest the start along grid paths (StartUnreachable if none)."""
+        dist = self.paths.distances(self.start_rc, points_rc)[0]
+        if len(dist) == 0 or not np.isfinite(dist).any():
+            raise StartUnreachable("no coverage point can be reached from the start")
+        return int(np.argmin(dist))
+
+    def poses(self, points_rc: np.ndarray) -> np.ndarray:
+        """Visiting-order points → (N, 3) poses, joined by grid paths where straight links fail."""
+        return poses_from_points(connect(points_rc, self.paths))

@@ -1,0 +1,155 @@
+"""Grid-based TSP coverage: visit the centres of a square grid in the order of a short TSP path.
+
+Source: ipa_room_exploration's ``GridPointExplorator`` (algorithm 1), described in Bormann et al.,
+"Indoor coverage path planning: survey, implementation, analysis", ICRA 2018. As in ipa:
+the room is rotated to its main wall direction (Hough histogram); grid points are the cell centres
+of a grid with spacing ``floor(coverage_radius·√2)`` px and horizontal spacing one pixel less
+("helps the TSP planner to avoid unnecessary rotations"), with ``completeCellTest`` for blocked
+centres; the distances are grid-path lengths (straight line if free, else a shortest path on the
+map downsampled by 4); the tour starts at the grid point nearest the start.
+
+Defects of ipa fixed here:
+- ipa's default TSP solver is nearest neighbour ("often 10-15 % longer than Concorde"); here the
+  nearest-neighbour path is improved by 2-opt and Or-opt moves until no move shortens it.
+- ipa plans a closed tour back to the start; a coverage path need not return, so this plans an
+  open path from the start (the last edge costs nothing).
+- ipa drops reachable cells of the wall band between grid points; extra points are added wherever a
+  coverable cell is farther than the coverage radius from every grid point.
+- ipa links consecutive points by straight segments that may cross obstacles; here such links
+  follow grid paths through ``centre_free``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.cpp_planner.geometry import GridSetup, grid_points, params_from
+from services.cpp_planner.problem import CoverageProblem, StartUnreachable
+
+
+@dataclass(frozen=True)
+class GridTspParams:
+    horizontal_spacing_delta_px: int = -1  # ipa: horizontal spacing = grid spacing − 1
+    improvement_rounds: int = 100  # 2-opt + Or-opt sweeps; 0 = ipa's plain nearest neighbour
+    wall_gap_tolerance_m: float = 0.03  # see GridSetup.gap_points; not in ipa
+
+
+def plan(problem: CoverageProblem) -> np.ndarray:
+    """(N, 3) ``[row, col, yaw_rad]`` poses through every grid point along a short open TSP path."""
+    params = params_from(GridTspParams, problem.params)
+    setup = GridSetup.of(problem)
+    points = _coverage_points(problem, setup, params)
+    first = setup.nearest_to_start(points)
+    order = open_tour(
+        setup.paths.distances(points, points), first, rounds=params.improvement_rounds
+    )
+    return setup.poses(points[order])
+
+
+def _coverage_points(
+    problem: CoverageProblem, setup: GridSetup, params: GridTspParams
+) -> np.ndarray:
+    """Reachable, useful grid points (original frame) plus the wall-band gap points."""
+    spacing_px = math.floor(problem.grid_spacing_px)
+    rotated = grid_points(
+        setup.rotation.mask,
+        spacing_px=spacing_px,
+        horizontal_spacing_px=max(1, spacing_px + params.horizontal_spacing_delta_px),
+    )
+    points = np.unique(setup.to_original(rotated), axis=0) if len(rotated) else rotated
+    points = points[setup.useful(points)]
+    tolerance_px = params.wall_gap_tolerance_m / problem.resolution_m
+    points = np.concatenate([points, setup.gap_points(points, tolerance_px=tolerance_px)])
+    if len(points) == 0:
+        raise StartUnreachable("no coverable cell can be reached from the start")
+    return points
+
+
+def open_tour(dist: np.ndarray, first: int, *, rounds: int) -> np.ndarray:
+    """Visiting order of an open path through every node, starting at ``first``.
+
+    Nearest neighbour, then up to ``rounds`` sweeps of 2-opt and Or-opt (segments of 1–3 nodes,
+    either orientation). ``dist`` is a symmetric (n, n) matrix of finite lengths.
+    """
+    n = len(dist)
+    with_end = np.zeros((n + 1, n + 1))  # a free dummy end node turns the open path into a tour
+    with_end[:n, :n] = dist
+    tour = np.append(nearest_neighbour(dist, first), n)
+    for _ in range(rounds):
+        improved = _two_opt_sweep(tour, with_end)
+        improved |= _or_opt_sweep(tour, with_end)
+        if not improved:
+            break
+    return tour[:-1]
+
+
+def nearest_neighbour(dist: np.ndarray, first: int) -> np.ndarray:
+    """Greedy order: from ``first`` always to the nearest unvisited node."""
+    n = len(dist)
+    visited = np.zeros(n, bool)
+    order = np.empty(n, int)
+    node = first
+    for k in range(n):
+        order[k], visited[node] = node, True
+        if k < n - 1:
+            node = int(np.argmin(np.where(visited, np.inf, dist[node])))
+    return order
+
+
+def path_length(dist: np.ndarray, order: np.ndarray) -> float:
+    """Length of the open path visiting ``order``."""
+    return float(dist[order[:-1], order[1:]].sum())
+
+
+def _two_opt_sweep(tour: np.ndarray, dist: np.ndarray) -> bool:
+    """One pass of best-per-position 2-opt reversals, in place; tour[0] and tour[-1] stay."""
+    improved = False
+    n = len(tour)
+    for i in range(n - 3):
+        a, b = tour[i], tour[i + 1]
+        c, d = tour[i + 2 : n - 1], tour[i + 3 : n]
+        gain = dist[a, b] + dist[c, d] - dist[a, c] - dist[b, d]
+        best = int(np.argmax(gain))
+        if gain[best] > 1e-9:
+            j = i + 2 + best
+            tour[i + 1 : j + 1] = tour[i + 1 : j + 1][::-1].copy()
+            improved = True
+    return improved
+
+
+def _or_opt_sweep(tour: np.ndarray, dist: np.ndarray) -> bool:
+    """One pass moving segments of 1–3 nodes to their best place, in place."""
+    improved = False
+    for length in (1, 2, 3):
+        i = 1
+        while i + length < len(tour):
+            moved = _move_segment(tour, dist, i, length)
+            improved |= moved
+            i += 0 if moved else 1
+    return improved
+
+
+def _move_segment(tour: np.ndarray, dist: np.ndarray, i: int, length: int) -> bool:
+    """Move tour[i : i+length] (maybe reversed) to its cheapest other edge if that saves length."""
+    seg = tour[i : i + length]
+    head, tail = seg[0], seg[-1]
+    prev, nxt = tour[i - 1], tour[i + length]
+    saved = dist[prev, head] + dist[tail, nxt] - dist[prev, nxt]
+    u, v = tour[:-1], tour[1:]  # edge k joins tour[k] and tour[k + 1]
+    forward = dist[u, head] + dist[tail, v] - dist[u, v]
+    backward = dist[u, tail] + dist[head, v] - dist[u, v]
+    forward[i - 1 : i + length] = np.inf  # edges touching the segment
+    backward[i - 1 : i + length] = np.inf
+    k_fwd, k_bwd = int(np.argmin(forward)), int(np.argmin(backward))
+    reverse = backward[k_bwd] < forward[k_fwd]
+    k, cost = (k_bwd, backward[k_bwd]) if reverse else (k_fwd, forward[k_fwd])
+    if saved - cost <= 1e-9:
+        return False
+    piece = seg[::-1].copy() if reverse else seg.copy()
+    rest = np.concatenate([tour[:i], tour[i + length :]])
+    at = k + 1 if k < i else k + 1 - length  # position of edge k's far end in ``rest``
+    tour[:] = np.concatenate([rest[:at], piece, rest[at:]])
+    return True
