@@ -19,7 +19,7 @@ import numpy as np
 
 from services.local_planner.dwa import DwaConfig, dwa_control
 from services.local_planner.footprint import pose_clearances_m
-from services.local_planner.motion import Command, Goal, Reason, RobotState
+from services.local_planner.motion import Command, GoalPose, Reason, RobotState
 from services.local_planner.pure_pursuit import PurePursuitConfig, pure_pursuit_control
 from services.local_planner.safety import SafetyConfig, limit_command
 
@@ -40,7 +40,7 @@ def main() -> None:
     dwa_cfg, pp_cfg, safety_cfg = DwaConfig(), PurePursuitConfig(), SafetyConfig()
     reasons: dict[str, int] = {}
 
-    def dwa(state: RobotState, goal: Goal, points: np.ndarray) -> None:
+    def dwa(state: RobotState, goal: GoalPose, points: np.ndarray) -> None:
         reason = dwa_control(state, goal, points, prev_waypoint=None, cfg=dwa_cfg).reason.value
         reasons[reason] = reasons.get(reason, 0) + 1
 
@@ -62,8 +62,8 @@ def main() -> None:
 
 def _report(
     name: str,
-    cases: list[tuple[RobotState, Goal, np.ndarray]],
-    call: Callable[[RobotState, Goal, np.ndarray], object],
+    cases: list[tuple[RobotState, GoalPose, np.ndarray]],
+    call: Callable[[RobotState, GoalPose, np.ndarray], object],
 ) -> None:
     times_ms = []
     for state, goal, points in cases:
@@ -92,7 +92,7 @@ def _scene_points(spacing_m: float) -> np.ndarray:
 
 def _cases(
     world: np.ndarray, *, cycles: int, rng: np.random.Generator
-) -> list[tuple[RobotState, Goal, np.ndarray]]:
+) -> list[tuple[RobotState, GoalPose, np.ndarray]]:
     """Random collision-free robot states with a goal ahead, and the cloud in their base frame."""
     cases = []
     while len(cases) < cycles:
@@ -108,7 +108,7 @@ def _cases(
             continue
         state = RobotState(x, y, yaw, rng.uniform(0.0, 0.8), rng.uniform(-0.5, 0.5))
         bearing, distance = yaw + rng.uniform(-0.6, 0.6), rng.uniform(1.0, 3.0)
-        goal = Goal(x + distance * math.cos(bearing), y + distance * math.sin(bearing), 0.1)
+        goal = GoalPose(x + distance * math.cos(bearing), y + distance * math.sin(bearing), 0.1)
         cases.append((state, goal, points))
     return cases
 

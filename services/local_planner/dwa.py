@@ -31,7 +31,7 @@ from services.local_planner.footprint import (
 )
 from services.local_planner.motion import (
     Command,
-    Goal,
+    GoalPose,
     Kinematics,
     Reason,
     RobotState,
@@ -94,7 +94,7 @@ class _Frame:
 
 def dwa_control(
     state: RobotState,
-    goal: Goal,
+    goal: GoalPose,
     obstacles_base: np.ndarray,
     *,
     prev_waypoint: tuple[float, float] | None,
@@ -117,7 +117,9 @@ def dwa_control(
     return _sample_window(state, goal, frame, points, cfg)
 
 
-def _base_frame(state: RobotState, goal: Goal, prev_waypoint: tuple[float, float] | None) -> _Frame:
+def _base_frame(
+    state: RobotState, goal: GoalPose, prev_waypoint: tuple[float, float] | None
+) -> _Frame:
     goal_x, goal_y = to_base_frame(state, goal.x_m, goal.y_m)
     if prev_waypoint is None or not all(math.isfinite(c) for c in prev_waypoint):
         return _Frame(goal_x, goal_y, None, None)
@@ -125,7 +127,9 @@ def _base_frame(state: RobotState, goal: Goal, prev_waypoint: tuple[float, float
     return _Frame(goal_x, goal_y, prev_x, prev_y)
 
 
-def _final_rotation(state: RobotState, goal: Goal, points: np.ndarray, cfg: DwaConfig) -> Command:
+def _final_rotation(
+    state: RobotState, goal: GoalPose, points: np.ndarray, cfg: DwaConfig
+) -> Command:
     """In position: turn to the requested yaw if the swept rectangle is free, else stop."""
     kin = cfg.kinematics
     if goal.yaw_rad is None:
@@ -142,18 +146,11 @@ def _final_rotation(state: RobotState, goal: Goal, points: np.ndarray, cfg: DwaC
 
 
 def _reverse_to_goal(
-    state: RobotState, goal: Goal, frame: _Frame, points: np.ndarray, cfg: DwaConfig
+    state: RobotState, goal: GoalPose, frame: _Frame, points: np.ndarray, cfg: DwaConfig
 ) -> Command | None:
     """Drive straight back to a goal behind the robot on its axis; None when it does not apply."""
-    if not cfg.allow_reversing or frame.goal_x_m >= 0.0:
+    if not _wants_reverse(state, goal, frame, cfg):
         return None
-    if abs(frame.goal_y_m) > cfg.reverse_lateral_tolerance_m:
-        return None
-    if frame.goal_distance_m > cfg.reverse_max_distance_m:
-        return None
-    if goal.yaw_rad is not None:
-        if abs(float(wrap_angle_rad(goal.yaw_rad - state.yaw_rad))) > cfg.reverse_yaw_tolerance_rad:
-            return None
     if not _straight_path_is_free(frame.goal_x_m, frame.goal_y_m, points, cfg):
         return None
     kin = cfg.kinematics
@@ -163,6 +160,23 @@ def _reverse_to_goal(
     back_error_rad = float(wrap_angle_rad(frame.goal_bearing_rad - math.pi))
     w = cfg.reverse_heading_gain * back_error_rad
     return limited_command(state, -speed, w, reason=Reason.REVERSE_TO_GOAL, kin=kin)
+
+
+def _wants_reverse(state: RobotState, goal: GoalPose, frame: _Frame, cfg: DwaConfig) -> bool:
+    """Reverse when asked to (``goal.reverse``) or when the goal lies straight behind, same yaw."""
+    if not cfg.allow_reversing or frame.goal_x_m >= 0.0:
+        return False
+    back_error_rad = abs(float(wrap_angle_rad(frame.goal_bearing_rad - math.pi)))
+    if goal.reverse:
+        return back_error_rad <= cfg.rotate_in_place_above_rad
+    if abs(frame.goal_y_m) > cfg.reverse_lateral_tolerance_m:
+        return False
+    if frame.goal_distance_m > cfg.reverse_max_distance_m:
+        return False
+    if goal.yaw_rad is None:
+        return True
+    yaw_error_rad = abs(float(wrap_angle_rad(goal.yaw_rad - state.yaw_rad)))
+    return yaw_error_rad <= cfg.reverse_yaw_tolerance_rad
 
 
 def _straight_path_is_free(x_m: float, y_m: float, points: np.ndarray, cfg: DwaConfig) -> bool:
@@ -206,7 +220,7 @@ def _rotate_toward_goal(
 
 
 def _sample_window(
-    state: RobotState, goal: Goal, frame: _Frame, points: np.ndarray, cfg: DwaConfig
+    state: RobotState, goal: GoalPose, frame: _Frame, points: np.ndarray, cfg: DwaConfig
 ) -> Command:
     """Score the (v, ω) samples of the dynamic window; brake when none is collision-free."""
     v, w = _window_samples(state, cfg)
@@ -253,7 +267,7 @@ def _trajectory_costs(
     v: np.ndarray,
     clearances: np.ndarray,
     *,
-    goal: Goal,
+    goal: GoalPose,
     frame: _Frame,
     cfg: DwaConfig,
 ) -> np.ndarray:

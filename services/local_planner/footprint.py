@@ -21,13 +21,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.robot import PANTHER
+
 
 @dataclass(frozen=True)
 class Footprint:
     """A rectangle centred on the base origin: ``length_m`` along x, ``width_m`` along y."""
 
-    length_m: float = 0.80
-    width_m: float = 0.84
+    length_m: float = PANTHER.length_m
+    width_m: float = PANTHER.width_m
 
     @property
     def half_length_m(self) -> float:

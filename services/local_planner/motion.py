@@ -61,14 +61,19 @@ class RobotState:
 
 
 @dataclass(frozen=True)
-class Goal:
-    """A goal pose in the map frame; ``yaw_rad=None`` means position only."""
+class GoalPose:
+    """A goal pose in the map frame; ``yaw_rad=None`` means position only.
+
+    ``reverse`` asks to drive there backwards keeping the heading (a lane-end excursion toward a
+    wall); the forward-only planner ignores it.
+    """
 
     x_m: float
     y_m: float
     xy_tolerance_m: float
     yaw_rad: float | None = None
     yaw_tolerance_rad: float = 0.25
+    reverse: bool = False
 
 
 @dataclass(frozen=True)
@@ -92,7 +97,7 @@ def to_base_frame(state: RobotState, x_m: float, y_m: float) -> tuple[float, flo
     return c * dx + s * dy, -s * dx + c * dy
 
 
-def goal_reached(state: RobotState, goal: Goal) -> bool:
+def goal_reached(state: RobotState, goal: GoalPose) -> bool:
     """Position within tolerance and, when a yaw is requested, yaw within tolerance."""
     if math.hypot(goal.x_m - state.x_m, goal.y_m - state.y_m) > goal.xy_tolerance_m:
         return False
@@ -140,7 +145,7 @@ def rotation_rate_radps(error_rad: float, *, kin: Kinematics, max_w_radps: float
     return math.copysign(magnitude, error_rad)
 
 
-def validate_inputs(state: RobotState, goal: Goal, obstacles_base: np.ndarray) -> np.ndarray:
+def validate_inputs(state: RobotState, goal: GoalPose, obstacles_base: np.ndarray) -> np.ndarray:
     """The finite float32 (M, 2) cloud; ``InvalidInputError`` on NaN poses/goals or a bad shape."""
     values = (
         state.x_m,

@@ -27,7 +27,7 @@ from services.local_planner.footprint import (
 )
 from services.local_planner.motion import (
     Command,
-    Goal,
+    GoalPose,
     Kinematics,
     Reason,
     RobotState,
@@ -65,7 +65,7 @@ class PurePursuitConfig:
 
 def pure_pursuit_control(
     state: RobotState,
-    goal: Goal,
+    goal: GoalPose,
     obstacles_base: np.ndarray,
     *,
     prev_waypoint: tuple[float, float] | None,

@@ -4,7 +4,7 @@ Behaviour of Nav2's collision monitor in "approach" mode (``nav2_collision_monit
 ``approach``): the command is simulated ahead for ``time_before_collision_s``; when the rectangle
 would reach an obstacle at time t_c, both v and ω are scaled by t_c / time_before_collision_s so
 that the robot, following the same arc more slowly, would only reach it after that time. When the
-contact is within the first simulation step the command becomes zero.
+contact is closer than ``stop_below_s`` the command becomes zero (no endless creeping).
 
 Obstacles are float32 (M, 2) points in the robot base frame. A robot that already is closer than
 the margin may still move as long as it does not get closer (see ``footprint.motion_is_free``).
@@ -29,6 +29,7 @@ class SafetyConfig:
     sim_dt_s: float = 0.02
     margin_m: float = 0.01
     tolerance_m: float = 0.005
+    stop_below_s: float = 0.1  # contact sooner than this: stop instead of creeping closer
 
 
 @dataclass(frozen=True)
@@ -53,7 +54,7 @@ def limit_command(
     contact_s = time_to_collision_s(command, points, cfg=cfg)
     if contact_s is None:
         return SafetyResult(command, 1.0, None)
-    scale = contact_s / cfg.time_before_collision_s if contact_s > cfg.sim_dt_s else 0.0
+    scale = contact_s / cfg.time_before_collision_s if contact_s > cfg.stop_below_s else 0.0
     scaled = Command(command.v_mps * scale, command.w_radps * scale, command.reason)
     return SafetyResult(scaled, scale, contact_s)
 
