@@ -52,6 +52,7 @@ from services.cpp_planner.problem import (
     CoverageProblem,
     PlanningError,
     PlanningTimeout,
+    UnknownAlgorithm,
     erode_disk,
 )
 
@@ -121,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = config_from_args(argv)
         algorithms, skipped = resolve_algorithms(cfg.algorithms)
         map_paths = select_maps(cfg)
-    except (ValueError, maps.MapLoadError) as exc:
+    except (ValueError, maps.MapLoadError, UnknownAlgorithm) as exc:
         print(f"bench: {exc}", file=sys.stderr)
         return 2
     for message in skipped:
@@ -203,7 +204,7 @@ def resolve_algorithms(requested: str) -> tuple[dict[str, Algorithm], list[str]]
     names = [n.strip() for n in requested.split(",") if n.strip()]
     unknown = [n for n in names if n not in available and n not in ALGORITHM_NAMES]
     if unknown:
-        raise ValueError(f"unknown algorithm(s) {unknown}; known: {list(ALGORITHM_NAMES)}")
+        raise UnknownAlgorithm(f"unknown algorithm(s) {unknown}; known: {list(ALGORITHM_NAMES)}")
     chosen = {n: available[n] for n in names if n in available}
     return chosen, [m for m in skipped if m.split(":")[0] in names]
 

@@ -1,0 +1,193 @@
+"""Map loaders on real files, the benchmark end to end, and the golden-metrics regression.
+
+Regenerate the golden file with ``COVNAV_UPDATE_GOLDEN=1 pytest tests/cpp_planner/test_bench.py``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from common.grid import GridSpec, OccupancyMap, save_map_yaml
+from services.cpp_planner import bench, maps
+from services.cpp_planner.problem import NoCoverableArea
+
+REPO = Path(__file__).resolve().parents[2]
+DATA = REPO / ".." / "shared" / "data"
+HOUSEEXPO = DATA / "houseexpo"
+GOLDEN = Path(__file__).resolve().parent / "golden" / "metrics.json"
+SMALL_ORIGINAL = HOUSEEXPO / "json_original" / "1f99717550c31ae321ca2313edceedcc.json"
+SMALL_TRACED = HOUSEEXPO / "json_reconstructed" / "0ede02aea8f8f26eafe4ca83568ec2db.json"
+GOLDEN_MAPS = (SMALL_ORIGINAL, SMALL_TRACED,
+               HOUSEEXPO / "json_reconstructed" / "f96a56c72984907a11d3eacd7cc7515e.json")
+GOLDEN_RESOLUTION_M = 0.05
+GOLDEN_TOLERANCES = {  # metric: (absolute, relative)
+    "coverage_pose_pct": (0.5, 0.0), "coverage_path_pct": (0.5, 0.0),
+    "coverage_path_reachable_pct": (0.5, 0.0), "path_length_m": (0.0, 0.03),
+    "rotation_rad": (0.5, 0.05), "density": (0.0, 0.03), "n_poses": (1.0, 0.03),
+}
+
+needs_data = pytest.mark.skipif(not HOUSEEXPO.is_dir(), reason="../shared/data is not present")
+
+
+def polygon_area_m2(verts_m: np.ndarray) -> float:
+    x, y = verts_m[:, 0], verts_m[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+@needs_data
+def test_houseexpo_json_is_rasterised_to_its_polygon():
+    grid = maps.load_map(SMALL_ORIGINAL, resolution_m=0.015)
+    assert grid.free.shape == (315 + 2, 421 + 2)  # index.csv: 421 × 315 px, plus a 1-cell border
+    assert not grid.free[0].any() and not grid.free[:, -1].any()
+    area_m2 = polygon_area_m2(maps.read_houseexpo_verts(SMALL_ORIGINAL))
+    assert grid.free_area_m2 == pytest.approx(area_m2, rel=0.02)
+    x_m, y_m = grid.spec.cell_to_world(*np.argwhere(grid.free).min(axis=0))
+    assert x_m == pytest.approx(0.1, abs=0.02)  # HouseExpo metres are kept; +y is up
+    assert maps.fits_max_px(SMALL_ORIGINAL, max_px=700)
+    too_tall = HOUSEEXPO / "json_original" / "0e91907cda3c5a42ee44d2672ba2cad8.json"
+    assert not maps.fits_max_px(too_tall, max_px=700)  # 395 × 811 px
+
+
+@needs_data
+def test_png_and_jpg_renderings_agree_with_their_traced_json():
+    png = sorted((HOUSEEXPO / "png_100ppm").glob("*.png"))[0]
+    from_png = maps.load_map(png, resolution_m=0.01)
+    from_json = maps.load_map(HOUSEEXPO / "json_reconstructed" / f"{png.stem}.json",
+                              resolution_m=0.01)
+    assert from_png.free_area_m2 == pytest.approx(from_json.free_area_m2, rel=0.01)
+    jpg = HOUSEEXPO / "jpg_500px" / f"{SMALL_TRACED.stem}.jpg"
+    from_jpg = maps.load_map(jpg, resolution_m=0.01)
+    assert from_jpg.free.shape == (500, 500)
+    assert not from_jpg.free[0].any()  # the white canvas around the plan is not floor
+    traced = maps.load_map(SMALL_TRACED, resolution_m=0.01)
+    assert from_jpg.free_area_m2 == pytest.approx(traced.free_area_m2, rel=0.02)
+
+
+@needs_data
+def test_ipa_map_free_pixels_match_maps_csv():
+    grid = maps.load_map(DATA / "ipa_maps" / "lab_ipa.png", resolution_m=0.05)
+    assert grid.free.shape == (768, 864)
+    assert int(grid.free.sum()) == 121861  # maps.csv: free_px_gt250
+
+
+def test_ros_yaml_round_trip(tmp_path):
+    image = np.zeros((30, 40), np.uint8)
+    image[5:25, 5:35] = 254
+    spec = GridSpec(0.05, -1.0, 2.0, 40, 30)
+    path = save_map_yaml(OccupancyMap(image, spec, "box"), tmp_path / "box")
+    grid = maps.load_map(path)
+    assert grid.spec == spec and grid.free.sum() == 20 * 30
+
+
+@needs_data
+def test_select_maps_dedupes_by_stem_and_filters_size(tmp_path):
+    cfg = bench.BenchConfig(maps=(str(HOUSEEXPO / "json_original"),
+                                  str(HOUSEEXPO / "json_reconstructed")))
+    selected = bench.select_maps(cfg)
+    assert len(selected) == 134  # index.csv: 137 of 182 rows fit 700 px; 3 ids are there twice
+    assert len({p.stem for p in selected}) == len(selected)
+    assert bench.select_maps(bench.BenchConfig(maps=cfg.maps, limit=5))[:5] == selected[:5]
+
+
+def lawnmower_plan(problem):
+    """A test planner: every 4th admissible cell of every 8th row, as a zig-zag."""
+    rows = []
+    for k, r in enumerate(range(0, problem.free.shape[0], 8)):
+        cols = np.flatnonzero(problem.centre_free[r])[::4]
+        rows += [(r, c, 0.0) for c in (cols if k % 2 == 0 else cols[::-1])]
+    return np.array(rows, float)
+
+
+def refusing_plan(problem):
+    raise NoCoverableArea("test planner refuses")
+
+
+def crashing_plan(problem):
+    raise RuntimeError("boom")
+
+
+@needs_data
+def test_bench_map_records_failures_and_goes_on(tmp_path):
+    cfg = bench.BenchConfig(resolution_m=0.05)
+    algorithms = {"mow": lawnmower_plan, "refuse": refusing_plan, "crash": crashing_plan}
+    rows = bench.bench_map(SMALL_ORIGINAL, cfg, algorithms, tmp_path)
+    assert [r["status"] for r in rows] == ["OK", "NO_COVERABLE_AREA", "CRASH"]
+    assert rows[0]["coverage_path_pct"] > 50 and rows[0]["n_poses"] > 10
+    assert "boom" in rows[2]["message"]
+    assert (tmp_path / f"{SMALL_ORIGINAL.stem}__mow.png").is_file()
+    summary = bench.summary_json(rows, algorithms=list(algorithms))
+    assert summary["maps"] == 1 and summary["algorithms"]["refuse"] == {}
+    assert summary["algorithms"]["mow"]["n_poses"]["median"] == rows[0]["n_poses"]
+
+
+@needs_data
+def test_bench_command_end_to_end(tmp_path):
+    available, _ = bench.resolve_algorithms("all")
+    if not available:
+        pytest.skip("no planner module exists yet")
+    out = tmp_path / "bench"
+    cmd = [sys.executable, "-m", "services.cpp_planner.bench", "--maps", str(SMALL_ORIGINAL),
+           str(SMALL_TRACED), "--jobs", "1", "--resolution", "0.05", "--json", "--out", str(out),
+           "--figures", "1", "--timeout-s", "20", "--results", str(tmp_path / "results.md")]
+    done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    last = json.loads(done.stdout.strip().splitlines()[-1])
+    assert last["maps"] == 2 and set(last["algorithms"]) == set(available)
+    with (out / "per_map.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 2 * len(available)
+    summary = (out / "summary.md").read_text()
+    assert "Table 5.2" in summary and all(f"| {name} | ours |" in summary for name in available)
+    assert summary.count("| | | thesis |") == len(set(available) & set(bench.THESIS_TABLE_5_2))
+    assert (tmp_path / "results.md").read_text() == summary
+    assert len(list((out / "figures").glob("*.png"))) == len(available)
+    assert "2/2 maps" in done.stderr  # the progress bar
+
+
+def golden_metrics(name: str, plan, map_path: Path) -> dict:
+    cfg = bench.BenchConfig(resolution_m=GOLDEN_RESOLUTION_M)
+    row = bench.bench_map(map_path, cfg, {name: plan}, None)[0]
+    keep = ("status",) + tuple(GOLDEN_TOLERANCES)
+    return {k: row[k] for k in keep if k in row}
+
+
+@needs_data
+def test_golden_metrics():
+    available, _ = bench.resolve_algorithms("all")
+    current = {f"{p.stem}/{name}": golden_metrics(name, plan, p)
+               for p in GOLDEN_MAPS for name, plan in available.items()}
+    if os.environ.get("COVNAV_UPDATE_GOLDEN") == "1":
+        GOLDEN.parent.mkdir(parents=True, exist_ok=True)
+        stored = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {}
+        GOLDEN.write_text(json.dumps({**stored, **current}, indent=1, sort_keys=True) + "\n")
+        return
+    if not GOLDEN.exists():
+        pytest.skip("no golden file yet; run with COVNAV_UPDATE_GOLDEN=1")
+    golden = json.loads(GOLDEN.read_text())
+    compared = [key for key in current if key in golden]
+    if not compared:
+        pytest.skip("no golden entry for the available algorithms; run with COVNAV_UPDATE_GOLDEN=1")
+    problems = [f"{key}: {diff}" for key in compared
+                for diff in _differences(golden[key], current[key])]
+    assert not problems, "metrics moved (COVNAV_UPDATE_GOLDEN=1 to accept):\n" + "\n".join(problems)
+
+
+def _differences(expected: dict, actual: dict) -> list[str]:
+    if expected["status"] != actual["status"]:
+        return [f"status {actual['status']} != golden {expected['status']}"]
+    diffs = []
+    for metric, (abs_tol, rel_tol) in GOLDEN_TOLERANCES.items():
+        if metric not in expected:
+            continue
+        want, got = float(expected[metric]), float(actual[metric])
+        if abs(got - want) > abs_tol + rel_tol * abs(want):
+            diffs.append(f"{metric} {got:.4g} != golden {want:.4g}")
+    return diffs
