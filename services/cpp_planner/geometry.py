@@ -237,7 +237,11 @@ def lines_free(
 
 
 def _grid_graph(mask: np.ndarray, *, step_px: float = 1.0) -> tuple[csr_matrix, np.ndarray]:
-    """8-connected undirected graph over True pixels: (graph, node index image with −1 = none)."""
+    """8-connected undirected graph over True pixels: (graph, node index image with −1 = none).
+
+    Diagonal steps are kept only where both pixels beside them are True, so that every step is a
+    free straight segment for ``lines_free``.
+    """
     index = np.full(mask.shape, -1, np.int64)
     index[mask] = np.arange(int(mask.sum()))
     heads, tails, weights = [], [], []
@@ -246,6 +250,10 @@ def _grid_graph(mask: np.ndarray, *, step_px: float = 1.0) -> tuple[csr_matrix, 
         src = index[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)]
         dst = index[max(0, dr) : h + min(0, dr) or None, max(0, dc) : w + min(0, dc) or None]
         both = (src >= 0) & (dst >= 0)
+        if dr and dc:  # no corner cutting: a diagonal step needs both orthogonal pixels free
+            rows = slice(max(0, -dr), h - max(0, dr))
+            both &= mask[rows, max(0, dc) : w + min(0, dc) or None]
+            both &= mask[max(0, dr) : h + min(0, dr) or None, max(0, -dc) : w - max(0, dc)]
         heads.append(src[both])
         tails.append(dst[both])
         weights.append(np.full(int(both.sum()), step_px * math.hypot(dr, dc)))
@@ -577,3 +585,59 @@ class GridSetup:
     def poses(self, points_rc: np.ndarray) -> np.ndarray:
         """Visiting-order points → (N, 3) poses, joined by grid paths where straight links fail."""
         return poses_from_points(connect(points_rc, self.paths))
+
+    def with_gaps(self, points_rc: np.ndarray, *, tolerance_px: float) -> np.ndarray:
+        """Points followed by their ``gap_points``, chained by straight-line nearest neighbour."""
+        gaps = self.gap_points(points_rc, tolerance_px=tolerance_px).astype(float)
+        order, here = [], np.asarray(points_rc, float)[-1]
+        left = np.ones(len(gaps), bool)
+        for _ in range(len(gaps)):
+            d = np.where(left, np.hypot(*(gaps - here).T), np.inf)
+            k = int(np.argmin(d))
+            order.append(k)
+            left[k], here = False, gaps[k]
+        return np.concatenate([np.asarray(points_rc, float), gaps[order]])
+
+
+LATTICE_STEPS = np.array([(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)])
+
+
+@dataclass(frozen=True)
+class LatticeNodes:
+    """Nodes of a cell lattice on the rotated ``centre_free`` (ipa's neurons / energy nodes).
+
+    Node k sits at ``points[k]`` (original frame, in ``centre_free``, reachable from the start) and
+    at lattice index ``ij[k]``. ``neighbours[k, d]`` is the node one step ``LATTICE_STEPS[d]`` away
+    when the straight link is free, else −1. ``useful[k]``: it reaches a coverable cell.
+    """
+
+    points: np.ndarray  # int (N, 2)
+    ij: np.ndarray  # int (N, 2)
+    node_of: np.ndarray  # int (I, J), −1 = obstacle cell
+    neighbours: np.ndarray  # int (N, 8)
+    useful: np.ndarray  # bool (N,)
+
+    @classmethod
+    def of(cls, setup: GridSetup, *, spacing_px: float) -> LatticeNodes:
+        lattice = cell_lattice(setup.rotation.mask, spacing_px=spacing_px)
+        ij = np.argwhere(lattice.free)
+        points = setup.to_original(lattice.centres[lattice.free]) if len(ij) else ij
+        reachable = setup.paths.label_of(points) == setup.paths.label_of(setup.start_rc)[0]
+        ij, points = ij[reachable], points[reachable]
+        node_of = np.full(lattice.free.shape, -1)
+        node_of[ij[:, 0], ij[:, 1]] = np.arange(len(ij))
+        return cls(points, ij, node_of, _lattice_links(node_of, ij, points, setup.paths.mask),
+                   setup.useful(points))
+
+
+def _lattice_links(node_of, ij, points, mask) -> np.ndarray:
+    """(N, 8) neighbour node per lattice step, −1 where absent or the straight link is blocked."""
+    h, w = node_of.shape
+    nb = ij[:, None, :] + LATTICE_STEPS[None]
+    inside = (nb[..., 0] >= 0) & (nb[..., 0] < h) & (nb[..., 1] >= 0) & (nb[..., 1] < w)
+    nb = np.clip(nb, 0, [h - 1, w - 1])
+    found = np.where(inside, node_of[nb[..., 0], nb[..., 1]], -1)
+    has = np.argwhere(found >= 0)
+    free = lines_free(mask, points[has[:, 0]], points[found[has[:, 0], has[:, 1]]])
+    found[has[~free, 0], has[~free, 1]] = -1
+    return found

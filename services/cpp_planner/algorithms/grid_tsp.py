@@ -74,10 +74,15 @@ def open_tour(dist: np.ndarray, first: int, *, rounds: int) -> np.ndarray:
     Nearest neighbour, then up to ``rounds`` sweeps of 2-opt and Or-opt (segments of 1–3 nodes,
     either orientation). ``dist`` is a symmetric (n, n) matrix of finite lengths.
     """
+    return improve_open_path(nearest_neighbour(dist, first), dist, rounds=rounds)
+
+
+def improve_open_path(order: np.ndarray, dist: np.ndarray, *, rounds: int) -> np.ndarray:
+    """2-opt and Or-opt sweeps on an open path; the first node stays first."""
     n = len(dist)
     with_end = np.zeros((n + 1, n + 1))  # a free dummy end node turns the open path into a tour
     with_end[:n, :n] = dist
-    tour = np.append(nearest_neighbour(dist, first), n)
+    tour = np.append(np.asarray(order, int), n)
     for _ in range(rounds):
         improved = _two_opt_sweep(tour, with_end)
         improved |= _or_opt_sweep(tour, with_end)
