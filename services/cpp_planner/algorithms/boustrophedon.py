@@ -281,8 +281,7 @@ def cell_sweeps(cells: np.ndarray, *, rotated, scope: SweepScope, spacing_px: fl
             continue
         cell = cells[box] == k + 1
         top, left = box[0].start, box[1].start
-        n_lanes = int(math.ceil((cell.shape[0] - 1) / spacing_px)) + 1
-        lane_rows = np.unique(np.rint(np.linspace(0, cell.shape[0] - 1, n_lanes)).astype(int))
+        lane_rows = cell_lane_rows(cell.sum(axis=1), spacing_px=spacing_px)
         runs_by_row = row_runs(cell[lane_rows])
         lanes = []
         for row, runs in zip(lane_rows, runs_by_row, strict=True):
@@ -294,6 +293,25 @@ def cell_sweeps(cells: np.ndarray, *, rotated, scope: SweepScope, spacing_px: fl
         centre = scope.snap(rotated.to_original(centre_rot))[0]
         sweeps.append(CellSweep(lanes, centre, float(centre_rot[0, 1])))
     return sweeps
+
+
+def cell_lane_rows(widths_px: np.ndarray, *, spacing_px: float) -> np.ndarray:
+    """Lane rows of a cell from its per-row widths: at most ``spacing_px`` apart.
+
+    Lanes run evenly from the first to the last row of the cell's core (rows at least half as wide
+    as its widest), then outwards at ``spacing_px``, plus the cell's extreme rows unless a lane is
+    within a quarter spacing of them. So a small cell merged onto a big one does not shift the big
+    one's lanes off its walls.
+    """
+    core = np.flatnonzero(widths_px >= 0.5 * widths_px.max())
+    top, bottom = float(core[0]), float(core[-1])
+    rows = list(np.linspace(top, bottom, int(math.ceil((bottom - top) / spacing_px)) + 1))
+    rows += list(np.arange(top - spacing_px, 0.0, -spacing_px))
+    rows += list(np.arange(bottom + spacing_px, len(widths_px) - 1.0, spacing_px))
+    for extreme in (0.0, len(widths_px) - 1.0):
+        if min(abs(r - extreme) for r in rows) > spacing_px / 4:
+            rows.append(extreme)
+    return np.unique(np.rint(rows).astype(int))
 
 
 def lane_polyline(ends_rc: np.ndarray, scope: SweepScope, max_step_px: float) -> np.ndarray:
@@ -373,22 +391,16 @@ def drop_repeats(points: np.ndarray) -> np.ndarray:
 
 
 def cover_leftovers(points: np.ndarray, *, scope: SweepScope, min_area_px: float) -> np.ndarray:
-    """Add an out-and-back excursion to every target sliver the swept footprint misses.
+    """Add out-and-back excursions until every missed target sliver of ``min_area_px`` is covered.
 
-    Slivers smaller than ``min_area_px`` are left: between the lane ends on the side without a
-    zig-zag turn, a lane spacing of coverage_radius·√2 always leaves small lens-shaped slivers.
+    Between the lane ends on the side without a zig-zag turn, a lane spacing of
+    coverage_radius·√2 leaves small lens-shaped slivers; notches between lanes leave others.
+    Each excursion a → p → a starts at the path point a nearest the sliver with a free view,
+    so every segment of the path is kept and coverage only grows.
     """
+    points = np.asarray(points, float)
     covered = swept_disc_mask(scope.region.shape, points, radius_px=scope.reach_px, is_swept=True)
-    extra = leftover_points(covered, scope, min_area_px=min_area_px)
-    if len(extra) > 0:
-        points = connect(insert_excursions(points, extra, free=scope.paths.mask), scope.paths)
-    return repair_links(points, scope.paths)
-
-
-def leftover_points(covered: np.ndarray, scope: SweepScope, *, min_area_px: float) -> np.ndarray:
-    """Greedy extra region cells until every target sliver of ``min_area_px`` or more is reached."""
-    covered = covered.copy()
-    extra = []
+    anchors, extra = [], []
     left = scope.target & ~covered
     while left.any():
         n, blobs, stats, centroids = cv2.connectedComponentsWithStats(left.astype(np.uint8))
@@ -398,22 +410,27 @@ def leftover_points(covered: np.ndarray, scope: SweepScope, *, min_area_px: floa
         for blob in big:
             cells = np.argwhere(blobs == blob)
             seed = cells[np.argmin(np.sum((cells - centroids[blob][::-1]) ** 2, axis=1))]
-            centre = scope.nearest_rc[:, seed[0], seed[1]]
-            extra.append(centre)
-            stamp_disc(covered, centre, scope.reach_px)
+            p = scope.nearest_rc[:, seed[0], seed[1]].astype(float)
+            at = excursion_anchor(points, p, free=scope.paths.mask)
+            covered |= swept_disc_mask(covered.shape, np.stack([points[at], p]),
+                                       radius_px=scope.reach_px, is_swept=True)
             covered[seed[0], seed[1]] = True  # always progress, whatever the rounding
+            anchors.append(at)
+            extra.append(p)
         left = scope.target & ~covered
-    return np.array(extra, float).reshape(-1, 2)
+    for k in np.argsort(anchors, kind="stable")[::-1]:
+        at = anchors[k]
+        points = np.insert(points, at + 1, [extra[k], points[at]], axis=0)
+    if extra:
+        points = connect(points, scope.paths)
+    return repair_links(points, scope.paths)
 
 
-def stamp_disc(covered: np.ndarray, centre_rc: np.ndarray, radius_px: float) -> None:
-    """Set the cells whose centre lies within ``radius_px`` of ``centre_rc``."""
-    r = int(math.ceil(radius_px))
-    r0, c0 = max(0, int(centre_rc[0]) - r), max(0, int(centre_rc[1]) - r)
-    r1 = min(covered.shape[0], int(centre_rc[0]) + r + 1)
-    c1 = min(covered.shape[1], int(centre_rc[1]) + r + 1)
-    rows, cols = np.ogrid[r0:r1, c0:c1]
-    covered[r0:r1, c0:c1] |= (rows - centre_rc[0]) ** 2 + (cols - centre_rc[1]) ** 2 <= radius_px**2
+def excursion_anchor(points: np.ndarray, p: np.ndarray, *, free: np.ndarray) -> int:
+    """Index of the path point nearest ``p`` among the eight nearest, preferring a free view."""
+    candidates = np.argsort(np.hypot(*(points - p).T))[:8]
+    clear = lines_free(free, points[candidates], np.tile(p, (len(candidates), 1)))
+    return int(candidates[np.argmax(clear)] if clear.any() else candidates[0])
 
 
 def repair_links(points: np.ndarray, paths: GridPaths, *, rounds: int = 8) -> np.ndarray:
@@ -448,18 +465,3 @@ def link_detour(a: np.ndarray, b: np.ndarray, paths: GridPaths) -> np.ndarray:
         return via[1:-1].astype(float)
     mid = np.rint((a + b) / 2)
     return mid[None] if paths.mask[int(mid[0]), int(mid[1])] else np.zeros((0, 2))
-
-
-def insert_excursions(points: np.ndarray, extra: np.ndarray, *, free: np.ndarray) -> np.ndarray:
-    """Visit each extra point out and back from the nearest path point with a free straight view.
-
-    An excursion a → p → a keeps every segment of the path, so coverage only grows.
-    """
-    seq = np.asarray(points, float)
-    for p in extra:
-        gap = np.hypot(*(seq - p).T)
-        candidates = np.argsort(gap)[:8]
-        clear = lines_free(free, seq[candidates], np.tile(p, (len(candidates), 1)))
-        at = int(candidates[np.argmax(clear)] if clear.any() else candidates[0])
-        seq = np.insert(seq, at + 1, [p, seq[at]], axis=0)
-    return seq
