@@ -230,8 +230,10 @@ def lines_free(
         if len(chunk) == 0:
             continue
         idx = todo[chunk]
-        t = np.linspace(0.0, 1.0, int(steps[chunk].max()))
-        pts = a[idx, None] + t[None, :, None] * (b[idx] - a[idx])[:, None] + 0.5
+        # each segment's own samples k / (n − 1), whatever else shares the chunk
+        t = np.minimum(np.arange(int(steps[chunk].max()))[None, :] / np.maximum(
+            steps[chunk, None] - 1, 1), 1.0)
+        pts = a[idx, None] + t[..., None] * (b[idx] - a[idx])[:, None] + 0.5
         result[idx] = np.all(mask[pts[..., 0].astype(int), pts[..., 1].astype(int)], axis=1)
     return result
 
@@ -548,7 +550,7 @@ class GridSetup:
         ``coverable``. The tolerance keeps the wall band from needing one point per pixel: the
         path between neighbouring points sweeps the last pixels.
         """
-        reachable = self.coverable & self._start_region()
+        reachable = self.coverable & self.start_region()
         chosen = np.asarray(points_rc, float).reshape(-1, 2)
         extra = [np.zeros((0, 2), int)]
         for k in range(rounds):
@@ -567,7 +569,7 @@ class GridSetup:
         seeds[px[:, 0], px[:, 1]] = 0
         return cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
 
-    def _start_region(self) -> np.ndarray:
+    def start_region(self) -> np.ndarray:
         """Cells a footprint can touch from the start's component of ``centre_free``."""
         component = self.paths.labels == self.paths.label_of(self.start_rc)[0]
         dist = cv2.distanceTransform(
