@@ -1,0 +1,106 @@
+"""Contour-line planner: iso-distance tracks, their order, whole plans on rooms and HouseExpo."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from services.cpp_planner.algorithms import contour_lines as cl
+from services.cpp_planner.geometry import start_pixel
+from services.cpp_planner.maps import load_map
+from services.cpp_planner.metrics import plan_metrics
+from services.cpp_planner.problem import CoverageProblem, InvalidRequest, NoCoverableArea
+
+RES_M = 0.05
+HOUSEEXPO = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "houseexpo"
+HOUSEEXPO_ID = "1f99717550c31ae321ca2313edceedcc"  # 6.3 m × 4.7 m, 2 rooms
+
+
+def room(kind: str) -> np.ndarray:
+    """6 m × 6 m free square at 0.05 m/px with a 1-px wall border; 'L' and 'pillar' variants."""
+    n = int(6 / RES_M) + 2
+    free = np.zeros((n, n), bool)
+    free[1:-1, 1:-1] = True
+    if kind == "L":
+        free[1 : n // 2, n // 2 : -1] = False
+    elif kind == "pillar":
+        c = n // 2
+        free[c - 8 : c + 8, c - 8 : c + 8] = False
+    return free
+
+
+def problem(free, *, target=None, start_rc=(100.0, 20.0), **params) -> CoverageProblem:
+    """The Panther: robot radius 0.58 m, coverage radius 0.40 m."""
+    return CoverageProblem(free=free, target=free if target is None else target,
+                           resolution_m=RES_M, robot_radius_m=0.58, coverage_radius_m=0.40,
+                           start_rc=start_rc, params=params)
+
+
+def assert_valid_plan(prob: CoverageProblem, poses: np.ndarray, *, min_coverage_pct: float):
+    metrics = plan_metrics(prob, poses, time_s=0.0)
+    assert poses.ndim == 2 and poses.shape[1] == 3
+    assert metrics.n_poses_outside == 0
+    assert metrics.n_links_blocked == 0
+    assert np.allclose(poses[0, :2], start_pixel(prob))
+    assert metrics.coverage_path_reachable_pct >= min_coverage_pct
+    return metrics
+
+
+@pytest.mark.parametrize("kind", ["plain", "L", "pillar"])
+def test_rooms_are_covered_along_valid_links(kind):
+    prob = problem(room(kind))
+    assert_valid_plan(prob, cl.plan(prob), min_coverage_pct=99.0)
+
+
+def test_houseexpo_plan_is_covered_from_the_given_start():
+    path = HOUSEEXPO / "json_original" / f"{HOUSEEXPO_ID}.json"
+    if not path.is_file():
+        pytest.skip(f"{path} is not available")
+    free = load_map(path, resolution_m=RES_M).free
+    for start in np.argwhere(problem(free).centre_free)[[0, -1]]:
+        prob = problem(free, start_rc=(float(start[0]), float(start[1])))
+        assert_valid_plan(prob, cl.plan(prob), min_coverage_pct=99.0)
+
+
+def test_first_track_follows_the_walls_and_tracks_are_one_spacing_apart():
+    prob = problem(room("plain"))
+    spacing_px = prob.grid_spacing_px
+    tracks = cl.contour_tracks(prob.centre_free, spacing_px=spacing_px, reach_px=8.0,
+                               tolerance_px=1.0, max_step_px=20.0)
+    rows, cols = np.nonzero(prob.centre_free)
+    outer = max(tracks, key=len)
+    assert outer[:, 0].min() == rows.min() and outer[:, 1].max() == cols.max()
+    sizes = sorted(np.ptp(t[:, 0]) for t in tracks)[::-1]
+    assert np.allclose(np.diff(sizes[:3]), -2 * spacing_px, atol=2.5)  # nested squares
+    assert all(np.hypot(*np.diff(t, axis=0).T).max() <= 20.0 + 1e-9 for t in tracks)
+
+
+def test_plan_starts_at_the_track_nearest_the_robot():
+    free = room("plain")
+    for start in [(20.0, 20.0), (100.0, 100.0), (60.0, 60.0)]:
+        prob = problem(free, start_rc=start)
+        poses = cl.plan(prob)
+        assert np.allclose(poses[0, :2], start_pixel(prob))
+        assert np.hypot(*(poses[1, :2] - poses[0, :2])) < prob.grid_spacing_px
+
+
+def test_replanning_a_small_patch_gives_a_short_plan_that_covers_it():
+    free = room("plain")
+    patch = np.zeros_like(free)
+    patch[85:105, 85:105] = True
+    prob = problem(free, target=patch, start_rc=(20.0, 20.0))
+    metrics = assert_valid_plan(prob, cl.plan(prob), min_coverage_pct=99.0)
+    whole = problem(free, start_rc=(20.0, 20.0))
+    assert metrics.path_length_m < 0.3 * plan_metrics(whole, cl.plan(whole), time_s=0).path_length_m
+
+
+def test_failures_raise_the_contract_errors():
+    free = room("plain")
+    with pytest.raises(NoCoverableArea):
+        cl.plan(problem(free, target=np.zeros_like(free)))
+    with pytest.raises(InvalidRequest):
+        cl.plan(problem(free, max_pose_spacing_m=0.0))
+    with pytest.raises(InvalidRequest):
+        cl.plan(problem(free, cell_visiting_order=1))
