@@ -112,9 +112,11 @@ def process(
         ranges[np.flatnonzero(hit)[~inlier]] = np.inf
     kept_xy = scan.winners_xy_m[np.isfinite(ranges)]
     cloud = voxel_downsample(kept_xy, leaf_m=cfg.voxel_leaf_m) if cfg.use_voxel_filter else kept_xy
+    finite, after_box, after_z, after_range = crop_counts
     counts = StageCounts(
-        points_sensor.shape[0], *crop_counts,
-        int(hit.sum()), int(np.isfinite(ranges).sum()), int(cloud.shape[0]),
+        input=points_sensor.shape[0], finite=finite, after_box=after_box, after_z=after_z,
+        after_range=after_range, scan_bins=int(hit.sum()),
+        after_outliers=int(np.isfinite(ranges).sum()), cloud=int(cloud.shape[0]),
     )  # fmt: skip
     return PerceptionResult(
         ranges, scan.angle_min_rad, scan.angle_increment_rad, cfg.max_range_m, cloud, counts

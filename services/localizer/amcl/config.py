@@ -1,0 +1,60 @@
+"""Parameters of the AMCL-class particle filter, defaults in this one place.
+
+Defaults are Nav2 ``nav2_amcl`` code defaults unless marked otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+
+@dataclass(frozen=True)
+class AmclConfig:
+    # particle count: KLD sampling (Fox 2003) between the bounds
+    min_particles: int = 500
+    max_particles: int = 2000
+    kld_err: float = 0.05  # Nav2 pf_err
+    kld_z: float = 0.99  # Nav2 pf_z, used as the normal quantile value itself, exactly as AMCL does
+    kld_bin_xy_m: float = 0.5
+    kld_bin_yaw_rad: float = math.radians(10.0)
+    # when to run the filter
+    update_min_d_m: float = 0.25
+    update_min_a_rad: float = 0.2
+    resample_interval: int = 1
+    # odometry motion model (Thrun et al., Probabilistic Robotics, Table 5.6)
+    alpha1: float = 0.2  # rotation noise from rotation
+    alpha2: float = 0.2  # rotation noise from translation
+    alpha3: float = 0.2  # translation noise from translation
+    alpha4: float = 0.2  # translation noise from rotation
+    # likelihood-field sensor model (Probabilistic Robotics, Table 6.3)
+    z_hit: float = 0.5
+    z_rand: float = 0.5
+    sigma_hit_m: float = 0.2
+    laser_likelihood_max_dist_m: float = 2.0
+    laser_max_range_m: float = 5.0  # ours: the perception's radial crop (Nav2: the laser's own)
+    max_beams: int = 60
+    beam_combination: Literal["product", "cube_sum"] = "product"  # cube_sum = AMCL's Σ pz³
+    min_scan_points: int = 5  # fewer: motion-only update
+    # recovery by random-particle injection (Thrun Table 8.3). ON here with the ROS1-suggested
+    # values; Nav2's defaults are 0.0 / 0.0, i.e. recovery off.
+    use_recovery: bool = True
+    recovery_alpha_slow: float = 0.001
+    recovery_alpha_fast: float = 0.1
+    # output: weighted mean of the particles within this radius of the heaviest one
+    estimate_cluster_radius_m: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.min_particles <= self.max_particles:
+            raise ValueError("AmclConfig: need 0 < min_particles <= max_particles")
+        if self.beam_combination not in ("product", "cube_sum"):
+            raise ValueError(f"AmclConfig: unknown beam_combination {self.beam_combination!r}")
+        positive = (self.sigma_hit_m, self.laser_likelihood_max_dist_m, self.laser_max_range_m,
+                    self.kld_err, self.kld_bin_xy_m, self.kld_bin_yaw_rad)  # fmt: skip
+        if min(positive) <= 0 or self.max_beams < 2 or self.resample_interval < 1:
+            raise ValueError("AmclConfig: sigma, distances, KLD bins, max_beams must be > 0")
+        if min(self.alpha1, self.alpha2, self.alpha3, self.alpha4, self.z_hit, self.z_rand) < 0:
+            raise ValueError("AmclConfig: alphas and z weights must be >= 0")
+        if not 0 <= self.recovery_alpha_slow < self.recovery_alpha_fast <= 1:
+            raise ValueError("AmclConfig: need 0 <= recovery_alpha_slow < recovery_alpha_fast <= 1")

@@ -1,0 +1,250 @@
+"""AMCL-class Monte Carlo localisation on a known occupancy map.
+
+Augmented MCL with KLD-adaptive sample size: Thrun, Burgard, Fox, Probabilistic Robotics,
+Table 8.3 (random-particle injection driven by the short/long-term average likelihood ratio) and
+Fox 2003 (KLD-sampling), as in ROS/Nav2 ``amcl``. Per filter update:
+  1. move every particle by the odometry step (``motion_model``) — only after the robot moved
+     ``update_min_d_m`` or turned ``update_min_a_rad`` since the last update;
+  2. weight by the likelihood field of at most ``max_beams`` scan points (``likelihood_field``);
+  3. report the weighted estimate (``estimate``) and the map → odom correction;
+  4. every ``resample_interval`` updates: low-variance resampling, random free-space particles
+     with probability max(0, 1 − w_fast / w_slow), then KLD trimming to the needed count.
+
+The average likelihood that drives recovery is the weighted mean over particles of the per-beam
+geometric-mean likelihood exp(log L / K), so it does not depend on the beam or particle count
+(AMCL divides the total weight by the particle count instead). No wall clock: time is the
+``stamp`` given with each input. Inputs that fail validation raise an ``AmclInputError`` before
+anything changes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from common.grid import OccupancyMap
+from services.localizer.amcl.config import AmclConfig
+from services.localizer.amcl.errors import (
+    InitialPoseError,
+    NotInitialisedError,
+    OdometryInputError,
+    ScanInputError,
+    StampError,
+)
+from services.localizer.amcl.estimate import Estimate, weighted_estimate
+from services.localizer.amcl.free_space import FreeSpaceSampler
+from services.localizer.amcl.kld import kld_sample_count
+from services.localizer.amcl.likelihood_field import LikelihoodField
+from services.localizer.amcl.motion_model import OdometryNoise, sample_odometry_motion
+from services.localizer.amcl.pose2d import compose, invert, relative
+from services.localizer.amcl.resampling import low_variance_indices
+
+
+class ParticleFilter:
+    """``update(odom, scan points, stamp=...)`` → ``Estimate`` when an update was due, else None."""
+
+    def __init__(self, occ_map: OccupancyMap, cfg: AmclConfig, rng: np.random.Generator) -> None:
+        self._cfg, self._rng, self._spec = cfg, rng, occ_map.spec
+        self._field = LikelihoodField.from_map(
+            occ_map, z_hit=cfg.z_hit, z_rand=cfg.z_rand, sigma_hit_m=cfg.sigma_hit_m,
+            max_dist_m=cfg.laser_likelihood_max_dist_m, range_max_m=cfg.laser_max_range_m,
+        )  # fmt: skip
+        self._free = FreeSpaceSampler(occ_map)
+        self._noise = OdometryNoise(cfg.alpha1, cfg.alpha2, cfg.alpha3, cfg.alpha4)
+        self._particles: np.ndarray | None = None  # (P, 3) map frame
+        self._weights = np.zeros(0)
+        self._odom_at_update: np.ndarray | None = None  # None: the next scan forces an update
+        self._last_stamp = -math.inf
+        self._w_slow = self._w_fast = 0.0
+        self._updates_since_resample = 0
+        self._estimate: Estimate | None = None
+        self._map_from_odom: np.ndarray | None = None
+
+    # --- state --------------------------------------------------------------------------------
+
+    @property
+    def particles(self) -> np.ndarray:
+        return np.empty((0, 3)) if self._particles is None else self._particles.copy()
+
+    @property
+    def weights(self) -> np.ndarray:
+        return self._weights.copy()
+
+    @property
+    def estimate(self) -> Estimate | None:
+        """Latest estimate, from the last filter update (it does not follow odometry)."""
+        return self._estimate
+
+    @property
+    def map_from_odom(self) -> np.ndarray | None:
+        """(x, y, yaw) correction: robot_in_map = compose(map_from_odom, robot_in_odom)."""
+        return None if self._map_from_odom is None else self._map_from_odom.copy()
+
+    def pose_in_map(self, odom_pose: np.ndarray) -> np.ndarray | None:
+        """The current pose at any odometry sample, between filter updates too."""
+        if self._map_from_odom is None:
+            return None
+        return compose(self._map_from_odom, _as_pose(odom_pose))
+
+    # --- (re)initialisation -------------------------------------------------------------------
+
+    def initialise(self, pose: np.ndarray, cov: np.ndarray) -> None:
+        """Particles ~ N(pose, cov) in the map frame; the next scan forces an update."""
+        mean, cov = _check_initial_pose(pose, cov, spec=self._spec)
+        draws = self._rng.multivariate_normal(mean, cov, self._cfg.max_particles, method="eigh")
+        self._reset(draws)
+
+    def global_localise(self) -> None:
+        """Particles spread uniformly over the map's free space; the next scan forces an update."""
+        self._reset(self._free.sample(self._cfg.max_particles, rng=self._rng))
+
+    def _reset(self, particles: np.ndarray) -> None:
+        self._particles = particles
+        self._weights = np.full(particles.shape[0], 1.0 / particles.shape[0])
+        self._odom_at_update = None
+        self._w_slow = self._w_fast = 0.0
+        self._updates_since_resample = 0
+
+    # --- the filter ---------------------------------------------------------------------------
+
+    def update(
+        self, odom_pose: np.ndarray, scan_points_base: np.ndarray, *, stamp: float
+    ) -> Estimate | None:
+        """One odometry + scan pair (scan points (K, 2) in the base frame, metres)."""
+        odom = _as_pose(odom_pose)
+        points = _check_points(scan_points_base)
+        if not math.isfinite(stamp) or stamp < self._last_stamp:
+            raise StampError(f"stamp {stamp} is not finite or precedes {self._last_stamp}")
+        if self._particles is None:
+            raise NotInitialisedError("call initialise() or global_localise() first")
+        self._last_stamp = stamp
+        if self._odom_at_update is not None:
+            if not self._moved_enough(self._odom_at_update, odom):
+                return None
+            self._particles = sample_odometry_motion(
+                self._particles, odom_from=self._odom_at_update, odom_to=odom,
+                noise=self._noise, rng=self._rng,
+            )  # fmt: skip
+        self._odom_at_update = odom
+        return self._correct(odom, _select_beams(points, max_beams=self._cfg.max_beams), stamp)
+
+    def _moved_enough(self, odom_at_update: np.ndarray, odom: np.ndarray) -> bool:
+        step = relative(odom_at_update, odom)
+        return bool(
+            math.hypot(step[0], step[1]) >= self._cfg.update_min_d_m
+            or abs(step[2]) >= self._cfg.update_min_a_rad
+        )
+
+    def _correct(self, odom: np.ndarray, beams: np.ndarray, stamp: float) -> Estimate:
+        """Sensor update, estimate, map → odom correction, and resampling when due."""
+        assert self._particles is not None
+        measured = beams.shape[0] >= self._cfg.min_scan_points
+        if measured:
+            self._weigh(beams)
+        estimate = weighted_estimate(
+            self._particles, self._weights,
+            cluster_radius_m=self._cfg.estimate_cluster_radius_m, stamp=stamp,
+        )  # fmt: skip
+        self._estimate = estimate
+        self._map_from_odom = compose(estimate.pose, invert(odom))
+        self._updates_since_resample += 1
+        if measured and self._updates_since_resample >= self._cfg.resample_interval:
+            self._resample()
+            self._updates_since_resample = 0
+        return estimate
+
+    def _weigh(self, beams: np.ndarray) -> None:
+        assert self._particles is not None
+        log_l = self._field.log_weights(
+            self._particles, beams, combination=self._cfg.beam_combination
+        )
+        if self._cfg.beam_combination == "product":
+            per_beam = np.exp(log_l / beams.shape[0])  # geometric mean over beams
+        else:
+            per_beam = np.exp(log_l)  # AMCL's 1 + Σ p³
+        w_avg = float(self._weights @ per_beam)
+        self._w_slow = _smoothed(self._w_slow, w_avg, alpha=self._cfg.recovery_alpha_slow)
+        self._w_fast = _smoothed(self._w_fast, w_avg, alpha=self._cfg.recovery_alpha_fast)
+        log_w = np.log(np.maximum(self._weights, 1e-300)) + log_l
+        w = np.exp(log_w - log_w.max())
+        self._weights = w / w.sum()
+
+    def _resample(self) -> None:
+        cfg, rng = self._cfg, self._rng
+        assert self._particles is not None
+        picks = low_variance_indices(self._weights, cfg.max_particles, rng=rng)
+        candidates = self._particles[rng.permutation(picks)]
+        p_random = max(0.0, 1.0 - self._w_fast / self._w_slow) if cfg.use_recovery else 0.0
+        if p_random > 0.0:
+            inject = rng.random(cfg.max_particles) < p_random
+            candidates[inject] = self._free.sample(int(inject.sum()), rng=rng)
+        n = kld_sample_count(
+            candidates, bin_xy_m=cfg.kld_bin_xy_m, bin_yaw_rad=cfg.kld_bin_yaw_rad,
+            err=cfg.kld_err, z=cfg.kld_z, n_min=cfg.min_particles,
+        )  # fmt: skip
+        self._particles = candidates[:n]
+        self._weights = np.full(n, 1.0 / n)
+
+
+def _smoothed(average: float, sample: float, *, alpha: float) -> float:
+    """Exponential moving average; an unset (zero) average starts at the sample."""
+    return sample if average == 0.0 else average + alpha * (sample - average)
+
+
+def points_from_ranges(
+    ranges_m: np.ndarray, angles_rad: np.ndarray, *, range_max_m: float
+) -> np.ndarray:
+    """(K, 2) base-frame points of a scan's returns. +inf ranges mean "no return" (REP-117)
+    and are skipped, as are ranges ≥ range_max_m; NaN, −inf or a length mismatch raise."""
+    ranges = np.asarray(ranges_m, dtype=np.float64)
+    angles = np.asarray(angles_rad, dtype=np.float64)
+    if ranges.ndim != 1 or ranges.shape != angles.shape:
+        raise ScanInputError(f"{ranges.shape} ranges do not match {angles.shape} angles")
+    if np.isnan(ranges).any() or np.isneginf(ranges).any() or not np.isfinite(angles).all():
+        raise ScanInputError("scan ranges contain NaN or -inf, or angles are not finite")
+    hit = ranges < range_max_m
+    return np.stack([ranges[hit] * np.cos(angles[hit]), ranges[hit] * np.sin(angles[hit])], axis=1)
+
+
+def _select_beams(points: np.ndarray, *, max_beams: int) -> np.ndarray:
+    """At most ``max_beams`` points evenly spread in azimuth order (AMCL's beam step)."""
+    if points.shape[0] <= max_beams:
+        return points
+    order = np.argsort(np.arctan2(points[:, 1], points[:, 0]), kind="stable")
+    step = (points.shape[0] - 1) / (max_beams - 1)
+    return points[order[(np.arange(max_beams) * step).astype(np.intp)]]
+
+
+def _as_pose(pose: object) -> np.ndarray:
+    try:
+        arr = np.asarray(pose, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise OdometryInputError(f"pose is not numeric: {exc}") from exc
+    if arr.shape != (3,) or not np.isfinite(arr).all():
+        raise OdometryInputError(f"pose must be 3 finite numbers (x, y, yaw), got {arr!r}")
+    return arr
+
+
+def _check_points(points: object) -> np.ndarray:
+    arr = np.asarray(points)
+    if arr.ndim != 2 or arr.shape[1] != 2 or not np.issubdtype(arr.dtype, np.floating):
+        raise ScanInputError(f"scan points must be float (K, 2), got {arr.dtype} {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ScanInputError("scan points contain NaN or inf")
+    return arr.astype(np.float64, copy=False)
+
+
+def _check_initial_pose(pose: object, cov: object, *, spec) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        mean = _as_pose(pose)
+    except OdometryInputError as exc:
+        raise InitialPoseError(str(exc)) from exc
+    if not spec.contains(mean[0], mean[1]):
+        raise InitialPoseError(f"initial pose ({mean[0]:.2f}, {mean[1]:.2f}) is outside the map")
+    c = np.asarray(cov, dtype=np.float64)
+    if c.shape != (3, 3) or not np.isfinite(c).all() or not np.allclose(c, c.T):
+        raise InitialPoseError("initial covariance must be a finite symmetric 3x3 matrix")
+    if np.linalg.eigvalsh(c).min() < -1e-12:
+        raise InitialPoseError("initial covariance is not positive semi-definite")
+    return mean, c

@@ -1,0 +1,110 @@
+"""Benchmark of the AMCL-class particle filter: update time, accuracy, kidnapped-robot recovery.
+
+Run: ``python -m services.localizer.bench [--repeats N] [--seed S]``.
+1. Median ms per filter update (motion + sensor model + resampling) at 500 particles × 60 beams
+   and 2000 × 120 (targets ≤ 5 ms and ≤ 20 ms); KLD trimming is disabled for the timing so the
+   particle count stays fixed.
+2. Accuracy on a synthetic 6 m × 6 m room: boustrophedon drive at 0.5 m/s with on-the-spot
+   turns, odometry that over-reports every turn by 3–6 % (3–5° per 90° turn) and 1 % in
+   distance, 720-beam scans with 1 cm noise, initial guess off by (0.3 m, −0.2 m, 6°).
+   Errors are of the pose published at every scan (10 Hz), after the first 5 s.
+3. Kidnapped robot, recovery on: at t = 20, 30, 40, 50 s the robot is teleported ~3 m back to
+   an earlier stretch of its path; the wheels do not notice. Recovery time = sim seconds until
+   the error falls below 0.2 m and stays there for 2 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from services.localizer import synthetic as syn
+from services.localizer.amcl import AmclConfig, ParticleFilter
+
+DT_S = 0.1
+LANES_Y_M = (1.0, 1.8, 2.6, 3.4, 4.2)
+KIDNAP_TIMES_S = (20.0, 30.0, 40.0, 50.0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=50)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    occ = syn.room_map()
+    for n_particles, n_beams in ((500, 60), (2000, 120)):
+        ms = time_update_ms(occ, n_particles=n_particles, n_beams=n_beams, repeats=args.repeats)
+        print(f"update time  {n_particles:>4} particles x {n_beams:>3} beams: median {ms:.2f} ms")
+    truth = syn.lawnmower_truth(LANES_Y_M, x_range_m=(1.0, 4.6), speed_mps=0.5,
+                                turn_rate_radps=0.8, dt_s=DT_S)  # fmt: skip
+    report_accuracy(occ, truth, seed=args.seed)
+    report_kidnapping(occ, truth, seed=args.seed)
+
+
+def time_update_ms(occ, *, n_particles: int, n_beams: int, repeats: int) -> float:
+    cfg = AmclConfig(min_particles=n_particles, max_particles=n_particles, max_beams=n_beams,
+                     update_min_d_m=0.0, update_min_a_rad=0.0)  # fmt: skip
+    rng = np.random.default_rng(0)
+    pf = ParticleFilter(occ, cfg, rng)
+    pose = np.array([2.0, 1.5, 0.3])
+    pf.initialise(pose, np.diag([0.05, 0.05, 0.01]))
+    points = syn.scan_points(occ, pose, n_beams=720, max_range_m=5.0, range_noise_m=0.01, rng=rng)
+    samples = []
+    for i in range(repeats + 1):
+        odom = np.array([0.01 * i, 0.0, 0.0])
+        start = time.perf_counter()
+        pf.update(odom, points, stamp=i * DT_S)
+        samples.append(time.perf_counter() - start)
+    return 1e3 * float(np.median(samples[1:]))
+
+
+def report_accuracy(occ, truth: np.ndarray, *, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    odom = syn.simulate_odometry(truth, noise=syn.OdometryNoiseModel(), rng=rng)
+    pf = ParticleFilter(occ, AmclConfig(), np.random.default_rng(seed + 1))
+    pf.initialise(truth[0] + [0.3, -0.2, 0.1], np.diag([0.5**2, 0.5**2, (np.pi / 12) ** 2]))
+    res = syn.run_filter(pf, occ, truth, odom, dt_s=DT_S, n_beams=720, rng=rng)
+    s = res.stamps_s >= 5.0
+    err, yaw = res.position_error_m[s], np.degrees(res.yaw_error_rad[s])
+    print(f"accuracy ({truth.shape[0] * DT_S:.0f} s sim, {res.n_updates} filter updates): "
+          f"position mean {err.mean():.3f} m  p95 {np.percentile(err, 95):.3f} m  "
+          f"max {err.max():.3f} m  yaw mean {yaw.mean():.2f} deg")  # fmt: skip
+    print(f"odometry only: position drift mean {res.odom_position_error_m[s].mean():.3f} m  "
+          f"final {res.odom_position_error_m[-1]:.3f} m  yaw mean "
+          f"{np.degrees(res.odom_yaw_error_rad[s]).mean():.2f} deg")  # fmt: skip
+
+
+def report_kidnapping(occ, truth: np.ndarray, *, seed: int) -> None:
+    """Teleports at several times, each to the earlier trajectory pose closest to 3 m away."""
+    for kidnap_s in KIDNAP_TIMES_S:
+        kidnap_i = int(kidnap_s / DT_S)
+        dist = np.hypot(*(truth[: kidnap_i - 50, :2] - truth[kidnap_i, :2]).T)
+        land_j = int(np.argmin(np.abs(dist - 3.0)))
+        kidnapped = np.vstack([truth[:kidnap_i], truth[land_j:]])
+        rng = np.random.default_rng(seed)
+        odom = syn.simulate_odometry(
+            kidnapped, noise=syn.OdometryNoiseModel(), rng=rng, jumps=frozenset({kidnap_i})
+        )
+        pf = ParticleFilter(occ, AmclConfig(), np.random.default_rng(seed))
+        pf.initialise(kidnapped[0], np.diag([0.1**2, 0.1**2, 0.05**2]))
+        res = syn.run_filter(pf, occ, kidnapped, odom, dt_s=DT_S, n_beams=720, rng=rng)
+        errors = res.position_error_m[kidnap_i:]
+        recovered = _time_to_hold(errors, below_m=0.2, hold_steps=20)
+        when = "never" if recovered is None else f"{recovered * DT_S:.1f} s"
+        print(f"kidnapped {dist[land_j]:.2f} m at t = {kidnap_s:.0f} s: below 0.2 m (held 2 s) "
+              f"after {when} of {errors.size * DT_S:.0f} s; final {errors[-1]:.2f} m")  # fmt: skip
+
+
+def _time_to_hold(errors_m: np.ndarray, *, below_m: float, hold_steps: int) -> int | None:
+    """First index from which ``hold_steps`` consecutive errors stay below ``below_m``."""
+    ok = errors_m < below_m
+    for i in range(ok.size - hold_steps + 1):
+        if ok[i : i + hold_steps].all():
+            return i
+    return None
+
+
+if __name__ == "__main__":
+    main()
