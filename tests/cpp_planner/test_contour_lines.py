@@ -67,8 +67,9 @@ def test_houseexpo_plan_is_covered_from_the_given_start():
 def test_first_track_follows_the_walls_and_tracks_are_one_spacing_apart():
     prob = problem(room("plain"))
     spacing_px = prob.grid_spacing_px
-    tracks = cl.contour_tracks(prob.centre_free, spacing_px=spacing_px, reach_px=8.0,
-                               tolerance_px=1.0, max_step_px=20.0)
+    scope = cl.SweepScope.of(prob)
+    tracks = cl.contour_tracks(scope, spacing_px=spacing_px, reach_px=8.0, tolerance_px=1.0,
+                               max_step_px=20.0)
     rows, cols = np.nonzero(prob.centre_free)
     outer = max(tracks, key=len)
     assert outer[:, 0].min() == rows.min() and outer[:, 1].max() == cols.max()

@@ -58,7 +58,7 @@ def plan(problem: CoverageProblem) -> np.ndarray:
     params = params_from(ContourLinesParams, problem.params)
     scope = SweepScope.of(problem)
     tracks = contour_tracks(
-        scope.region,
+        scope,
         spacing_px=problem.grid_spacing_px,
         reach_px=scope.reach_px,
         tolerance_px=params.simplify_tolerance_px,
@@ -69,13 +69,21 @@ def plan(problem: CoverageProblem) -> np.ndarray:
     return poses_from_points(cover_leftovers(points, scope=scope, min_area_px=min_leftover_px))
 
 
-def contour_tracks(region: np.ndarray, *, spacing_px: float, reach_px: float,
+def contour_tracks(scope: SweepScope, *, spacing_px: float, reach_px: float,
                    tolerance_px: float, max_step_px: float) -> list[np.ndarray]:
-    """Closed tracks, each an (M, 2) rc polyline of region cells (first vertex not repeated)."""
-    depth = cv2.distanceTransform(region.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    """Closed tracks, each an (M, 2) rc polyline of region cells (first vertex not repeated).
+
+    Points added on a simplified edge may round onto a wall pixel; they are snapped back onto
+    the region.
+    """
+    depth = cv2.distanceTransform(scope.region.astype(np.uint8), cv2.DIST_L2,
+                                  cv2.DIST_MASK_PRECISE)
     tracks = []
     for level in track_levels(depth, spacing_px=spacing_px, reach_px=reach_px):
-        tracks += level_contours(level, tolerance_px=tolerance_px, max_step_px=max_step_px)
+        for track in level_contours(level, tolerance_px=tolerance_px, max_step_px=max_step_px):
+            snapped = scope.snap(track).astype(float)
+            keep = np.any(snapped != np.roll(snapped, 1, axis=0), axis=1)
+            tracks.append(snapped[keep] if keep.any() else snapped[:1])
     return tracks
 
 
