@@ -11,8 +11,9 @@ All geometry is in pixels of the problem grid, (row, col) image convention.
    piece of ``centre_free`` that holds the start (shared with the boustrophedon planner).
 2. Distance transform of the region; track k is the boundary of {depth > k·spacing}, spacing =
    track width = grid spacing (coverage_radius·√2, ipa). Track 0 runs along the walls at the
-   robot radius, so it sweeps the wall band. Where the innermost track of a piece leaves a
-   core deeper than the coverage radius, one more track follows that core at 0.9·radius.
+   robot radius, so it sweeps the wall band; it keeps its pixel runs (no simplification).
+   Where the innermost track of a piece leaves a core deeper than the coverage radius, one
+   more track follows that core at 0.9·radius.
 3. Tracks are closed polylines (``cv2.findContours``), simplified (``cv2.approxPolyDP``) and
    split so that poses are at most ``max_pose_spacing_m`` apart.
 4. Order: nearest neighbour from the start, each track entered at its vertex nearest the robot
@@ -31,7 +32,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from services.cpp_planner.algorithms.boustrophedon import SweepScope, cover_leftovers, open_tour
 from services.cpp_planner.geometry import connect, params_from, poses_from_points
@@ -79,39 +79,45 @@ def contour_tracks(scope: SweepScope, *, spacing_px: float, reach_px: float,
     depth = cv2.distanceTransform(scope.region.astype(np.uint8), cv2.DIST_L2,
                                   cv2.DIST_MASK_PRECISE)
     tracks = []
-    for level in track_levels(depth, spacing_px=spacing_px, reach_px=reach_px):
-        for track in level_contours(level, tolerance_px=tolerance_px, max_step_px=max_step_px):
+    levels = track_levels(depth, spacing_px=spacing_px, reach_px=reach_px, margin_px=0.0)
+    for k, level in enumerate(levels):
+        # the wall track has no margin: simplifying it would cut corners out of the region
+        tolerance_k_px = tolerance_px if k > 0 else 0.0
+        for track in level_contours(level, tolerance_px=tolerance_k_px, max_step_px=max_step_px):
             snapped = scope.snap(track).astype(float)
             keep = np.any(snapped != np.roll(snapped, 1, axis=0), axis=1)
             tracks.append(snapped[keep] if keep.any() else snapped[:1])
     return tracks
 
 
-def track_levels(depth: np.ndarray, *, spacing_px: float, reach_px: float) -> list[np.ndarray]:
-    """bool masks whose boundaries are the tracks: {depth > k·spacing}, plus deep cores.
+def track_levels(depth: np.ndarray, *, spacing_px: float, reach_px: float,
+                 margin_px: float) -> list[np.ndarray]:
+    """bool masks whose boundaries are the tracks: {depth > margin + k·spacing}, plus deep cores.
 
-    A piece of {depth > k·spacing} with no next level inside it but cells deeper than
-    k·spacing + reach gets a core level {depth > max − 0.9·reach} of its own.
+    A piece of a level with no next level inside it but cells deeper than the level + reach gets
+    a core level {depth > max − 0.9·reach} of its own.
     """
     levels = []
     k = 0
     while True:
-        level = depth > k * spacing_px
+        at_px = margin_px + k * spacing_px
+        level = depth > at_px
         if not level.any():
             return levels
         levels.append(level)
         n, pieces = cv2.connectedComponents(level.astype(np.uint8), connectivity=8)
-        deepest = np.asarray(ndimage.maximum(depth, pieces, np.arange(1, n)), float)
-        for piece, top in enumerate(deepest, start=1):
-            if k * spacing_px + reach_px < top <= (k + 1) * spacing_px:
-                levels.append((pieces == piece) & (depth > top - 0.9 * reach_px))
+        deepest = np.zeros(n)
+        np.maximum.at(deepest, pieces[level], depth[level])
+        for piece in range(1, n):
+            if at_px + reach_px < deepest[piece] <= at_px + spacing_px:
+                levels.append((pieces == piece) & (depth > deepest[piece] - 0.9 * reach_px))
         k += 1
 
 
 def level_contours(level: np.ndarray, *, tolerance_px: float, max_step_px: float):
     """The boundaries of a level mask as closed (M, 2) rc polylines on its cells."""
     contours, _ = cv2.findContours(level.astype(np.uint8), cv2.RETR_LIST,
-                                   cv2.CHAIN_APPROX_NONE)
+                                   cv2.CHAIN_APPROX_SIMPLE)
     tracks = []
     for contour in contours:
         simple = cv2.approxPolyDP(contour, tolerance_px, closed=True) if tolerance_px else contour
