@@ -72,6 +72,7 @@ class DwaConfig:
     reverse_yaw_tolerance_rad: float = 0.35
     reverse_heading_gain: float = 1.5  # ω per rad of error while reversing
     path_step_m: float = 0.05  # sampling of straight reverse paths for the collision check
+    back_off_steps_m: tuple[float, ...] = (0.1, 0.2, 0.3, 0.45, 0.6)  # to find room to turn
 
 
 @dataclass(frozen=True)
@@ -214,9 +215,38 @@ def _rotate_toward_goal(
     if not rotation_is_free(
         points, 0.0, bearing_rad, footprint=cfg.footprint, margin_m=cfg.collision_margin_m
     ):
-        return None
+        return _back_off_to_turn(state, frame, points, cfg)
     w = rotation_rate_radps(bearing_rad, kin=kin, max_w_radps=kin.max_w_radps)
     return limited_command(state, 0.0, w, reason=Reason.ROTATE_TO_HEADING, kin=kin)
+
+
+def _back_off_to_turn(
+    state: RobotState, frame: _Frame, points: np.ndarray, cfg: DwaConfig
+) -> Command | None:
+    """A needed turn is blocked (a wall ahead at a lane end): drive straight to where it is free.
+
+    Candidates are straight moves along the robot's axis, shortest first, backward before forward;
+    the first whose path is free and from whose end the turn toward the goal is free is taken.
+    """
+    kin = cfg.kinematics
+    signs = (-1.0, 1.0) if cfg.allow_reversing else (1.0,)
+    for distance_m in cfg.back_off_steps_m:
+        for sign in signs:
+            shift_m = sign * distance_m
+            shifted = points - np.array([shift_m, 0.0], dtype=np.float32)
+            bearing_rad = math.atan2(frame.goal_y_m, frame.goal_x_m - shift_m)
+            if not rotation_is_free(
+                shifted, 0.0, bearing_rad, footprint=cfg.footprint, margin_m=cfg.collision_margin_m
+            ):
+                continue
+            if not _straight_path_is_free(shift_m, 0.0, points, cfg):
+                continue
+            top_mps = kin.max_reverse_v_mps if sign < 0 else kin.max_v_mps
+            speed = min(top_mps, math.sqrt(2.0 * cfg.approach_decel_mps2 * distance_m))
+            return limited_command(
+                state, sign * speed, 0.0, reason=Reason.BACK_OFF_TO_TURN, kin=kin
+            )
+    return None
 
 
 def _sample_window(

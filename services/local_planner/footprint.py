@@ -6,7 +6,9 @@ negative inside the rectangle, 0 on its edge, and equal to the margin at which a
 inflated by that margin on every side would touch the point (the L∞ distance in the body frame;
 it under-estimates the Euclidean gap near the corners by at most √2). A pose collides with a
 margin m when its clearance is below m. Because ``x_b = [cos θ, sin θ]·p − (cos θ·x + sin θ·y)``,
-the transforms of all points into all poses are two (N, 2) × (2, M) matrix products.
+the transforms of all points into all poses are two broadcast (N, 1) × (1, M) products (plain
+numpy broadcasting rather than BLAS: a k = 2 matrix product gains nothing and OpenBLAS threads
+spin badly on a loaded 2-core machine).
 
 A coarse pre-filter drops points that no pose can reach: further than (largest pose distance +
 circumscribed radius + clearance cap) from the base origin.
@@ -60,9 +62,12 @@ def pose_clearances_m(
         return np.full(shape, cap_m, dtype=np.float32)
     cos_yaw, sin_yaw = np.cos(flat[:, 2]), np.sin(flat[:, 2])
     x, y = flat[:, 0], flat[:, 1]
-    local_x = np.stack([cos_yaw, sin_yaw], axis=1) @ points.T
+    px, py = points[None, :, 0], points[None, :, 1]
+    local_x = cos_yaw[:, None] * px
+    local_x += sin_yaw[:, None] * py
     local_x -= (cos_yaw * x + sin_yaw * y)[:, None]
-    local_y = np.stack([-sin_yaw, cos_yaw], axis=1) @ points.T
+    local_y = cos_yaw[:, None] * py
+    local_y -= sin_yaw[:, None] * px
     local_y -= (cos_yaw * y - sin_yaw * x)[:, None]
     np.abs(local_x, out=local_x)
     local_x -= footprint.half_length_m
@@ -83,14 +88,27 @@ def nearby_points(points_base: np.ndarray, *, reach_m: float) -> np.ndarray:
 def motion_is_free(
     clearances_m: np.ndarray, *, current_clearance_m: float, margin_m: float, tolerance_m: float
 ) -> np.ndarray:
-    """Which trajectories (rows of ``clearances_m`` (..., S)) never come closer than allowed.
-
-    Normally a pose must keep ``margin_m``. When the robot already is inside that margin (coverage
-    drives close to walls), a trajectory is accepted as long as it gets no closer than it is now
-    (minus ``tolerance_m``), so that the robot can always move away or along the obstacle.
-    """
-    threshold_m = min(margin_m, current_clearance_m - tolerance_m)
+    """Which trajectories (rows of ``clearances_m`` (..., S)) never come closer than allowed."""
+    threshold_m = clearance_threshold_m(
+        current_clearance_m, margin_m=margin_m, tolerance_m=tolerance_m
+    )
     return np.all(clearances_m >= threshold_m, axis=-1)
+
+
+def clearance_threshold_m(
+    current_clearance_m: float, *, margin_m: float, tolerance_m: float
+) -> float:
+    """The clearance a motion must keep, given the clearance the robot has now.
+
+    Normally ``margin_m``. When the robot already is inside the margin (coverage drives close to
+    walls), it may come closer by ``tolerance_m`` per cycle but never below half the margin; below
+    that it may only keep or increase its clearance, so that it can still leave or slide along the
+    obstacle but cannot ratchet into it cycle after cycle.
+    """
+    floor_m = 0.5 * margin_m
+    if current_clearance_m < floor_m:
+        return current_clearance_m - 1e-4
+    return max(min(margin_m, current_clearance_m - tolerance_m), floor_m)
 
 
 def rotation_is_free(

@@ -31,6 +31,7 @@ class Reason(str, Enum):
     ROTATE_TO_GOAL_YAW = "rotate_to_goal_yaw"
     ROTATE_TO_HEADING = "rotate_to_heading"
     REVERSE_TO_GOAL = "reverse_to_goal"
+    BACK_OFF_TO_TURN = "back_off_to_turn"
     BLOCKED = "blocked_no_collision_free_motion"
     RECOVERY_ROTATE = "recovery_rotate"
     RECOVERY_BACKUP = "recovery_backup"

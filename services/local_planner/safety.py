@@ -7,7 +7,7 @@ that the robot, following the same arc more slowly, would only reach it after th
 contact is closer than ``stop_below_s`` the command becomes zero (no endless creeping).
 
 Obstacles are float32 (M, 2) points in the robot base frame. A robot that already is closer than
-the margin may still move as long as it does not get closer (see ``footprint.motion_is_free``).
+the margin may still move as long as it does not get closer (``footprint.clearance_threshold_m``).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.local_planner.footprint import Footprint, pose_clearances_m
+from services.local_planner.footprint import Footprint, clearance_threshold_m, pose_clearances_m
 from services.local_planner.motion import Command, InvalidInputError, arc_poses
 
 
@@ -65,7 +65,9 @@ def time_to_collision_s(command: Command, points: np.ndarray, *, cfg: SafetyConf
     times_s = cfg.sim_dt_s * np.arange(0, steps + 1)
     poses = arc_poses(np.asarray(command.v_mps), np.asarray(command.w_radps), times_s)
     clearances = pose_clearances_m(points, poses, footprint=cfg.footprint, cap_m=cfg.margin_m + 1.0)
-    threshold_m = min(cfg.margin_m, float(clearances[0]) - cfg.tolerance_m)
+    threshold_m = clearance_threshold_m(
+        float(clearances[0]), margin_m=cfg.margin_m, tolerance_m=cfg.tolerance_m
+    )
     colliding = np.flatnonzero(clearances[1:] < threshold_m)
     if len(colliding) == 0:
         return None

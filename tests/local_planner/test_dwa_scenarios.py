@@ -111,3 +111,27 @@ def test_turns_on_the_spot_toward_a_goal_behind_when_free():
 def test_bad_input_raises_a_typed_error(goal, cloud):
     with pytest.raises(InvalidInputError):
         dwa_control(RobotState(0.0, 0.0, 0.0), goal, cloud, prev_waypoint=None, cfg=CFG)
+
+
+def test_lane_end_against_a_wall_backs_off_then_turns_to_the_next_lane():
+    # Front 0.1 m from the end wall: the corners (0.58 m) cannot sweep, so it backs off first.
+    start = RobotState(5.5, 3.0, 0.0)
+    goal = GoalPose(5.0, 3.8, xy_tolerance_m=0.15, yaw_rad=math.pi)
+    run = _drive(start, goal, ROOM, steps=400, prev=(5.5, 3.0))
+    assert goal_reached(run.states[-1], goal)
+    assert any(c.reason is Reason.BACK_OFF_TO_TURN for c in run.commands)
+    assert run.min_clearance_m > 0.0
+
+
+def test_lanes_hugging_the_walls_never_touch_them():
+    # A boustrophedon whose lanes and lane ends keep 0.08-0.1 m from the walls.
+    lanes = [(0.5, 0.0), (1.3, math.pi), (2.1, 0.0)]
+    state, prev, min_clearance = RobotState(0.5, 0.5, 0.0), None, math.inf
+    for y, yaw in lanes:
+        xs = np.arange(0.5, 5.51, 1.0)
+        for x in xs if yaw == 0.0 else xs[::-1]:
+            goal = GoalPose(float(x), y, xy_tolerance_m=0.15, yaw_rad=yaw)
+            run = _drive(state, goal, ROOM, steps=300, prev=prev)
+            state, prev = run.states[-1], (float(x), y)
+            min_clearance = min(min_clearance, run.min_clearance_m)
+    assert min_clearance > 0.0
