@@ -448,6 +448,7 @@ def summary_markdown(cfg: BenchConfig, rows: list[dict], *, algorithms: list[str
 
 TABLE_METRICS = (("coverage_pose_pct", "C% poses [%]"), ("coverage_path_pct", "C% path [%]"),
                  ("coverage_path_reachable_pct", "C% path, reachable [%]"),
+                 ("coverage_path_connected_pct", "C% path, connected [%]"),
                  ("time_s", "T_c [s]"), ("path_length_m", "P_len [m]"),
                  ("rotation_rad", "θ_T [rad]"), ("density", "ρ_path"), ("n_poses", "poses"))
 
@@ -458,7 +459,9 @@ def _table_5_2(stats: dict, rows: list[dict], *, algorithms: list[str]) -> list[
     lines = ["## Table 5.2 layout: ours beside the thesis", "",
              "C% poses = footprint stamped at each pose only (the thesis' C%); C% path = footprint "
              "swept along the straight links (Bormann et al.); reachable = over the cells an "
-             "admissible centre can touch.", "", header,
+             "admissible centre can touch; connected = over the cells an admissible centre "
+             "connected to the start can touch (a doorway narrower than the robot cuts the rest "
+             "off).", "", header,
              "|" + "---|" * (len(TABLE_METRICS) + 4)]
     for name in algorithms:
         number = ALGORITHM_NAMES.index(name) + 1 if name in ALGORITHM_NAMES else "-"

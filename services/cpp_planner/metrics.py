@@ -12,7 +12,11 @@ centre at the integer point (r, c).
   footprint disc stamped at each pose only, as the thesis did), over the target cells.
 - ``coverage_path_pct``: the same disc swept along the straight segment between consecutive poses
   (Bormann et al.), over the target cells. ``coverage_path_reachable_pct``: the same over the target
-  cells that any admissible centre can touch (``problem.coverable_target``).
+  cells that any admissible centre can touch (``problem.coverable_target``);
+  ``coverage_path_connected_pct``: over the target cells that an admissible centre connected to the
+  start (8-connected in ``centre_free``, start snapped to its nearest admissible cell) can touch.
+  The last one separates what a plan missed from what no plan could reach: a doorway narrower than
+  the robot cuts ``centre_free`` in two.
 - ``path_length_m``: Σ of shortest distances between consecutive poses: the straight length when the
   segment stays inside ``centre_free`` (then it is the shortest path), else
   ``GridPaths(centre_free)``, else ``GridPaths(free)``; a link with no path at all adds its
@@ -31,6 +35,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import cv2
 import numpy as np
 
 from services.cpp_planner.geometry import GridPaths, lines_free
@@ -45,6 +50,7 @@ class PlanMetrics:
     coverage_pose_pct: float
     coverage_path_pct: float
     coverage_path_reachable_pct: float
+    coverage_path_connected_pct: float
     path_length_m: float
     rotation_rad: float
     density: float
@@ -77,6 +83,7 @@ def plan_metrics(problem: CoverageProblem, poses: np.ndarray, *, time_s: float) 
         coverage_pose_pct=_pct(pose_covered, target),
         coverage_path_pct=_pct(path_covered, target),
         coverage_path_reachable_pct=_pct(path_covered, reachable),
+        coverage_path_connected_pct=_pct(path_covered, connected_coverable(problem)),
         path_length_m=path_length_m,
         rotation_rad=total_rotation_rad(poses[:, 2]),
         density=_density(straight_px * problem.resolution_m, problem.coverage_radius_m),
@@ -87,6 +94,21 @@ def plan_metrics(problem: CoverageProblem, poses: np.ndarray, *, time_s: float) 
         n_links_blocked=int(np.count_nonzero(~_links_free(problem.centre_free, poses[:, :2]))),
         n_links_unreachable=n_unreachable,
     )
+
+
+def connected_coverable(problem: CoverageProblem) -> np.ndarray:
+    """Target cells within the coverage radius of the start's component of ``centre_free``."""
+    centre_free = problem.centre_free
+    if not centre_free.any():
+        return np.zeros_like(centre_free)
+    _, labels = cv2.connectedComponents(centre_free.astype(np.uint8), connectivity=8)
+    cells = np.argwhere(centre_free)
+    start = cells[int(np.argmin(np.sum((cells - np.asarray(problem.start_rc)) ** 2, axis=1)))]
+    component = labels == labels[start[0], start[1]]
+    dist_px = cv2.distanceTransform((~component).astype(np.uint8), cv2.DIST_L2,
+                                    cv2.DIST_MASK_PRECISE)
+    reach_px = problem.coverage_radius_m / problem.resolution_m
+    return problem.target & problem.free & (dist_px <= reach_px)
 
 
 def swept_disc_mask(shape: tuple[int, int], points_rc: np.ndarray, *, radius_px: float,
@@ -181,4 +203,4 @@ def _density(link_lengths_m: np.ndarray, coverage_radius_m: float) -> float:
 
 def _pct(covered: np.ndarray, of: np.ndarray) -> float:
     total = np.count_nonzero(of)
-    return 100.0 * float(np.count_nonzero(covered & of)) / total if total else 0.0
+    return 100.0 * float(np.count_nonzero(covered & of)) / float(total) if total else 0.0

@@ -89,3 +89,13 @@ def test_empty_and_single_pose_plans():
     single = plan_metrics(problem_on(free), np.array([[20.0, 50.0, 1.0]]), time_s=0.0)
     assert single.coverage_path_pct == pytest.approx(100 * 81 / 1890)
     assert single.coverage_pose_pct == single.coverage_path_pct
+
+
+def test_connected_coverage_ignores_rooms_behind_a_doorway_narrower_than_the_robot():
+    free = corridor(n_rows=11)  # the robot centre fits on row 15 only
+    free[10:21, 50] = False
+    free[14:17, 50] = True  # a 3-cell doorway: the 10-cell wide robot cannot pass
+    poses = np.array([[15.0, 10.0, 0.0], [15.0, 45.0, 0.0]])  # the left room's admissible row
+    m = plan_metrics(problem_on(free), poses, time_s=0.0)
+    assert m.coverage_path_connected_pct == pytest.approx(100.0)
+    assert m.coverage_path_reachable_pct < 55.0
