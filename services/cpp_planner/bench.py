@@ -9,8 +9,10 @@ Maps with the same file stem are loaded once (the first path given wins), so
 The start pose of every map is the admissible centre cell (``problem.centre_free``) nearest the
 centroid of the free space (the free cell nearest it if no centre is admissible). The compute time
 ``time_s`` is the wall time of ``plan(problem)`` on a freshly built problem, so the robot-radius
-erosion counts when an algorithm uses it. A planner failure is recorded as its error code in the CSV
-and the run goes on; ``--timeout-s`` bounds each plan (SIGALRM in the worker → TIMEOUT).
+erosion counts when an algorithm uses it; ``cpu_time_s`` is the CPU time of the worker process over
+the same call (less sensitive to other load on the machine; threads add up). A planner failure
+is recorded as its error code in the CSV and the run goes on; ``--timeout-s`` bounds each plan
+(SIGALRM in the worker → TIMEOUT).
 
 One process per map (``ProcessPoolExecutor``, ``--jobs`` default = all cores); a plain-text progress
 bar on stderr. Outputs in ``--out`` (default ``out/bench_cpp/``): ``per_map.csv`` (one row per map ×
@@ -59,7 +61,7 @@ from services.cpp_planner.problem import (
 ALGORITHM_NAMES = ("grid_tsp", "boustrophedon", "neural_network", "convex_spp",
                    "energy_functional", "contour_lines")
 ALGORITHMS_PACKAGE = "services.cpp_planner.algorithms"
-METRIC_NAMES = tuple(f.name for f in fields(PlanMetrics))
+METRIC_NAMES = tuple(f.name for f in fields(PlanMetrics)) + ("cpu_time_s",)
 CSV_MAP_COLUMNS = ("map", "source", "height_px", "width_px", "resolution_m", "free_area_m2",
                    "start_row", "start_col", "algorithm", "status", "message")
 
@@ -130,8 +132,9 @@ def main(argv: list[str] | None = None) -> int:
     if not algorithms or not map_paths:
         print("bench: nothing to run (no algorithm available or no map selected)", file=sys.stderr)
         return 1
-    started = time.strftime("%Y-%m-%d %H:%M:%S")
-    rows = run_all(cfg, algorithms, map_paths)
+    started = (f"{time.strftime('%Y-%m-%d %H:%M:%S')} (load average at the start "
+               f"{os.getloadavg()[0]:.1f})")
+    rows = run_all(cfg, algorithms=algorithms, map_paths=map_paths)
     out_dir = Path(cfg.out_dir)
     write_csv(out_dir / "per_map.csv", rows)
     command = "python -m services.cpp_planner.bench " + shlex.join(argv)
@@ -197,7 +200,7 @@ def config_from_args(argv: list[str]) -> BenchConfig:
 
 
 def resolve_algorithms(requested: str) -> tuple[dict[str, Algorithm], list[str]]:
-    """Planner functions by name (registry first, else module by module) and skip messages."""
+    """Planner functions by name, in the thesis' order, and one message per planner skipped."""
     available, skipped = _available_algorithms()
     if requested.strip() == "all":
         return available, skipped
@@ -210,30 +213,29 @@ def resolve_algorithms(requested: str) -> tuple[dict[str, Algorithm], list[str]]
 
 
 def _available_algorithms() -> tuple[dict[str, Algorithm], list[str]]:
+    """Every planner that imports, through the package's ``names()``/``get()`` when it has them."""
     package = importlib.import_module(ALGORITHMS_PACKAGE)
-    registry = getattr(package, "registry", None)
-    if callable(registry):
-        try:
-            found = dict(registry())
-            ordered = [n for n in ALGORITHM_NAMES if n in found] + sorted(set(found) - set(
-                ALGORITHM_NAMES))
-            return {n: found[n] for n in ordered}, []
-        except Exception as exc:  # noqa: BLE001 - a half-written registry must not stop the bench
-            print(f"bench: registry() failed ({exc!r}); importing modules one by one",
-                  file=sys.stderr)
+    names = package.names() if callable(getattr(package, "names", None)) else ALGORITHM_NAMES
+    get = getattr(package, "get", None) or _import_plan
     found, skipped = {}, []
-    for name in ALGORITHM_NAMES:
-        module_name = f"{ALGORITHMS_PACKAGE}.{name}"
+    for name in names:
         try:
-            found[name] = importlib.import_module(module_name).plan
-        except ModuleNotFoundError as exc:
-            if exc.name != module_name:
-                skipped.append(f"{name}: import failed: {exc}")
-            else:
-                skipped.append(f"{name}: module {module_name} does not exist yet")
+            found[name] = get(name)
+        except UnknownAlgorithm as exc:
+            skipped.append(f"{name}: {exc}")
         except Exception as exc:  # noqa: BLE001 - a module being written may not import yet
             skipped.append(f"{name}: import failed: {exc!r}")
     return found, skipped
+
+
+def _import_plan(name: str) -> Algorithm:
+    module_name = f"{ALGORITHMS_PACKAGE}.{name}"
+    try:
+        return importlib.import_module(module_name).plan
+    except ModuleNotFoundError as exc:
+        if exc.name != module_name:
+            raise
+        raise UnknownAlgorithm(f"module {module_name} does not exist yet") from exc
 
 
 def select_maps(cfg: BenchConfig) -> list[Path]:
@@ -252,11 +254,12 @@ def select_maps(cfg: BenchConfig) -> list[Path]:
     return selected[: cfg.limit] if cfg.limit else selected
 
 
-def run_all(cfg: BenchConfig, algorithms: dict[str, Algorithm],
+def run_all(cfg: BenchConfig, *, algorithms: dict[str, Algorithm],
             map_paths: list[Path]) -> list[dict]:
     """Rows (one per map × algorithm) in map order; a progress bar on stderr."""
     figure_dir = Path(cfg.out_dir) / "figures"
-    tasks = [(path, cfg, algorithms, figure_dir if i < cfg.n_figure_maps else None)
+    tasks = [(path, {"cfg": cfg, "algorithms": algorithms,
+                     "figure_dir": figure_dir if i < cfg.n_figure_maps else None})
              for i, path in enumerate(map_paths)]
     results: dict[int, list[dict]] = {}
     progress = _Progress(len(tasks))
@@ -267,18 +270,19 @@ def run_all(cfg: BenchConfig, algorithms: dict[str, Algorithm],
     return [row for i in sorted(results) for row in results[i]]
 
 
-def _run_tasks(tasks: list[tuple], *, jobs: int) -> Iterator[tuple[int, list[dict]]]:
+def _run_tasks(tasks: list[tuple[Path, dict]], *, jobs: int) -> Iterator[tuple[int, list[dict]]]:
     if jobs == 1:
         for index, task in enumerate(tasks):
-            yield index, bench_map(*task)
+            yield index, bench_map(task[0], **task[1])
         return
     with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
-        futures = {pool.submit(bench_map, *task): i for i, task in enumerate(tasks)}
+        futures = {pool.submit(bench_map, path, **kwargs): i
+                   for i, (path, kwargs) in enumerate(tasks)}
         for future in as_completed(futures):
             yield futures[future], future.result()
 
 
-def bench_map(path: Path, cfg: BenchConfig, algorithms: dict[str, Algorithm],
+def bench_map(path: Path, *, cfg: BenchConfig, algorithms: dict[str, Algorithm],
               figure_dir: Path | None) -> list[dict]:
     """Plan one map with every algorithm; one row per algorithm (a map-level failure: one row)."""
     try:
@@ -319,10 +323,10 @@ def _plan_and_measure(plan: Algorithm, problem: CoverageProblem, *, timeout_s: f
                       figure_path: Path | None) -> dict:
     """Status, message and metrics of one plan; failures become their error code."""
     try:
-        with _alarm(timeout_s):
-            t0 = time.perf_counter()
+        with _Deadline(timeout_s):
+            t0, cpu0 = time.perf_counter(), time.process_time()
             poses = np.asarray(plan(problem), dtype=float).reshape(-1, 3)
-            time_s = time.perf_counter() - t0
+            time_s, cpu_time_s = time.perf_counter() - t0, time.process_time() - cpu0
     except PlanningError as exc:
         return {"status": exc.code, "message": str(exc)}
     except Exception as exc:  # noqa: BLE001 - one planner crash must not end the benchmark
@@ -335,10 +339,10 @@ def _plan_and_measure(plan: Algorithm, problem: CoverageProblem, *, timeout_s: f
                  f"C_path {result.coverage_path_pct:.1f}%  C_pose {result.coverage_pose_pct:.1f}%")
         figures.save_plan_figure(figure_path, problem.free, poses, target=problem.target,
                                  covered=covered, title=title)
-    return {"status": "OK", "message": "", **result.as_dict()}
+    return {"status": "OK", "message": "", **result.as_dict(), "cpu_time_s": cpu_time_s}
 
 
-class _alarm:
+class _Deadline:
     """Raise PlanningTimeout in this (main) thread after ``seconds`` (SIGALRM); no-op elsewhere."""
 
     def __init__(self, seconds: float) -> None:
@@ -481,42 +485,51 @@ def _table_5_2(stats: dict, rows: list[dict], *, algorithms: list[str]) -> list[
 def _targets_table(stats: dict, rows: list[dict], *, algorithms: list[str]) -> list[str]:
     """Issue 4's targets: coverage ≥ 99 %, median time ≤ thesis mean, length ≤ 1.25 × bound."""
     lines = ["## Targets", "",
-             "| algorithm | C% path mean (≥ 99) | median T_c [s] | thesis mean T_c [s] | "
-             "ratio | P_len / (area / 2Rc) mean | median | poses outside | links blocked |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| algorithm | C% path mean (≥ 99) | median T_c [s] | median CPU [s] | "
+             "thesis mean T_c [s] | ratio | ratio, CPU | P_len / (area / 2Rc) mean | median | "
+             "poses outside | links blocked |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in algorithms:
         ours = stats[name]
         if not ours:
-            lines.append(f"| {name} | no successful plan | | | | | | | |")
+            lines.append(f"| {name} | no successful plan | | | | | | | | | |")
             continue
         thesis_time = THESIS_TABLE_5_2.get(name, {}).get("time_s", (math.nan,))[0]
         median_time = ours["time_s"]["median"]
         ok_rows = [r for r in rows if r["algorithm"] == name and r["status"] == "OK"]
         lines.append(
             f"| {name} | {_fmt(ours['coverage_path_pct']['mean'])} | {_fmt(median_time)} | "
-            f"{_fmt(thesis_time)} | {_fmt(median_time / thesis_time)} | "
+            f"{_fmt(ours['cpu_time_s']['median'])} | {_fmt(thesis_time)} | "
+            f"{_fmt(median_time / thesis_time)} | "
+            f"{_fmt(ours['cpu_time_s']['median'] / thesis_time)} | "
             f"{_fmt(ours['length_ratio']['mean'])} | {_fmt(ours['length_ratio']['median'])} | "
             f"{sum(int(r['n_poses_outside']) for r in ok_rows)} | "
             f"{sum(int(r['n_links_blocked']) for r in ok_rows)} |")
     return lines + ["", "ratio = our median compute time / the thesis' mean (≤ 1 meets the "
-                    "target); the path-length bound is target area / (2·coverage radius).", ""]
+                    "target); ratio, CPU = the same with the worker's CPU time, which other load "
+                    "on the machine inflates less; the path-length bound is target area / "
+                    "(2·coverage radius).", ""]
 
 
 def _scale_section(rows: list[dict], *, algorithms: list[str], is_per_map: bool) -> list[str]:
     """Compute time against free area: the log-log slope per algorithm (and per map if asked)."""
     lines = ["## Compute time vs free area", "",
-             "| algorithm | maps | log-log slope | max T_c [s] | on map |", "|---|---|---|---|---|"]
+             "Slope of log(time) against log(free area) over the successful plans (wall time "
+             "and worker CPU time).", "",
+             "| algorithm | maps | slope, wall | slope, CPU | max T_c [s] | max CPU [s] | on map |",
+             "|---|---|---|---|---|---|---|"]
     for name in algorithms:
         ok = [r for r in rows if r["algorithm"] == name and r["status"] == "OK"]
         areas = np.array([float(r["free_area_m2"]) for r in ok])
-        times = np.array([max(float(r["time_s"]), 1e-6) for r in ok])
         if len(np.unique(areas)) < 3:
-            lines.append(f"| {name} | {len(ok)} | too few maps | | |")
+            lines.append(f"| {name} | {len(ok)} | too few maps | | | | |")
             continue
-        slope = float(np.polyfit(np.log(areas), np.log(times), 1)[0])
-        worst = ok[int(np.argmax(times))]
-        lines.append(f"| {name} | {len(ok)} | {slope:.2f} | {_fmt(times.max())} | "
-                     f"{worst['map']} |")
+        wall = np.array([max(float(r["time_s"]), 1e-6) for r in ok])
+        cpu = np.array([max(float(r["cpu_time_s"]), 1e-6) for r in ok])
+        slopes = [float(np.polyfit(np.log(areas), np.log(t), 1)[0]) for t in (wall, cpu)]
+        worst = ok[int(np.argmax(wall))]
+        lines.append(f"| {name} | {len(ok)} | {slopes[0]:.2f} | {slopes[1]:.2f} | "
+                     f"{_fmt(wall.max())} | {_fmt(cpu.max())} | {worst['map']} |")
     lines.append("")
     if is_per_map:
         lines += _per_map_times(rows, algorithms=algorithms)
@@ -524,18 +537,26 @@ def _scale_section(rows: list[dict], *, algorithms: list[str], is_per_map: bool)
 
 
 def _per_map_times(rows: list[dict], *, algorithms: list[str]) -> list[str]:
+    """One line per map: wall / CPU seconds of each algorithm, or its error code."""
     by_map: dict[str, dict[str, dict]] = {}
     for row in rows:
         by_map.setdefault(row["map"], {})[row["algorithm"]] = row
-    lines = ["| map | free area [m²] | " + " | ".join(f"{a} T_c [s]" for a in algorithms) + " |",
-             "|---|---|" + "---|" * len(algorithms)]
+    lines = ["| map | free area [m²] | " + " | ".join(f"{a} wall / CPU [s]" for a in algorithms)
+             + " |", "|---|---|" + "---|" * len(algorithms)]
     for name, per_algo in by_map.items():
         first = next(iter(per_algo.values()))
-        cells = [(_fmt(float(per_algo[a]["time_s"])) if per_algo[a]["status"] == "OK"
-                  else per_algo[a]["status"]) if a in per_algo else "" for a in algorithms]
+        cells = [_time_cell(per_algo.get(a)) for a in algorithms]
         lines.append(f"| {name} | {_fmt(float(first.get('free_area_m2', math.nan)))} | "
                      + " | ".join(cells) + " |")
     return lines + [""]
+
+
+def _time_cell(row: dict | None) -> str:
+    if row is None:
+        return ""
+    if row["status"] != "OK":
+        return row["status"]
+    return f"{_fmt(float(row['time_s']))} / {_fmt(float(row['cpu_time_s']))}"
 
 
 def _failures_section(rows: list[dict], *, max_listed: int = 20) -> list[str]:

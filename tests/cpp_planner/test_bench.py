@@ -119,7 +119,7 @@ def crashing_plan(problem):
 def test_bench_map_records_failures_and_goes_on(tmp_path):
     cfg = bench.BenchConfig(resolution_m=0.05)
     algorithms = {"mow": lawnmower_plan, "refuse": refusing_plan, "crash": crashing_plan}
-    rows = bench.bench_map(SMALL_ORIGINAL, cfg, algorithms, tmp_path)
+    rows = bench.bench_map(SMALL_ORIGINAL, cfg=cfg, algorithms=algorithms, figure_dir=tmp_path)
     assert [r["status"] for r in rows] == ["OK", "NO_COVERABLE_AREA", "CRASH"]
     assert rows[0]["coverage_path_pct"] > 50 and rows[0]["n_poses"] > 10
     assert "boom" in rows[2]["message"]
@@ -155,7 +155,7 @@ def test_bench_command_end_to_end(tmp_path):
 
 def golden_metrics(name: str, plan, map_path: Path) -> dict:
     cfg = bench.BenchConfig(resolution_m=GOLDEN_RESOLUTION_M)
-    row = bench.bench_map(map_path, cfg, {name: plan}, None)[0]
+    row = bench.bench_map(map_path, cfg=cfg, algorithms={name: plan}, figure_dir=None)[0]
     keep = ("status",) + tuple(GOLDEN_TOLERANCES)
     return {k: row[k] for k in keep if k in row}
 
