@@ -2,7 +2,9 @@
 hand data off to channels, queryables drained by the service loop, and drop counters.
 
 Default transport: peer mode listening on 127.0.0.1 only, multicast scouting on the loopback
-interface — a demo never talks to the network. ``--mode client --connect tcp/router:7447`` (or
+interface — a demo never talks to the network. ``COVNAV_ZENOH_GROUP`` picks the multicast group:
+the demo and the tests give each stack its own, so stacks sharing a host never discover each other.
+``--mode client --connect tcp/router:7447`` (or
 ``COVNAV_ZENOH_MODE`` / ``COVNAV_ZENOH_CONNECT`` / ``COVNAV_ZENOH_LISTEN``) joins a router instead.
 """
 
@@ -10,9 +12,11 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import threading
 from collections import deque
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Generic, TypeVar
 
@@ -29,11 +33,33 @@ log = logging.getLogger("covnav.bus")
 
 @dataclass(frozen=True)
 class BusConfig:
+    """Zenoh transport options; ``from_env`` reads the COVNAV_ROBOT / COVNAV_ZENOH_* variables."""
+
     robot: str = "r1"
     mode: str = "peer"  # peer | client | router
     connect: tuple[str, ...] = ()
     listen: tuple[str, ...] = ("tcp/127.0.0.1:0",)
     multicast_interface: str = "lo"  # "" disables multicast scouting
+    # Peers only discover peers of the same multicast group: give each stack its own
+    # (COVNAV_ZENOH_GROUP, e.g. 224.0.0.224:17446) and stacks on one host never mix.
+    multicast_group: str = "224.0.0.224:7446"
+
+
+def bus_from_env(**overrides: str) -> BusConfig:
+    """A BusConfig from the environment (what every service, the demo and tests share)."""
+    values = {
+        "robot": os.environ.get("COVNAV_ROBOT", BusConfig.robot),
+        "mode": os.environ.get("COVNAV_ZENOH_MODE", BusConfig.mode),
+        "connect": os.environ.get("COVNAV_ZENOH_CONNECT", ""),
+        "listen": os.environ.get("COVNAV_ZENOH_LISTEN", ",".join(BusConfig.listen)),
+        "group": os.environ.get("COVNAV_ZENOH_GROUP", BusConfig.multicast_group),
+    }
+    values.update(overrides)
+    return BusConfig(robot=values["robot"], mode=values["mode"],
+                     connect=tuple(e for e in values["connect"].split(",") if e),
+                     listen=tuple(e for e in values["listen"].split(",") if e),
+                     multicast_interface="lo" if values["mode"] == "peer" else "",
+                     multicast_group=values["group"])
 
 
 def zenoh_config(bus: BusConfig) -> zenoh.Config:
@@ -46,6 +72,7 @@ def zenoh_config(bus: BusConfig) -> zenoh.Config:
     if bus.multicast_interface and bus.mode == "peer":
         conf.insert_json5("scouting/multicast/enabled", "true")
         conf.insert_json5("scouting/multicast/interface", json.dumps(bus.multicast_interface))
+        conf.insert_json5("scouting/multicast/address", json.dumps(bus.multicast_group))
     else:
         conf.insert_json5("scouting/multicast/enabled", "false")
     return conf
@@ -138,6 +165,7 @@ class Node:
         self.drops = DropCounter(service)
         self.session = zenoh.open(zenoh_config(bus))
         self._declared: list = []
+        self._requests = ThreadPoolExecutor(max_workers=2, thread_name_prefix=f"{service}-req")
         token_key = ALIVE_TEMPLATE.format(robot=bus.robot, service=service)
         self._declared.append(self.session.liveliness().declare_token(token_key))
 
@@ -180,10 +208,10 @@ class Node:
 
     def queryable(self, name: str) -> Queryable:
         k = key(name)
-        channel = zenoh.handlers.FifoChannel(64)
-        q = self.session.declare_queryable(k.expr(self.bus.robot), channel)
+        pending: Fifo[zenoh.Query] = Fifo(64)
+        q = self.session.declare_queryable(k.expr(self.bus.robot), pending.put)
         self._declared.append(q)
-        return Queryable(k, q, self.drops)
+        return Queryable(k, pending, self.drops)
 
     def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
         """Send a query and return the first decoded reply; raises RequestError."""
@@ -200,6 +228,11 @@ class Node:
                 raise RequestError(f"{name}: undecodable reply: {exc}") from exc
         raise RequestError(f"{name}: no reply within {timeout_s:.1f} s (is the service running?)")
 
+    def submit(self, fn: Callable[..., T], *args: object) -> Future:
+        """Run ``fn`` (typically a chain of requests) on a worker thread; the future holds its
+        result or its exception, so a loop can poll instead of blocking."""
+        return self._requests.submit(fn, *args)
+
     def alive_services(self) -> set[str]:
         """Names of the services whose liveliness tokens are visible now."""
         prefix = ALIVE_TEMPLATE.format(robot=self.bus.robot, service="")
@@ -210,6 +243,7 @@ class Node:
         return names
 
     def close(self) -> None:
+        self._requests.shutdown(wait=False, cancel_futures=True)
         for entity in reversed(self._declared):
             try:
                 entity.undeclare()
@@ -240,25 +274,28 @@ class Publisher:
 
 
 class Queryable:
-    """Queries wait in a channel; the service loop takes them with ``poll`` and answers each."""
+    """Queries wait in a FIFO (the callback only hands them off); the loop answers them."""
 
-    def __init__(self, k: Key, q: zenoh.Queryable, drops: DropCounter) -> None:
+    def __init__(self, k: Key, pending: Fifo[zenoh.Query], drops: DropCounter) -> None:
         self.key = k
-        self._q = q
+        self._pending = pending
         self._drops = drops
 
     def poll(self, handler: Callable[[m.Message], m.Message],
-             on_invalid: Callable[[str], m.Message]) -> int:
-        """Answer every waiting query; undecodable ones get ``on_invalid(reason)``. Returns count."""
+             on_invalid: Callable[[str], m.Message], timeout_s: float = 0.0) -> int:
+        """Answer waiting queries (waiting up to ``timeout_s`` for the first); returns the count.
+
+        ``handler`` gets each decoded request; undecodable ones are answered ``on_invalid(reason)``.
+        """
         answered = 0
-        while True:
-            query = self._q.try_recv()
-            if query is None:
-                return answered
+        query = self._pending.get(timeout_s)
+        while query is not None:
             reply = self._answer(query, handler, on_invalid)
             query.reply(query.key_expr, m.encode(reply))
             query.drop()
             answered += 1
+            query = self._pending.get()
+        return answered
 
     def _answer(self, query: zenoh.Query, handler, on_invalid) -> m.Message:
         payload = query.payload.to_bytes() if query.payload is not None else b""

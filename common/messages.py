@@ -196,6 +196,30 @@ class PoseEstimate(Message):
     finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad")
 
 
+@dataclass(frozen=True, kw_only=True)
+class MapFromOdom(Message):
+    """The localizer's correction: robot_in_map = map_from_odom ∘ robot_in_odom (x, y, yaw)."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+    source: str = ""
+    finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad")
+
+
+@dataclass(frozen=True, kw_only=True)
+class LocalizerCommand(Message):
+    """``set_pose``: re-initialise at (x, y, yaw) with ``covariance`` (3×3, map frame);
+    ``global_localise``: spread the belief over the whole free space (kidnap recovery)."""
+
+    action: str = "set_pose"  # set_pose | global_localise
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+    covariance: np.ndarray = _array("float64", ndim=2, cols=3)
+    finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad")
+
+
 # --- planning ------------------------------------------------------------------------------------
 
 
@@ -210,6 +234,8 @@ class CoveragePlanRequest(Message):
     origin_y_m: float = 0.0
     robot_radius_m: float = 0.58
     coverage_radius_m: float = 0.40
+    footprint_length_m: float = 0.0  # rectangle along x; 0 = unknown (no wall-reach excursions)
+    footprint_width_m: float = 0.0
     start_x_m: float = 0.0
     start_y_m: float = 0.0
     start_yaw_rad: float = 0.0
@@ -267,6 +293,7 @@ class Goal(Message):
     timeout_s: float = 60.0
     prev_x_m: float = math.nan  # previous waypoint, for segment alignment (NaN = none)
     prev_y_m: float = math.nan
+    reverse: bool = False  # drive there backwards, heading yaw_rad (a wall-reach excursion)
     cancel: bool = False
     finite_fields: ClassVar[tuple[str, ...]] = (
         "x_m", "y_m", "yaw_rad", "tolerance_m", "yaw_tolerance_rad", "timeout_s",

@@ -22,7 +22,7 @@ import typing
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-from common.bus import BusConfig, Node
+from common.bus import BusConfig, Node, bus_from_env
 
 C = TypeVar("C")
 StepFn = Callable[[float], bool]
@@ -49,14 +49,17 @@ def config_parser(service: str, config_cls: type, description: str) -> argparse.
         else:
             group.add_argument(flag, default=default, help=help_text,
                                type=lambda s, h=hints[f.name], n=flag: _parse_value(s, h, n))
-    bus = parser.add_argument_group("bus (env COVNAV_ROBOT, COVNAV_ZENOH_MODE/CONNECT/LISTEN)")
-    bus.add_argument("--robot", default=os.environ.get("COVNAV_ROBOT", "r1"), help="robot id")
-    bus.add_argument("--mode", default=os.environ.get("COVNAV_ZENOH_MODE", "peer"),
-                     choices=["peer", "client", "router"], help="zenoh mode")
-    bus.add_argument("--connect", default=os.environ.get("COVNAV_ZENOH_CONNECT", ""),
+    env_bus = bus_from_env()
+    bus = parser.add_argument_group("bus (env COVNAV_ROBOT, COVNAV_ZENOH_MODE/CONNECT/LISTEN/GROUP)")
+    bus.add_argument("--robot", default=env_bus.robot, help="robot id")
+    bus.add_argument("--mode", default=env_bus.mode, choices=["peer", "client", "router"],
+                     help="zenoh mode")
+    bus.add_argument("--connect", default=",".join(env_bus.connect),
                      help="comma-separated endpoints to connect to, e.g. tcp/router:7447")
-    bus.add_argument("--listen", default=os.environ.get("COVNAV_ZENOH_LISTEN", "tcp/127.0.0.1:0"),
+    bus.add_argument("--listen", default=",".join(env_bus.listen),
                      help="comma-separated endpoints to listen on")
+    bus.add_argument("--group", default=env_bus.multicast_group,
+                     help="multicast scouting group (peers only meet peers of the same group)")
     run = parser.add_argument_group("run")
     run.add_argument("--max-steps", type=int, default=0, help="stop after N loop steps (0 = run)")
     run.add_argument("--log-level", default=os.environ.get("COVNAV_LOG_LEVEL", "INFO"))
@@ -105,12 +108,8 @@ def parse_config(service: str, config_cls: type[C], description: str,
         cfg = config_cls(**values)
     except ValueError as exc:
         parser.error(str(exc))
-    bus = BusConfig(
-        robot=args.robot, mode=args.mode,
-        connect=tuple(e for e in args.connect.split(",") if e),
-        listen=tuple(e for e in args.listen.split(",") if e),
-        multicast_interface="lo" if args.mode == "peer" else "",
-    )
+    bus = bus_from_env(robot=args.robot, mode=args.mode, connect=args.connect,
+                       listen=args.listen, group=args.group)
     return cfg, bus, args
 
 

@@ -1,0 +1,133 @@
+"""The ``covnav`` command: run one service, bring the stack up, run the demo, benchmarks.
+
+    covnav run <service> [options]     one service in the foreground (covnav run sim --help)
+    covnav up [-f compose.yaml]        every compose.yaml service as a local process
+    covnav demo [options]              a full coverage mission end to end, with a summary
+    covnav plan / covnav bench cpp     coverage planning from the command line / benchmark
+    covnav interfaces                  the key-expression table (docs/interfaces.md)
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+SERVICES = ("sim", "perception", "localizer", "cpp_planner", "local_planner", "coverage_tracker",
+            "executive", "recorder")
+BENCHES = {
+    "cpp": "services.cpp_planner.bench",
+    "perception": "services.perception.bench",
+    "localizer": "services.localizer.bench",
+    "local_planner": "services.local_planner.bench",
+    "sim": "services.sim.bench",
+    "tracker": "services.coverage_tracker.bench",
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["run"]:
+        return _run(argv[1:])
+    if argv[:1] == ["bench"]:
+        return _bench(argv[1:])
+    if argv[:1] == ["plan"]:
+        return importlib.import_module("services.cpp_planner.plan_cli").main(argv[1:])
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command == "up":
+        return _up(args)
+    if args.command == "demo":
+        return _demo(args)
+    if args.command == "interfaces":
+        from common.interfaces import markdown
+        print(markdown())
+        return 0
+    parser.print_help()
+    return 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="covnav", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command")
+    sub.add_parser("run", help="run one service: covnav run <service> --help")
+    up = sub.add_parser("up", help="start every compose.yaml service as a local process")
+    up.add_argument("-f", "--file", default="compose.yaml", help="compose file")
+    up.add_argument("services", nargs="*", help="only these services (default: all)")
+    up.add_argument("-e", "--env", action="append", default=[], metavar="KEY=VALUE",
+                    help="extra environment for every service, e.g. COVNAV_SIM_SPEED=max")
+    demo = sub.add_parser("demo", help="run a full coverage mission and print a summary",
+                          formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    demo.add_argument("--world", default="indoor_square", help="world name or world yaml path")
+    demo.add_argument("--algorithm", default="boustrophedon", help="coverage planner")
+    demo.add_argument("--sections", type=int, default=1, help="sections the area is split into")
+    demo.add_argument("--speed", default="max", help="real-time factor (number) or 'max'")
+    demo.add_argument("--local-planner", default="dwa", choices=["dwa", "pure_pursuit"])
+    demo.add_argument("--localizer", default="ground_truth", help="localizer method")
+    demo.add_argument("--record", metavar="FILE.rrd", help="record every stream to this file")
+    demo.add_argument("--json", action="store_true", help="last stdout line: one JSON summary")
+    demo.add_argument("--timeout", type=float, default=900.0, help="wall-clock limit [s]")
+    demo.add_argument("--seed", type=int, default=0, help="simulator seed")
+    demo.add_argument("-f", "--file", default="compose.yaml", help="compose file")
+    demo.add_argument("--verbose", action="store_true", help="show every service's log")
+    sub.add_parser("bench", help=f"benchmarks: covnav bench {{{','.join(BENCHES)}}} --help")
+    sub.add_parser("plan", help="plan one map: covnav plan --help")
+    sub.add_parser("interfaces", help="print the key-expression table as markdown")
+    return parser
+
+
+def _run(argv: list[str]) -> int:
+    if not argv or argv[0] not in SERVICES:
+        print(f"usage: covnav run {{{','.join(SERVICES)}}} [options]   (--help after the name)",
+              file=sys.stderr)
+        return 2
+    module = importlib.import_module(f"services.{argv[0]}.main")
+    return module.main(argv[1:])
+
+
+def _bench(argv: list[str]) -> int:
+    if not argv or argv[0] not in BENCHES:
+        print(f"usage: covnav bench {{{','.join(BENCHES)}}} [options]", file=sys.stderr)
+        return 2
+    try:
+        module = importlib.import_module(BENCHES[argv[0]])
+    except ModuleNotFoundError:
+        print(f"covnav bench {argv[0]}: not available in this build", file=sys.stderr)
+        return 2
+    result = module.main(argv[1:])
+    return int(result or 0)
+
+
+def _up(args: argparse.Namespace) -> int:
+    from common.launcher import ComposeError, up
+    try:
+        env = dict(item.split("=", 1) for item in args.env)
+    except ValueError:
+        print("covnav up: -e takes KEY=VALUE", file=sys.stderr)
+        return 2
+    try:
+        return up(args.file, only=args.services or None, env=env)
+    except ComposeError as exc:
+        print(f"covnav up: {exc}", file=sys.stderr)
+        return 2
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from common.demo import DemoOptions, print_summary, run_demo
+    opts = DemoOptions(world=args.world, algorithm=args.algorithm, sections=args.sections,
+                       speed=args.speed, local_planner=args.local_planner, localizer=args.localizer,
+                       record=args.record, timeout_s=args.timeout, compose=args.file,
+                       seed=args.seed, quiet=not args.verbose)
+    try:
+        summary = run_demo(opts)
+    except (RuntimeError, ValueError) as exc:
+        print(f"covnav demo: {exc}", file=sys.stderr)
+        return 1
+    print_summary(summary, as_json=args.json)
+    ok = summary["mission_state"] == "succeeded" and not summary["services_died"]
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,232 @@
+"""``covnav demo``: bring the stack up from compose.yaml, run one coverage mission over the whole
+area of interest, stop everything, and report what happened, measured on ground truth.
+
+The demo is an evaluator beside the stack: it sweeps the robot's real footprint along the
+ground-truth stream itself (the tracker's figure comes from the localizer's pose and is reported
+beside it), and counts collisions and path length from the simulator.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import random
+import sys
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from common import messages as m
+from common.bus import Fifo, Latest, Node, RequestError, bus_from_env
+from common.footprint import reachable_band_mask
+from common.launcher import Stack, load_compose
+from common.mapclient import KnownMap, fetch_map
+from common.robot import PANTHER
+from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
+
+TERMINAL = ("succeeded", "failed", "canceled")
+SERVICES_UP_TIMEOUT_S = 60.0
+
+
+@dataclass(frozen=True)
+class DemoOptions:
+    world: str = "indoor_square"
+    algorithm: str = "boustrophedon"
+    sections: int = 1
+    speed: str = "max"
+    local_planner: str = "dwa"
+    localizer: str = "ground_truth"
+    record: str | None = None
+    timeout_s: float = 900.0
+    compose: str = "compose.yaml"
+    seed: int = 0
+    quiet: bool = True
+
+
+@dataclass
+class Evaluator:
+    """Ground-truth bookkeeping while the mission runs."""
+
+    known: KnownMap
+    track: CoverageTrack = field(init=False)
+    path_length_m: float = 0.0
+    collisions: int = 0
+    last: m.GroundTruth | None = None
+    outside_samples: int = 0
+    samples: int = 0
+
+    def __post_init__(self) -> None:
+        self.track = CoverageTrack(self.known.spec, PANTHER, max_jump_m=5.0)
+
+    def add(self, gt: m.GroundTruth) -> None:
+        if self.last is not None:
+            self.path_length_m += math.hypot(gt.x_m - self.last.x_m, gt.y_m - self.last.y_m)
+        self.track.add_pose(gt.x_m, gt.y_m, gt.yaw_rad)
+        self.collisions = gt.collisions
+        self.samples += 1
+        r, c = self.known.spec.world_to_index(gt.x_m, gt.y_m)
+        inside = 0 <= r < self.known.region.shape[0] and 0 <= c < self.known.region.shape[1] \
+            and self.known.region[r, c]
+        self.outside_samples += 0 if inside else 1
+        self.last = gt
+
+
+def stack_env(opts: DemoOptions) -> dict[str, str]:
+    """Env overrides that configure the compose services for this demo."""
+    env = {
+        "COVNAV_SIM_WORLD": opts.world,
+        "COVNAV_SIM_SPEED": opts.speed,
+        "COVNAV_SIM_SEED": str(opts.seed),
+        "COVNAV_LOCAL_PLANNER_PLANNER": opts.local_planner,
+        "COVNAV_LOCALIZER_METHOD": opts.localizer,
+        "COVNAV_EXECUTIVE_WALL_REACH": "false" if opts.local_planner == "pure_pursuit" else "true",
+        "COVNAV_RECORDER_RRD": opts.record or "",
+        "COVNAV_ZENOH_GROUP": private_group(),
+    }
+    return env
+
+
+def private_group() -> str:
+    """A multicast scouting group of its own for one stack (see common.bus)."""
+    return f"224.0.0.224:{random.Random().randrange(20_000, 60_000)}"
+
+
+def run_demo(opts: DemoOptions) -> dict:
+    specs = load_compose(opts.compose)
+    if not opts.record:
+        specs = [s for s in specs if s.name != "recorder"]
+    if opts.record:
+        Path(opts.record).parent.mkdir(parents=True, exist_ok=True)
+    env = stack_env(opts)
+    stack = Stack(specs, env=env, quiet=opts.quiet, log_stream=sys.stderr)
+    wall_t0 = time.monotonic()
+    stack.start()
+    try:
+        with Node("demo", bus_from_env(group=env["COVNAV_ZENOH_GROUP"])) as node:
+            summary = _mission(node, stack, opts, wall_t0)
+    finally:
+        stack.stop()
+    summary["wall_time_s"] = round(time.monotonic() - wall_t0, 2)
+    summary["services_died"] = stack.unexpected
+    return summary
+
+
+def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> dict:
+    _wait_for_services(node, [s.name for s in stack.specs])
+    known = fetch_map(node, timeout_s=30.0)
+    evaluator = Evaluator(known)
+    truth = node.subscribe("ground_truth", Fifo(100_000))
+    clock = node.subscribe("clock", Latest())
+    progress = node.subscribe("progress", Latest())
+    state = node.subscribe("executive_state", Latest())
+    mission_id = f"demo-{uuid.uuid4().hex[:8]}"
+    reply = node.request("mission", m.MissionCommand(
+        stamp=0.0, command="start", mission_id=mission_id, algorithm=opts.algorithm,
+        sections=opts.sections), timeout_s=10.0)
+    assert isinstance(reply, m.ExecutiveState)
+    if reply.mission_state != "running":
+        raise RuntimeError(f"executive refused the mission: {reply.mission_state} {reply.message}")
+    print(f"demo: mission {mission_id} started ({opts.algorithm}, {opts.sections} section(s), "
+          f"{opts.local_planner}, {opts.localizer})", file=sys.stderr, flush=True)
+    final = _follow(node, stack, opts, wall_t0, mission_id, truth, evaluator, state, progress)
+    for gt in truth.drain():
+        evaluator.add(gt)
+    return _summary(opts, known, evaluator, final, progress.peek(), clock.peek())
+
+
+def _follow(node, stack, opts, wall_t0, mission_id, truth, evaluator, state, progress):
+    last_print = 0.0
+    while True:
+        for gt in truth.drain():
+            evaluator.add(gt)
+        st = state.take_new(0.2)
+        st = st or state.peek()
+        now = time.monotonic()
+        if st is not None and st.mission_id == mission_id and st.mission_state in TERMINAL:
+            return st
+        if now - wall_t0 > opts.timeout_s:
+            print(f"demo: timeout after {opts.timeout_s:.0f} s wall; canceling", file=sys.stderr)
+            try:
+                return node.request("mission", m.MissionCommand(stamp=0.0, command="cancel"))
+            except RequestError:
+                return st
+        if now - last_print > 5.0 and st is not None:
+            last_print = now
+            p = progress.peek()
+            print(f"demo: t={st.stamp:7.1f}s sim  {st.mission_state}  section "
+                  f"{st.section + 1}/{st.sections_total}  waypoint {st.waypoint_index}/"
+                  f"{st.waypoints_total}  coverage {p.fraction if p else 0:.3f}",
+                  file=sys.stderr, flush=True)
+        if set(stack.unexpected) & {"sim", "executive"}:
+            raise RuntimeError(f"services died: {stack.unexpected}")
+
+
+def _wait_for_services(node: Node, names: list[str]) -> None:
+    deadline = time.monotonic() + SERVICES_UP_TIMEOUT_S
+    while True:
+        alive = node.alive_services()
+        missing = set(names) - alive
+        if not missing:
+            return
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"services not up after {SERVICES_UP_TIMEOUT_S:.0f} s: {sorted(missing)}")
+        time.sleep(0.5)
+
+
+def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.ExecutiveState | None,
+             progress: m.CoverageProgress | None, clock: m.Clock | None) -> dict:
+    free = known.occupancy.free
+    region = known.region & free
+    reachable = reachable_band_mask(free, known.spec, PANTHER) & region
+    sim_time = clock.stamp if clock else 0.0
+    return {
+        "world": opts.world,
+        "algorithm": opts.algorithm,
+        "local_planner": opts.local_planner,
+        "localizer": opts.localizer,
+        "sections": opts.sections,
+        "mission_state": final.mission_state if final else "unknown",
+        "coverage": round(covered_fraction(ev.track.covered, region), 4),
+        "coverage_reachable": round(covered_fraction(ev.track.covered, reachable), 4),
+        "coverage_tracker": round(progress.fraction, 4) if progress else None,
+        "sim_time_s": round(sim_time, 2),
+        "path_length_m": round(ev.path_length_m, 2),
+        "collisions": ev.collisions,
+        "waypoints_total": final.waypoints_total if final else 0,
+        "waypoints_reached": final.waypoints_reached if final else 0,
+        "waypoints_failed": final.waypoints_failed if final else 0,
+        "plans": final.plans if final else 0,
+        "outside_region_fraction": round(ev.outside_samples / max(1, ev.samples), 4),
+        "region_m2": round(float(region.sum()) * known.spec.cell_area_m2, 2),
+        "rrd": opts.record,
+    }
+
+
+def print_summary(summary: dict, *, as_json: bool) -> None:
+    wall = summary.get("wall_time_s", 0.0) or 1e-9
+    lines = [
+        f"covnav demo: {summary['world']} / {summary['algorithm']} / {summary['local_planner']} / "
+        f"{summary['localizer']}: mission {summary['mission_state']}",
+        f"  coverage {summary['coverage']:.3f} of {summary['region_m2']} m² (ground truth), "
+        f"{summary['coverage_reachable']:.3f} of the reachable band; tracker says "
+        f"{summary['coverage_tracker']}",
+        f"  {summary['sim_time_s']} s sim in {summary['wall_time_s']} s wall "
+        f"(real-time factor {summary['sim_time_s'] / wall:.1f}x), path {summary['path_length_m']} m, "
+        f"collisions {summary['collisions']}",
+        f"  waypoints {summary['waypoints_reached']}/{summary['waypoints_total']} reached "
+        f"({summary['waypoints_failed']} failed) over {summary['plans']} plan(s)",
+    ]
+    if summary.get("rrd"):
+        lines.append(f"  recording: {summary['rrd']}  (view: rerun {summary['rrd']})")
+    print("\n".join(lines), file=sys.stderr if as_json else sys.stdout)
+    if as_json:
+        print(json.dumps(summary, default=_json_default))
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(type(value))

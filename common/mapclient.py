@@ -1,0 +1,52 @@
+"""Fetching the a-priori map from ``covnav/map``, for every service that needs it."""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from common import messages as m
+from common.bus import Node, RequestError
+from common.grid import GridSpec, OccupancyMap, decode_png
+
+log = logging.getLogger("covnav.map")
+
+
+@dataclass(frozen=True)
+class KnownMap:
+    occupancy: OccupancyMap
+    region: np.ndarray  # bool (H, W): area of interest
+
+    @property
+    def spec(self) -> GridSpec:
+        return self.occupancy.spec
+
+
+def decode_map(msg: m.MapMsg) -> KnownMap:
+    """KnownMap from a MapMsg; ValueError when the images do not decode or disagree in size."""
+    image = decode_png(msg.image_png)
+    region = decode_png(msg.region_png) > 127 if msg.region_png else image > 250
+    if region.shape != image.shape:
+        raise ValueError(f"region {region.shape} and map {image.shape} differ in size")
+    spec = GridSpec(msg.resolution_m, msg.origin_x_m, msg.origin_y_m, image.shape[1], image.shape[0])
+    return KnownMap(OccupancyMap(image, spec, msg.name), region)
+
+
+def fetch_map(node: Node, *, timeout_s: float = 30.0) -> KnownMap:
+    """Ask covnav/map until it answers (wall-clock wait: this is start-up, before sim time flows)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            reply = node.request("map", m.MapRequest(stamp=0.0), timeout_s=2.0)
+            assert isinstance(reply, m.MapMsg)
+            known = decode_map(reply)
+            log.info("map %s: %dx%d px at %.3f m/px", reply.name, known.spec.width,
+                     known.spec.height, known.spec.resolution_m)
+            return known
+        except (RequestError, ValueError) as exc:
+            if time.monotonic() > deadline:
+                raise SystemExit(f"{node.service}: no usable map on covnav/map: {exc}") from None
+            time.sleep(0.5)

@@ -1,0 +1,144 @@
+"""The one place covnav messages become Rerun data: entity paths mirror the keys, time comes from
+message stamps (timeline ``sim_time``), static data (the map) is logged once.
+
+World-frame data (poses, plans, clouds moved by the robot's pose) is logged in metres under
+``world/...``; images (map, covered mask) in pixels under ``map/...``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import rerun as rr
+
+from common import messages as m
+
+TIMELINE = "sim_time"
+
+
+def open_recording(*, application_id: str, recording_id: str, rrd_path: str | None,
+                   spawn: bool, connect_url: str | None) -> None:
+    rr.init(application_id, recording_id=recording_id, spawn=spawn)
+    if rrd_path:
+        rr.save(rrd_path)
+    elif connect_url:
+        rr.connect_grpc(connect_url)
+
+
+def close_recording() -> None:
+    rr.disconnect()
+
+
+class RerunLogger:
+    """Logs decoded messages; ``log(key_name, entity_path, msg)``."""
+
+    def __init__(self) -> None:
+        self.last_truth: m.GroundTruth | None = None
+        self._handlers: dict[type, Callable] = {
+            m.LidarPoints: self._lidar, m.Odometry: self._odom, m.GroundTruth: self._truth,
+            m.PoseEstimate: self._pose, m.CmdVel: self._cmd, m.LaserScan: self._scan,
+            m.Cloud2D: self._cloud, m.CoverageProgress: self._progress, m.CoverageMap: self._covered,
+            m.Path: self._path, m.Goal: self._goal, m.GoalStatus: self._status,
+            m.ExecutiveState: self._executive, m.Clock: self._clock,
+        }
+
+    def log(self, path: str, msg: m.Message) -> None:
+        handler = self._handlers.get(type(msg))
+        if handler is None:
+            return
+        rr.set_time(TIMELINE, duration=msg.stamp)
+        handler(path, msg)
+
+    def log_map(self, msg: m.MapMsg) -> None:
+        rr.log("map/occupancy", rr.EncodedImage(contents=msg.image_png, media_type="image/png"),
+               static=True)
+        if msg.region_png:
+            rr.log("map/region", rr.EncodedImage(contents=msg.region_png, media_type="image/png",
+                                                 opacity=0.3), static=True)
+        rr.log("map/info", rr.TextDocument(
+            f"map {msg.name}: {msg.resolution_m} m/px, origin ({msg.origin_x_m}, {msg.origin_y_m})"),
+            static=True)
+
+    # --- per type ------------------------------------------------------------------------------
+
+    def _lidar(self, path: str, msg: m.LidarPoints) -> None:
+        rr.log(path, rr.Points3D(msg.points, colors=_ring_colors(msg.ring), radii=0.01))
+
+    def _odom(self, path: str, msg: m.Odometry) -> None:
+        rr.log(f"world/{path}", rr.Points2D([[msg.x_m, msg.y_m]], radii=0.03))
+        rr.log(f"{path}/v_mps", rr.Scalars(msg.v_mps))
+
+    def _truth(self, path: str, msg: m.GroundTruth) -> None:
+        self.last_truth = msg
+        rr.log(f"world/{path}", _arrow(msg.x_m, msg.y_m, msg.yaw_rad, (40, 200, 40)))
+        rr.log(f"{path}/collisions", rr.Scalars(msg.collisions))
+
+    def _pose(self, path: str, msg: m.PoseEstimate) -> None:
+        rr.log(f"world/{path}", _arrow(msg.x_m, msg.y_m, msg.yaw_rad, (40, 120, 255)))
+
+    def _cmd(self, path: str, msg: m.CmdVel) -> None:
+        rr.log(f"{path}/v_mps", rr.Scalars(msg.v_mps))
+        rr.log(f"{path}/w_radps", rr.Scalars(msg.w_radps))
+
+    def _scan(self, path: str, msg: m.LaserScan) -> None:
+        rr.log(path, rr.Points2D(msg.points(), radii=0.02, colors=(255, 80, 80)))
+        self._in_world(path, msg.points(), (255, 80, 80))
+
+    def _cloud(self, path: str, msg: m.Cloud2D) -> None:
+        rr.log(path, rr.Points2D(msg.points, radii=0.02, colors=(255, 160, 0)))
+
+    def _progress(self, path: str, msg: m.CoverageProgress) -> None:
+        rr.log(f"{path}/fraction", rr.Scalars(msg.fraction))
+        if math.isfinite(msg.gt_fraction):
+            rr.log(f"{path}/gt_fraction", rr.Scalars(msg.gt_fraction))
+
+    def _covered(self, path: str, msg: m.CoverageMap) -> None:
+        rr.log("map/covered", rr.EncodedImage(contents=msg.covered_png, media_type="image/png",
+                                              opacity=0.5))
+
+    def _path(self, path: str, msg: m.Path) -> None:
+        xy = msg.poses[:, :2]
+        rr.log(f"world/{path}", rr.LineStrips2D([xy], colors=(200, 200, 200)),
+               rr.Points2D(xy, radii=0.04, colors=_order_colors(len(xy))))
+
+    def _goal(self, path: str, msg: m.Goal) -> None:
+        rr.log(f"world/{path}", rr.Points2D([[msg.x_m, msg.y_m]], radii=0.08, colors=(255, 0, 255)))
+
+    def _status(self, path: str, msg: m.GoalStatus) -> None:
+        if msg.state != m.GoalState.ACTIVE.value or msg.reason:
+            rr.log(path, rr.TextLog(f"{msg.goal_id} {msg.state} {msg.reason} ({msg.planner})"))
+
+    def _executive(self, path: str, msg: m.ExecutiveState) -> None:
+        tree = "\n".join(f"{'  ' * depth}{name}: {status}" for name, status, depth in msg.tree)
+        rr.log(path, rr.TextLog(f"{msg.mission_state} section {msg.section}/{msg.sections_total} "
+                                f"waypoint {msg.waypoint_index}/{msg.waypoints_total}: {msg.message}"))
+        rr.log(f"{path}/tree", rr.TextDocument(tree))
+        rr.log(f"{path}/waypoints_reached", rr.Scalars(msg.waypoints_reached))
+
+    def _clock(self, path: str, msg: m.Clock) -> None:
+        rr.log(f"{path}/real_time_factor", rr.Scalars(msg.real_time_factor))
+
+    def _in_world(self, path: str, points_base: np.ndarray, color) -> None:
+        truth = self.last_truth
+        if truth is None or points_base.size == 0:
+            return
+        c, s = math.cos(truth.yaw_rad), math.sin(truth.yaw_rad)
+        world = points_base @ np.array([[c, s], [-s, c]]) + (truth.x_m, truth.y_m)
+        rr.log(f"world/{path}", rr.Points2D(world, radii=0.02, colors=color))
+
+
+def _arrow(x: float, y: float, yaw: float, color) -> rr.Arrows2D:
+    return rr.Arrows2D(origins=[[x, y]], vectors=[[0.4 * math.cos(yaw), 0.4 * math.sin(yaw)]],
+                       colors=color)
+
+
+def _ring_colors(ring: np.ndarray) -> np.ndarray:
+    t = ring.astype(np.float32) / max(1, int(ring.max(initial=1)))
+    return np.stack([255 * t, 80 + 100 * (1 - t), 255 * (1 - t)], axis=1).astype(np.uint8)
+
+
+def _order_colors(n: int) -> np.ndarray:
+    t = np.linspace(0, 1, max(n, 1))
+    return np.stack([255 * t, 60 + 0 * t, 255 * (1 - t)], axis=1).astype(np.uint8)

@@ -1,0 +1,116 @@
+"""coverage_tracker: paints the footprint along the pose stream; publishes coverage progress.
+
+Reads:  covnav/map (query, once), covnav/<robot>/localizer/pose (PoseEstimate, the belief),
+        covnav/<robot>/sim/ground_truth (GroundTruth, for evaluation)
+Writes: covnav/<robot>/coverage/progress (CoverageProgress), covnav/<robot>/coverage/map
+Serves: covnav/<robot>/coverage/command (reset for a new mission with its region; status = mask)
+Progress is measured over the free cells of the region (the a-priori map, not eroded).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from common import messages as m
+from common.bus import Fifo, Node
+from common.grid import decode_png, encode_png
+from common.mapclient import fetch_map
+from common.robot import PANTHER
+from common.service import run
+from services.coverage_tracker.config import TrackerConfig
+from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
+
+
+def make_loop(node: Node, cfg: TrackerConfig):
+    known = fetch_map(node, timeout_s=cfg.map_timeout_s)
+    return TrackerLoop(node, cfg, known).step
+
+
+class TrackerLoop:
+    def __init__(self, node: Node, cfg: TrackerConfig, known) -> None:
+        self.node, self.cfg, self.known = node, cfg, known
+        self.free = known.occupancy.free
+        self.region = known.region & self.free
+        self.mission_id = ""
+        self.belief = CoverageTrack(known.spec, PANTHER, cfg.max_jump_m)
+        self.truth = CoverageTrack(known.spec, PANTHER, cfg.max_jump_m)
+        self.poses = node.subscribe("pose", Fifo(512), accept=_valid_pose)
+        self.gt = node.subscribe("ground_truth", Fifo(512))
+        self.progress_pub = node.publisher("progress")
+        self.map_pub = node.publisher("coverage_map")
+        self.commands = node.queryable("coverage_cmd")
+        self.stamp = 0.0
+        self.next_progress = 0.0
+        self.next_map = 0.0
+
+    def step(self, timeout_s: float) -> bool:
+        self.commands.poll(self._on_command, self._invalid)
+        got = False
+        for gt in self.gt.drain():
+            self.truth.add_pose(gt.x_m, gt.y_m, gt.yaw_rad)
+        pose = self.poses.get(timeout_s)
+        while pose is not None:
+            self.belief.add_pose(pose.x_m, pose.y_m, pose.yaw_rad)
+            self.stamp = max(self.stamp, pose.stamp)
+            got = True
+            pose = self.poses.get()
+        if got:
+            self._publish()
+        return got
+
+    def _publish(self) -> None:
+        if self.stamp >= self.next_progress:
+            self.next_progress = self.stamp + 1.0 / self.cfg.progress_hz
+            area = self.known.spec.cell_area_m2
+            frac = covered_fraction(self.belief.covered, self.region)
+            self.progress_pub.put(m.CoverageProgress(
+                stamp=self.stamp, fraction=frac, covered_m2=frac * self.region.sum() * area,
+                region_m2=float(self.region.sum() * area),
+                gt_fraction=covered_fraction(self.truth.covered, self.region),
+                mission_id=self.mission_id))
+        if self.stamp >= self.next_map:
+            self.next_map = self.stamp + 1.0 / self.cfg.map_hz
+            self.map_pub.put(m.CoverageMap(stamp=self.stamp, mission_id=self.mission_id,
+                                           covered_png=encode_png(self.belief.covered > 0)))
+
+    def _on_command(self, req: m.Message) -> m.CoverageStatus:
+        assert isinstance(req, m.CoverageCommand)
+        if req.action == "reset":
+            if req.region_png:
+                try:
+                    region = decode_png(req.region_png) > 127
+                except ValueError as exc:
+                    return self._status("INVALID_REQUEST", f"region: {exc}")
+                if region.shape != self.free.shape:
+                    return self._status("INVALID_REQUEST",
+                                        f"region is {region.shape}, map is {self.free.shape}")
+                self.region = region & self.free
+            self.belief.reset()
+            self.truth.reset()
+            self.mission_id = req.mission_id
+            self.next_progress = self.next_map = 0.0
+            return self._status("OK", f"reset for mission {req.mission_id!r}")
+        if req.action == "status":
+            return self._status("OK", "")
+        return self._status("INVALID_REQUEST", f"unknown action {req.action!r} (reset | status)")
+
+    def _status(self, code: str, message: str) -> m.CoverageStatus:
+        return m.CoverageStatus(stamp=self.stamp, code=code, message=message,
+                                mission_id=self.mission_id,
+                                covered_png=encode_png(self.belief.covered > 0),
+                                fraction=covered_fraction(self.belief.covered, self.region))
+
+    def _invalid(self, reason: str) -> m.CoverageStatus:
+        return self._status("INVALID_REQUEST", reason)
+
+
+def _valid_pose(pose: m.PoseEstimate) -> str | None:
+    return None if pose.valid else "pose marked invalid"
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run("coverage_tracker", TrackerConfig, make_loop, argv, description=__doc__ or "")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

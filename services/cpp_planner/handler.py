@@ -1,0 +1,123 @@
+"""Request → coverage problem → algorithm → reply: the planner service's pure core.
+
+Maps every failure to one typed reply code: INVALID_REQUEST, UNKNOWN_ALGORITHM, NO_COVERABLE_AREA,
+START_UNREACHABLE, TIMEOUT, PLANNING_FAILED. The start is snapped to the nearest admissible
+cell when it lies in an obstacle or too close to one, and the reply says so.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from common import messages as m
+from common.grid import GridSpec, decode_png
+from services.cpp_planner import algorithms
+from services.cpp_planner.problem import (
+    CoverageProblem,
+    InvalidRequest,
+    NoCoverableArea,
+    PlanningError,
+    StartUnreachable,
+    coverable_target,
+)
+from services.cpp_planner.reach import ReachConfig, add_wall_reach
+
+log = logging.getLogger("covnav.cpp_planner")
+
+MAX_SIDE_PX = 10_000
+
+
+@dataclass(frozen=True)
+class HandlerConfig:
+    min_coverable_m2: float = 0.05  # less coverable area than this: NO_COVERABLE_AREA
+    wall_reach: bool = True  # add out-and-back excursions toward walls at turns
+    wall_clearance_m: float = 0.05
+
+
+def handle(req: m.CoveragePlanRequest, cfg: HandlerConfig) -> m.CoveragePlanReply:
+    """Plan for one request; never raises."""
+    t0 = time.perf_counter()
+    try:
+        problem, spec, note = build_problem(req, cfg)
+        plan = algorithms.get(req.algorithm)
+        poses_px = plan(problem)
+        if cfg.wall_reach and req.footprint_length_m > 0 and req.footprint_width_m > 0:
+            poses_px = add_wall_reach(poses_px, problem.free, _reach_config(req, cfg))
+    except PlanningError as exc:
+        return m.CoveragePlanReply(stamp=req.stamp, code=exc.code, message=str(exc),
+                                   poses=np.zeros((0, 3)))
+    except Exception as exc:  # a planner bug must not take the service down
+        log.exception("planner %s crashed", req.algorithm)
+        return m.CoveragePlanReply(stamp=req.stamp, code="PLANNING_FAILED",
+                                   message=f"{type(exc).__name__}: {exc}", poses=np.zeros((0, 3)))
+    x, y = spec.cell_to_world(poses_px[:, 0], poses_px[:, 1])
+    poses = np.stack([x, y, poses_px[:, 2]], axis=1).astype(np.float64)
+    stats = {"compute_time_s": time.perf_counter() - t0, "n_poses": float(len(poses))}
+    return m.CoveragePlanReply(stamp=req.stamp, code="OK", message=note, poses=poses, stats=stats)
+
+
+def build_problem(req: m.CoveragePlanRequest, cfg: HandlerConfig):
+    """Decode and validate; returns (problem, grid spec, note about start snapping)."""
+    free, target = _masks(req)
+    spec = GridSpec(req.resolution_m, req.origin_x_m, req.origin_y_m, free.shape[1], free.shape[0])
+    if not (0 < req.coverage_radius_m <= req.robot_radius_m):
+        raise InvalidRequest("need 0 < coverage_radius_m <= robot_radius_m")
+    if not spec.contains(req.start_x_m, req.start_y_m):
+        raise StartUnreachable(f"start ({req.start_x_m:.2f}, {req.start_y_m:.2f}) is outside the map")
+    start_rc = spec.world_to_index(req.start_x_m, req.start_y_m)
+    problem = CoverageProblem(free=free, target=target & free, resolution_m=req.resolution_m,
+                              robot_radius_m=req.robot_radius_m,
+                              coverage_radius_m=req.coverage_radius_m,
+                              start_rc=(float(start_rc[0]), float(start_rc[1])),
+                              params=dict(req.params))
+    coverable = coverable_target(problem)
+    if coverable.sum() * spec.cell_area_m2 < cfg.min_coverable_m2:
+        raise NoCoverableArea(f"{coverable.sum() * spec.cell_area_m2:.3f} m² coverable "
+                              f"(< {cfg.min_coverable_m2} m²)")
+    return _snap_start(problem, spec)
+
+
+def _masks(req: m.CoveragePlanRequest) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        free = decode_png(req.free_png) > 127
+        target = decode_png(req.target_png) > 127 if req.target_png else free.copy()
+    except ValueError as exc:
+        raise InvalidRequest(f"masks: {exc}") from exc
+    if free.shape != target.shape:
+        raise InvalidRequest(f"target {target.shape} and free {free.shape} differ in size")
+    if max(free.shape) > MAX_SIDE_PX:
+        raise InvalidRequest(f"map {free.shape} exceeds {MAX_SIDE_PX} px per side")
+    if not free.any():
+        raise NoCoverableArea("the map has no free cell")
+    return free, target
+
+
+def _snap_start(problem: CoverageProblem, spec: GridSpec):
+    r, c = int(problem.start_rc[0]), int(problem.start_rc[1])
+    admissible = problem.centre_free
+    if admissible[r, c]:
+        return problem, spec, ""
+    cells = np.argwhere(admissible)
+    if cells.size == 0:
+        raise StartUnreachable("no cell is far enough from obstacles for the robot to stand")
+    nearest = cells[np.argmin(((cells - (r, c)) ** 2).sum(axis=1))]
+    shift_m = float(np.hypot(*(nearest - (r, c)))) * spec.resolution_m
+    snapped = CoverageProblem(free=problem.free, target=problem.target,
+                              resolution_m=problem.resolution_m,
+                              robot_radius_m=problem.robot_radius_m,
+                              coverage_radius_m=problem.coverage_radius_m,
+                              start_rc=(float(nearest[0]), float(nearest[1])), params=problem.params)
+    return snapped, spec, f"start snapped {shift_m:.2f} m to the nearest admissible cell"
+
+
+def _reach_config(req: m.CoveragePlanRequest, cfg: HandlerConfig) -> ReachConfig:
+    res = req.resolution_m
+    return ReachConfig(half_length_px=req.footprint_length_m / 2 / res,
+                       half_width_px=req.footprint_width_m / 2 / res,
+                       clearance_px=cfg.wall_clearance_m / res,
+                       max_reach_px=req.robot_radius_m / res,
+                       min_gain_px=0.08 / res)

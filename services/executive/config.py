@@ -1,0 +1,24 @@
+"""executive configuration."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+def _opt(default, help_text: str):
+    return field(default=default, metadata={"help": help_text})
+
+
+@dataclass(frozen=True)
+class ExecutiveConfig:
+    tick_hz: float = _opt(10.0, "behaviour-tree tick rate [Hz, sim]")
+    state_hz: float = _opt(2.0, "executive state publication rate [Hz, sim]")
+    goal_tolerance_m: float = _opt(0.15, "waypoint position tolerance [m]")
+    excursion_tolerance_m: float = _opt(0.08, "tolerance of wall-reach excursion waypoints [m]")
+    goal_timeout_s: float = _opt(60.0, "per-waypoint timeout [sim s]")
+    goal_resend_s: float = _opt(1.0, "re-send the current goal when unanswered this long [sim s]")
+    plan_timeout_s: float = _opt(120.0, "coverage planner query timeout [wall s]")
+    max_plans_per_section: int = _opt(4, "replans of one section before it is given up")
+    planner_retries: int = _opt(2, "planner failures tolerated per section")
+    wall_reach: bool = _opt(True, "ask the planner for wall-reach excursions (needs reversing)")
+    map_timeout_s: float = _opt(30.0, "give up waiting for covnav/map after this many wall s")

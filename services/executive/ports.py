@@ -1,0 +1,76 @@
+"""The behaviour tree's ports on the Zenoh bus (the tests use fakes with the same methods)."""
+
+from __future__ import annotations
+
+from concurrent.futures import Future
+
+import numpy as np
+
+from common import messages as m
+from common.bus import Fifo, Latest, Node
+from common.grid import decode_png, encode_png
+from common.mapclient import KnownMap
+from common.robot import PANTHER
+from services.executive.config import ExecutiveConfig
+
+
+class BusPorts:
+    def __init__(self, node: Node, cfg: ExecutiveConfig, known: KnownMap) -> None:
+        self.node, self.cfg, self.known = node, cfg, known
+        self.clock = node.subscribe("clock", Latest())
+        self.pose = node.subscribe("pose", Latest())
+        self.statuses = node.subscribe("goal_status", Fifo(1024))
+        self.goal_pub = node.publisher("goal")
+        self.plan_pub = node.publisher("plan")
+        self.latest_status: dict[str, m.GoalStatus] = {}
+        self.free_png = encode_png(known.occupancy.free)
+        self.mission: m.MissionCommand | None = None
+
+    def refresh(self) -> None:
+        """Drain the status FIFO into the per-goal table (called once per tick)."""
+        for status in self.statuses.drain():
+            self.latest_status[status.goal_id] = status
+
+    def now(self) -> float:
+        clock = self.clock.peek()
+        return clock.stamp if clock else 0.0
+
+    def known_map(self) -> KnownMap | None:
+        return self.known
+
+    def robot_pose(self) -> m.PoseEstimate | None:
+        pose = self.pose.peek()
+        return pose if pose is not None and pose.valid else None
+
+    def request_plan(self, section: np.ndarray, start: m.PoseEstimate) -> Future:
+        return self.node.submit(self._plan, section, start)
+
+    def _plan(self, section: np.ndarray, start: m.PoseEstimate) -> m.CoveragePlanReply:
+        status = self.node.request("coverage_cmd", m.CoverageCommand(stamp=self.now()), timeout_s=5.0)
+        assert isinstance(status, m.CoverageStatus)
+        covered = decode_png(status.covered_png) > 127 if status.covered_png else None
+        target = section & ~covered if covered is not None and covered.shape == section.shape \
+            else section
+        mission = self.mission
+        assert mission is not None
+        spec = self.known.spec
+        req = m.CoveragePlanRequest(
+            stamp=self.now(), free_png=self.free_png, target_png=encode_png(target),
+            resolution_m=spec.resolution_m, origin_x_m=spec.origin_x_m, origin_y_m=spec.origin_y_m,
+            robot_radius_m=PANTHER.robot_radius_m, coverage_radius_m=PANTHER.coverage_radius_m,
+            footprint_length_m=PANTHER.length_m if self.cfg.wall_reach else 0.0,
+            footprint_width_m=PANTHER.width_m if self.cfg.wall_reach else 0.0,
+            start_x_m=start.x_m, start_y_m=start.y_m, start_yaw_rad=start.yaw_rad,
+            algorithm=mission.algorithm, params=dict(mission.params))
+        reply = self.node.request("coverage_plan", req, timeout_s=self.cfg.plan_timeout_s)
+        assert isinstance(reply, m.CoveragePlanReply)
+        return reply
+
+    def send_goal(self, goal: m.Goal) -> None:
+        self.goal_pub.put(goal)
+
+    def goal_status(self, goal_id: str) -> m.GoalStatus | None:
+        return self.latest_status.get(goal_id)
+
+    def publish_plan(self, poses: np.ndarray, label: str) -> None:
+        self.plan_pub.put(m.Path(stamp=self.now(), poses=poses, label=label))

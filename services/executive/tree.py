@@ -1,0 +1,280 @@
+"""The mission behaviour tree (thesis Fig. 4.5 / Pseudocode 1), built by a pure ``create_root``.
+
+    Mission (sequence, memory)
+    ├── LoadMap                     the a-priori map and the area of interest
+    ├── SplitSections               N sections of equal free area
+    └── UntilAllSectionsCovered     decorator: SUCCESS only once every section is marked done
+        └── CoverSection (sequence, memory)
+            ├── ComputePlan         plan on what the tracker still shows uncovered in the section;
+            │                       "no coverable area" marks the section done
+            └── ExecutePlan         send each waypoint, wait for its result, next
+
+Behaviours talk to the world only through ``Ports`` (a bus in the service, fakes in tests), send
+in ``initialise``, poll in ``update``, cancel in ``terminate`` and never block.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+
+from common import messages as m
+from common.mapclient import KnownMap
+from services.executive.config import ExecutiveConfig
+from services.executive.sections import split_sections
+
+
+class Ports(Protocol):
+    def now(self) -> float: ...
+    def known_map(self) -> KnownMap | None: ...
+    def robot_pose(self) -> m.PoseEstimate | None: ...
+    def request_plan(self, section: np.ndarray, start: m.PoseEstimate) -> Future:
+        """Plan for ``section`` minus what the tracker shows covered right now (future reply)."""
+        ...
+    def send_goal(self, goal: m.Goal) -> None: ...
+    def goal_status(self, goal_id: str) -> m.GoalStatus | None: ...
+    def publish_plan(self, poses: np.ndarray, label: str) -> None: ...
+
+
+@dataclass
+class Mission:
+    """Everything the behaviours share about one mission (the tree's blackboard)."""
+
+    mission_id: str
+    algorithm: str
+    n_sections: int
+    region: np.ndarray | None = None  # None: the map's area of interest
+    sections: list[np.ndarray] = field(default_factory=list)
+    section: int = 0
+    plans_in_section: int = 0
+    failures_in_section: int = 0
+    plan: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    waypoint: int = 0
+    plans: int = 0
+    waypoints_total: int = 0
+    waypoints_reached: int = 0
+    waypoints_failed: int = 0
+    sections_given_up: int = 0
+    message: str = ""
+
+    @property
+    def all_sections_done(self) -> bool:
+        return bool(self.sections) and self.section >= len(self.sections)
+
+    def next_section(self, why: str) -> None:
+        self.plan = np.zeros((0, 3))
+        self.waypoint = 0
+        self.section += 1
+        self.plans_in_section = 0
+        self.failures_in_section = 0
+        self.message = why
+
+
+def create_root(cfg: ExecutiveConfig, mission: Mission, ports: Ports) -> py_trees.behaviour.Behaviour:
+    cover = py_trees.composites.Sequence("CoverSection", memory=True, children=[
+        ComputePlan(cfg, mission, ports), ExecutePlan(cfg, mission, ports)])
+    return py_trees.composites.Sequence("Mission", memory=True, children=[
+        LoadMap(mission, ports), SplitSections(mission, ports),
+        UntilAllSectionsCovered(cover, mission)])
+
+
+class LoadMap(py_trees.behaviour.Behaviour):
+    def __init__(self, mission: Mission, ports: Ports) -> None:
+        super().__init__("LoadMap")
+        self.mission, self.ports = mission, ports
+
+    def update(self) -> Status:
+        return Status.SUCCESS if self.ports.known_map() is not None else Status.RUNNING
+
+
+class SplitSections(py_trees.behaviour.Behaviour):
+    def __init__(self, mission: Mission, ports: Ports) -> None:
+        super().__init__("SplitSections")
+        self.mission, self.ports = mission, ports
+
+    def update(self) -> Status:
+        known = self.ports.known_map()
+        assert known is not None
+        region = self.mission.region if self.mission.region is not None else known.region
+        region = region & known.occupancy.free
+        self.mission.sections = split_sections(region, self.mission.n_sections)
+        if not self.mission.sections:
+            self.mission.message = "the area of interest has no free cell"
+            return Status.FAILURE
+        return Status.SUCCESS
+
+
+class UntilAllSectionsCovered(py_trees.decorators.Decorator):
+    """Re-runs its child until every section is marked done; SUCCESS then, RUNNING before."""
+
+    def __init__(self, child: py_trees.behaviour.Behaviour, mission: Mission) -> None:
+        super().__init__(name="UntilAllSectionsCovered", child=child)
+        self.mission = mission
+
+    def update(self) -> Status:
+        # a finished child sequence restarts by itself on its next tick
+        return Status.SUCCESS if self.mission.all_sections_done else Status.RUNNING
+
+
+class ComputePlan(py_trees.behaviour.Behaviour):
+    """Ask the planner for the current section's uncovered cells."""
+
+    def __init__(self, cfg: ExecutiveConfig, mission: Mission, ports: Ports) -> None:
+        super().__init__("ComputePlan")
+        self.cfg, self.mission, self.ports = cfg, mission, ports
+        self.pending: Future | None = None
+
+    def initialise(self) -> None:
+        self.pending = None
+        mission = self.mission
+        if mission.all_sections_done:
+            return
+        if mission.plans_in_section >= self.cfg.max_plans_per_section:
+            mission.sections_given_up += 1
+            mission.next_section(f"section {mission.section} still uncovered after "
+                                 f"{self.cfg.max_plans_per_section} plans; moving on")
+            return
+        pose = self.ports.robot_pose()
+        if pose is None:
+            return
+        self.pending = self.ports.request_plan(mission.sections[mission.section], pose)
+
+    def update(self) -> Status:
+        mission = self.mission
+        if mission.all_sections_done:
+            return Status.SUCCESS
+        if self.pending is None:
+            self.initialise()  # no pose yet, or the section just changed: try again
+            return Status.SUCCESS if mission.all_sections_done else Status.RUNNING
+        if not self.pending.done():
+            return Status.RUNNING
+        return self._take(self.pending)
+
+    def _take(self, future: Future) -> Status:
+        mission = self.mission
+        self.pending = None
+        try:
+            reply = future.result()
+        except Exception as exc:  # RequestError or a transport failure: counted as a planner failure
+            reply = m.CoveragePlanReply(stamp=0.0, code="UNREACHABLE", message=str(exc),
+                                        poses=np.zeros((0, 3)))
+        mission.plan = np.zeros((0, 3))
+        mission.waypoint = 0
+        if reply.code == "NO_COVERABLE_AREA":
+            mission.next_section(f"section {mission.section} covered")
+            return Status.SUCCESS
+        if not reply.ok or len(reply.poses) == 0:
+            mission.failures_in_section += 1
+            mission.message = f"planner: {reply.code} {reply.message}"
+            if mission.failures_in_section > self.cfg.planner_retries:
+                mission.sections_given_up += 1
+                mission.next_section(f"section {mission.section} given up: {reply.code}")
+            return Status.SUCCESS
+        mission.plan = reply.poses
+        mission.plans += 1
+        mission.plans_in_section += 1
+        mission.waypoints_total += len(reply.poses)
+        mission.message = f"section {mission.section}: plan {mission.plans_in_section} with " \
+                          f"{len(reply.poses)} waypoints"
+        self.ports.publish_plan(reply.poses, f"{mission.mission_id}/s{mission.section}")
+        return Status.SUCCESS
+
+
+class ExecutePlan(py_trees.behaviour.Behaviour):
+    """Send the plan's waypoints one at a time; wait for each result before the next."""
+
+    def __init__(self, cfg: ExecutiveConfig, mission: Mission, ports: Ports) -> None:
+        super().__init__("ExecutePlan")
+        self.cfg, self.mission, self.ports = cfg, mission, ports
+        self.goal: m.Goal | None = None
+        self.sent_at = -math.inf
+        self.counter = 0
+
+    def initialise(self) -> None:
+        self.goal = None
+
+    def update(self) -> Status:
+        mission = self.mission
+        if mission.waypoint >= len(mission.plan):
+            return Status.SUCCESS
+        now = self.ports.now()
+        if self.goal is None:
+            self.goal = self._make_goal(now)
+            self._send(now)
+            return Status.RUNNING
+        status = self.ports.goal_status(self.goal.goal_id)
+        state = status.state if status else ""
+        if state == m.GoalState.SUCCEEDED.value:
+            mission.waypoints_reached += 1
+            self._advance()
+        elif state in (m.GoalState.ABORTED.value, m.GoalState.TIMED_OUT.value,
+                       m.GoalState.CANCELED.value):
+            mission.waypoints_failed += 1
+            mission.message = f"waypoint {mission.waypoint}: {state} ({status.reason})"
+            self._advance()
+        elif (state != m.GoalState.ACTIVE.value or status.stamp < now - 2 * self.cfg.goal_resend_s) \
+                and now - self.sent_at >= self.cfg.goal_resend_s:
+            self._send(now)  # unanswered or the planner went quiet: whoever answers now gets it
+        return Status.SUCCESS if mission.waypoint >= len(mission.plan) else Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID and self.goal is not None:
+            self.ports.send_goal(_cancel(self.goal, self.ports.now()))
+        self.goal = None
+
+    def _advance(self) -> None:
+        self.mission.waypoint += 1
+        self.goal = None
+
+    def _send(self, now: float) -> None:
+        assert self.goal is not None
+        self.ports.send_goal(self.goal)
+        self.sent_at = now
+
+    def _make_goal(self, now: float) -> m.Goal:
+        mission, cfg = self.mission, self.cfg
+        i = mission.waypoint
+        x, y, yaw = (float(v) for v in mission.plan[i])
+        prev = mission.plan[i - 1] if i > 0 else None
+        reverse = prev is not None and _is_reverse(prev, mission.plan[i])
+        excursion = reverse or (i + 1 < len(mission.plan) and _is_reverse(mission.plan[i],
+                                                                           mission.plan[i + 1]))
+        self.counter += 1
+        return m.Goal(stamp=now, goal_id=f"{mission.mission_id}-{self.counter}", x_m=x, y_m=y,
+                      yaw_rad=yaw, tolerance_m=cfg.excursion_tolerance_m if excursion
+                      else cfg.goal_tolerance_m,
+                      yaw_tolerance_rad=0.15 if reverse else -1.0, timeout_s=cfg.goal_timeout_s,
+                      prev_x_m=float(prev[0]) if prev is not None else math.nan,
+                      prev_y_m=float(prev[1]) if prev is not None else math.nan, reverse=reverse)
+
+
+def _is_reverse(a: np.ndarray, b: np.ndarray) -> bool:
+    """b is reached by backing straight up from a: the step points against b's heading."""
+    d = b[:2] - a[:2]
+    length = float(np.hypot(*d))
+    if length < 1e-3:
+        return False
+    return float(d @ (math.cos(b[2]), math.sin(b[2]))) < -0.95 * length
+
+
+def _cancel(goal: m.Goal, now: float) -> m.Goal:
+    return m.Goal(stamp=now, goal_id=goal.goal_id, x_m=goal.x_m, y_m=goal.y_m, cancel=True)
+
+
+def snapshot(root: py_trees.behaviour.Behaviour) -> list[list]:
+    """[name, status, depth] for every behaviour, in tree order."""
+    out: list[list] = []
+
+    def visit(node: py_trees.behaviour.Behaviour, depth: int) -> None:
+        out.append([node.name, node.status.value, depth])
+        for child in node.children:
+            visit(child, depth + 1)
+
+    visit(root, 0)
+    return out

@@ -1,0 +1,149 @@
+"""Goal handling of the local planner: one goal at a time, idempotent under duplicates.
+
+``GoalRunner.step`` is called every control cycle with sim-time stamps; it runs the chosen planner
+core behind the progress guard (recovery: rotate, back up, wait) and the collision monitor, and
+returns the command plus any status to publish. A goal re-sent with an id already finished gets its
+final status again (the executive re-sends until it hears back); a goal with a new id preempts.
+
+Pure: no bus. Times are sim seconds from the input stamps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from common import messages as m
+from services.local_planner.dwa import DwaConfig, dwa_control
+from services.local_planner.motion import (
+    Command,
+    GoalPose,
+    InvalidInputError,
+    Reason,
+    RobotState,
+    goal_reached,
+)
+from services.local_planner.progress import GuardAction, ProgressConfig, ProgressGuard
+from services.local_planner.pure_pursuit import PurePursuitConfig, pure_pursuit_control
+from services.local_planner.safety import SafetyConfig, limit_command
+
+PlannerFn = Callable[[RobotState, GoalPose, np.ndarray, "tuple[float, float] | None"], Command]
+FINISHED_MEMORY = 64
+
+
+def make_planner(name: str) -> PlannerFn:
+    """The control function of planner ``name`` (dwa | pure_pursuit) with its default config."""
+    if name == "dwa":
+        dwa_cfg = DwaConfig()
+        return lambda s, g, o, prev: dwa_control(s, g, o, prev_waypoint=prev, cfg=dwa_cfg)
+    if name == "pure_pursuit":
+        pp_cfg = PurePursuitConfig()
+        return lambda s, g, o, prev: pure_pursuit_control(s, g, o, prev_waypoint=prev, cfg=pp_cfg)
+    raise ValueError(f"unknown local planner {name!r} (dwa | pure_pursuit)")
+
+
+@dataclass
+class ActiveGoal:
+    goal_id: str
+    pose: GoalPose
+    prev: tuple[float, float] | None
+    accepted_s: float
+    timeout_s: float
+
+
+class GoalRunner:
+    def __init__(self, planner_name: str, *, forward_only: bool) -> None:
+        self.planner_name = planner_name
+        self.plan = make_planner(planner_name)
+        self.forward_only = forward_only
+        self.guard = ProgressGuard(ProgressConfig())
+        self.safety = SafetyConfig()
+        self.active: ActiveGoal | None = None
+        self.finished: OrderedDict[str, m.GoalStatus] = OrderedDict()
+
+    def offer(self, goal: m.Goal, stamp_s: float, state: RobotState | None) -> m.GoalStatus | None:
+        """Take a goal message; returns the status to publish now (if any)."""
+        if goal.cancel:
+            if self.active and self.active.goal_id == goal.goal_id:
+                return self._finish(stamp_s, m.GoalState.CANCELED, "canceled by request")
+            return None
+        if goal.goal_id in self.finished:
+            return self.finished[goal.goal_id]
+        if self.active and self.active.goal_id == goal.goal_id:
+            return self._status(stamp_s, m.GoalState.ACTIVE, "")
+        preempted = self.active
+        yaw = goal.yaw_rad if goal.yaw_tolerance_rad >= 0 else None
+        prev = (
+            (goal.prev_x_m, goal.prev_y_m) if math.isfinite(goal.prev_x_m + goal.prev_y_m) else None
+        )
+        pose = GoalPose(
+            goal.x_m,
+            goal.y_m,
+            goal.tolerance_m,
+            yaw,
+            max(goal.yaw_tolerance_rad, 0.0) or 0.25,
+            reverse=goal.reverse and not self.forward_only,
+        )
+        self.active = ActiveGoal(goal.goal_id, pose, prev, stamp_s, goal.timeout_s)
+        if state is not None:
+            self.guard.reset(stamp_s=stamp_s, state=state)
+        if preempted is not None:
+            self._remember(
+                self._status(stamp_s, m.GoalState.CANCELED, "preempted", goal_id=preempted.goal_id)
+            )
+        return self._status(stamp_s, m.GoalState.ACTIVE, "accepted")
+
+    def step(
+        self, stamp_s: float, state: RobotState, obstacles: np.ndarray
+    ) -> tuple[Command, m.GoalStatus | None]:
+        """Command for this cycle and a terminal status when the goal ends."""
+        stop = Command(0.0, 0.0, Reason.GOAL_REACHED)
+        goal = self.active
+        if goal is None:
+            return stop, None
+        if goal_reached(state, goal.pose):
+            return stop, self._finish(stamp_s, m.GoalState.SUCCEEDED, "reached")
+        if stamp_s - goal.accepted_s > goal.timeout_s:
+            return stop, self._finish(
+                stamp_s, m.GoalState.TIMED_OUT, f"not reached within {goal.timeout_s:.0f} s"
+            )
+        decision = self.guard.step(stamp_s=stamp_s, state=state, obstacles_base=obstacles)
+        if decision.action is GuardAction.GIVE_UP:
+            return stop, self._finish(stamp_s, m.GoalState.ABORTED, decision.reason)
+        try:
+            command = (
+                decision.command
+                if decision.command
+                else self.plan(state, goal.pose, obstacles, goal.prev)
+            )
+        except InvalidInputError as exc:
+            return stop, self._finish(stamp_s, m.GoalState.ABORTED, f"invalid input: {exc}")
+        if command.reason is Reason.GOAL_REACHED:
+            return stop, self._finish(stamp_s, m.GoalState.SUCCEEDED, "reached")
+        return limit_command(command, obstacles, cfg=self.safety).command, None
+
+    def heartbeat(self, stamp_s: float) -> m.GoalStatus | None:
+        return self._status(stamp_s, m.GoalState.ACTIVE, "") if self.active else None
+
+    def _finish(self, stamp_s: float, state: m.GoalState, reason: str) -> m.GoalStatus:
+        status = self._status(stamp_s, state, reason)
+        self._remember(status)
+        self.active = None
+        return status
+
+    def _remember(self, status: m.GoalStatus) -> None:
+        self.finished[status.goal_id] = status
+        while len(self.finished) > FINISHED_MEMORY:
+            self.finished.popitem(last=False)
+
+    def _status(
+        self, stamp_s: float, state: m.GoalState, reason: str, goal_id: str | None = None
+    ) -> m.GoalStatus:
+        gid = goal_id if goal_id is not None else (self.active.goal_id if self.active else "")
+        return m.GoalStatus(
+            stamp=stamp_s, goal_id=gid, state=state.value, reason=reason, planner=self.planner_name
+        )

@@ -1,0 +1,81 @@
+"""local_planner: drives to one waypoint goal at a time, avoiding what the map does not show.
+
+Reads:  covnav/<robot>/localizer/pose (PoseEstimate), covnav/<robot>/perception/cloud2d (Cloud2D),
+        covnav/<robot>/sim/odom (Odometry: measured velocity), covnav/<robot>/local_planner/goal
+Writes: covnav/<robot>/cmd_vel (CmdVel, 20 Hz sim), covnav/<robot>/local_planner/status
+Paced by the pose stream; stops (zero command) when the pose or the cloud is stale or invalid.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+import numpy as np
+
+from common import messages as m
+from common.bus import Fifo, Latest, Node
+from common.service import run
+from services.local_planner.config import LocalPlannerConfig
+from services.local_planner.goals import GoalRunner
+from services.local_planner.motion import RobotState
+
+log = logging.getLogger("covnav.local_planner")
+
+
+def make_loop(node: Node, cfg: LocalPlannerConfig):
+    poses = node.subscribe("pose", Latest())
+    cloud = node.subscribe("cloud2d", Latest())
+    odom = node.subscribe("odom", Latest())
+    goals = node.subscribe("goal", Fifo(64))
+    cmd_pub, status_pub = node.publisher("cmd_vel"), node.publisher("goal_status")
+    runner = GoalRunner(cfg.planner, forward_only=cfg.planner == "pure_pursuit")
+    clock = {"next_control": -np.inf, "next_status": -np.inf, "stale_warned": False}
+
+    def step(timeout_s: float) -> bool:
+        pose = poses.take_new(timeout_s)
+        if pose is None or pose.stamp < clock["next_control"]:
+            return False
+        clock["next_control"] = pose.stamp + 1.0 / cfg.control_hz
+        vel = odom.peek()
+        state = RobotState(
+            pose.x_m, pose.y_m, pose.yaw_rad, vel.v_mps if vel else 0.0, vel.w_radps if vel else 0.0
+        )
+        for goal in goals.drain():
+            status = runner.offer(goal, pose.stamp, state)
+            if status is not None:
+                status_pub.put(status)
+        obstacles = cloud.peek()
+        if (
+            not pose.valid
+            or obstacles is None
+            or not obstacles.valid
+            or pose.stamp - obstacles.stamp > cfg.max_input_age_s
+        ):
+            if runner.active and not clock["stale_warned"]:
+                log.warning("pose or obstacle cloud stale/invalid: holding still")
+                clock["stale_warned"] = True
+            cmd_pub.put(m.CmdVel(stamp=pose.stamp))
+            return True
+        clock["stale_warned"] = False
+        command, status = runner.step(pose.stamp, state, obstacles.points)
+        cmd_pub.put(m.CmdVel(stamp=pose.stamp, v_mps=command.v_mps, w_radps=command.w_radps))
+        if status is not None:
+            log.info("goal %s %s: %s", status.goal_id, status.state, status.reason)
+            status_pub.put(status)
+        elif pose.stamp >= clock["next_status"]:
+            clock["next_status"] = pose.stamp + 1.0 / cfg.status_hz
+            beat = runner.heartbeat(pose.stamp)
+            if beat is not None:
+                status_pub.put(beat)
+        return True
+
+    return step
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run("local_planner", LocalPlannerConfig, make_loop, argv, description=__doc__ or "")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,45 @@
+"""localizer service configuration: every service-level default in one place.
+
+The particle filter's own parameters (particles, alphas, sensor model) keep their defaults in
+``services.localizer.amcl.config.AmclConfig``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+METHODS = ("ground_truth", "amcl")
+
+
+def _opt(default, help_text: str):
+    return field(default=default, metadata={"help": help_text})
+
+
+@dataclass(frozen=True)
+class LocalizerConfig:
+    method: str = _opt("ground_truth", "ground_truth: republish the sim's true pose (baseline); "
+                                       "amcl: particle filter on odom + perception/scan + map")
+    position_std_m: float = _opt(0.01, "ground_truth: std-dev reported in the covariance [m]")
+    yaw_std_rad: float = _opt(0.01, "ground_truth: std-dev reported in the covariance [rad]")
+    # amcl: where the belief starts (indoor_square's start pose; the sim world yaml's `start`)
+    initial_x_m: float = _opt(1.0, "amcl: initial pose x, map frame [m]")
+    initial_y_m: float = _opt(1.0, "amcl: initial pose y, map frame [m]")
+    initial_yaw_rad: float = _opt(0.0, "amcl: initial pose yaw, map frame [rad]")
+    initial_std_xy_m: float = _opt(0.2, "amcl: initial pose std-dev in x and y [m]")
+    initial_std_yaw_rad: float = _opt(0.1, "amcl: initial pose std-dev in yaw [rad]")
+    init_from_ground_truth: bool = _opt(False, "amcl: take the initial pose from the first "
+                                               "sim/ground_truth message instead (evaluation)")
+    start_global: bool = _opt(False, "amcl: start with global localisation (no initial pose)")
+    seed: int = _opt(0, "amcl: seed of the particle filter's random generator")
+    max_odom_gap_s: float = _opt(0.1, "amcl: reject a scan with no odometry this close [sim s]")
+    odom_history_s: float = _opt(2.0, "amcl: odometry kept to match scan stamps [sim s]")
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"unknown localizer method {self.method!r} ({', '.join(METHODS)})")
+        if min(self.initial_std_xy_m, self.initial_std_yaw_rad) < 0:
+            raise ValueError("initial std-devs must be >= 0")
+        if not 0 < self.max_odom_gap_s < self.odom_history_s:
+            raise ValueError("need 0 < max_odom_gap_s < odom_history_s")
+        if self.init_from_ground_truth and self.start_global:
+            raise ValueError("init_from_ground_truth and start_global exclude each other")
