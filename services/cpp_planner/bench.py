@@ -37,6 +37,7 @@ import math
 import os
 import shlex
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -132,8 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     if not algorithms or not map_paths:
         print("bench: nothing to run (no algorithm available or no map selected)", file=sys.stderr)
         return 1
-    started = (f"{time.strftime('%Y-%m-%d %H:%M:%S')} (load average at the start "
-               f"{os.getloadavg()[0]:.1f})")
+    started = (f"{time.strftime('%Y-%m-%d %H:%M:%S')} at {_git_revision()} (load average at "
+               f"the start {os.getloadavg()[0]:.1f})")
     rows = run_all(cfg, algorithms=algorithms, map_paths=map_paths)
     out_dir = Path(cfg.out_dir)
     write_csv(out_dir / "per_map.csv", rows)
@@ -147,6 +148,19 @@ def main(argv: list[str] | None = None) -> int:
     if cfg.is_json:
         print(json.dumps(summary_json(rows, algorithms=list(algorithms))))
     return 0
+
+
+def _git_revision() -> str:
+    """Short commit of the repository, and whether the planner package has uncommitted changes."""
+    repo = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=repo, text=True,
+                              capture_output=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "services/cpp_planner"], cwd=repo,
+                               text=True, capture_output=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown commit"
+    return f"commit {head or 'unknown'}" + (" + uncommitted planner changes" if dirty else "")
 
 
 def build_parser() -> argparse.ArgumentParser:
