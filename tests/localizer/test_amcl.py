@@ -86,15 +86,28 @@ def test_motion_model_driving_backwards_is_not_two_half_turns():
     assert np.abs(wrap_rad(moved[:, 2])).max() < 1e-9  # α2 = 0: no yaw noise from translation
 
 
-def test_obstacle_distance_transform_in_metres():
+def test_obstacle_distance_is_signed_to_the_cell_edges():
     image = np.full((20, 20), FREE_PX, np.uint8)
-    image[10, 10] = OCCUPIED_PX
+    image[8:13, 8:13] = OCCUPIED_PX  # a 0.5 m block, cells 0.1 m
     occ = OccupancyMap(image, GridSpec(0.1, 0.0, 0.0, 20, 20))
     dist = obstacle_distance_m(occ, max_dist_m=0.5)
-    assert dist[10, 10] == 0.0
-    assert dist[10, 13] == pytest.approx(0.3, abs=1e-3)
-    assert dist[13, 14] == pytest.approx(0.5, abs=1e-3)
+    assert dist[10, 13] == pytest.approx(0.05, abs=1e-3)  # first free cell: half a cell out
+    assert dist[10, 15] == pytest.approx(0.25, abs=1e-3)
+    assert dist[10, 12] == pytest.approx(-0.05, abs=1e-3)  # edge cell of the block: inside
+    assert dist[10, 10] == pytest.approx(-0.25, abs=1e-3)  # the block's centre
     assert dist[0, 0] == pytest.approx(0.5)  # capped
+
+
+def test_field_is_symmetric_about_the_obstacle_surface():
+    image = np.full((20, 20), FREE_PX, np.uint8)
+    image[:, :8] = OCCUPIED_PX  # a wall whose surface is the line x = 0.8 m
+    occ = OccupancyMap(image, GridSpec(0.1, 0.0, 0.0, 20, 20))
+    field = LikelihoodField.from_map(occ, z_hit=0.5, z_rand=0.5, sigma_hit_m=0.2,
+                                     max_dist_m=2.0, range_max_m=5.0)  # fmt: skip
+    xs = np.array([0.62, 0.77, 0.83, 0.98, 1.21])
+    points = np.column_stack([xs, np.full(xs.size, 1.0)])
+    d = field.distance_at(np.zeros((1, 3)), points)[0]
+    np.testing.assert_allclose(d, [-0.15, -0.05, 0.05, 0.15, 0.45], atol=1e-5)  # cell centres
 
 
 def test_sensor_model_prefers_the_true_pose(room):

@@ -1,0 +1,214 @@
+"""The localizer's ``amcl`` method: the particle filter between the bus and the pose stream.
+
+Reads:  covnav/map (once, at start), covnav/<robot>/sim/odom (Odometry),
+        covnav/<robot>/perception/scan (LaserScan), and covnav/<robot>/sim/ground_truth only with
+        ``--init-from-ground-truth`` (the first message becomes the initial pose).
+Writes: covnav/<robot>/localizer/pose (PoseEstimate, source "amcl") once per scan, stamped with
+        the scan's stamp; covnav/<robot>/localizer/map_from_odom (MapFromOdom) with it.
+Serves: covnav/<robot>/localizer/command (LocalizerCommand → Reply): ``set_pose`` re-initialises
+        at a pose with a covariance, ``global_localise`` spreads the belief over the free space.
+
+Per scan: the odometry at the scan's stamp (interpolated in a short history), the scan's returns
+as base-frame points, ``ParticleFilter.update`` (it filters only after the robot moved enough),
+then the pose ``map_from_odom ∘ odom`` so the output follows odometry between filter updates.
+Bad input (NaN / −inf ranges, a scan longer than a turn, odometry going back in time, no
+odometry near a scan, an initial pose outside the map) raises an ``AmclInputError`` before the
+filter changes; the loop logs it once and counts it (``node.drops``). Until the filter has a
+belief the pose is published with ``valid=False``. Time comes only from message stamps.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from common import messages as m
+from common.bus import Fifo, Latest, Node
+from common.grid import OccupancyMap
+from common.mapclient import fetch_map
+from services.localizer.amcl import (
+    AmclConfig,
+    AmclInputError,
+    InitialPoseError,
+    ParticleFilter,
+    ScanInputError,
+    points_from_ranges,
+)
+from services.localizer.amcl.pose2d import compose
+from services.localizer.config import LocalizerConfig
+from services.localizer.odom_history import OdomHistory
+
+log = logging.getLogger("covnav.localizer")
+SOURCE = "amcl"
+FULL_TURN_RAD = 2.0 * math.pi
+UNKNOWN_COV = np.diag([1e6, 1e6, math.pi**2])  # reported while there is no belief
+
+
+def make_amcl_loop(node: Node, cfg: LocalizerConfig):
+    """Declare the amcl method's inputs and outputs; return the service's ``step``."""
+    known = fetch_map(node)
+    loc = AmclLocalizer(known.occupancy, cfg)
+    odom = node.subscribe("odom", Fifo(512))
+    scans = node.subscribe("scan", Latest())
+    truth = node.subscribe("ground_truth", Latest()) if cfg.init_from_ground_truth else None
+    commands = node.queryable("localizer_cmd")
+    pose_pub, correction_pub = node.publisher("pose"), node.publisher("map_from_odom")
+    _start(loc, cfg, node)
+
+    def handle(cmd: m.LocalizerCommand) -> m.Reply:
+        reply = loc.handle(cmd)
+        if not reply.ok:
+            node.drops.reject("localizer_cmd", reply.message)
+        return reply
+
+    def invalid(reason: str) -> m.Reply:
+        return m.Reply(stamp=loc.latest_stamp, code="INVALID_REQUEST", message=reason)
+
+    def step(timeout_s: float) -> bool:
+        commands.poll(handle, invalid)
+        _feed_odometry(loc, odom, node)
+        if truth is not None and loc.awaiting_initial_pose and (gt := truth.peek()) is not None:
+            _set_pose_or_count(loc, node, np.array([gt.x_m, gt.y_m, gt.yaw_rad]), "ground_truth")
+        scan = scans.take_new(timeout_s)
+        if scan is None:
+            return False
+        _feed_odometry(loc, odom, node)
+        try:
+            out = loc.on_scan(scan)
+        except AmclInputError as exc:
+            node.drops.reject("scan", str(exc))
+            return False
+        pose_pub.put(out.pose)
+        if out.correction is not None:
+            correction_pub.put(out.correction)
+        return True
+
+    return step
+
+
+def _start(loc: AmclLocalizer, cfg: LocalizerConfig, node: Node) -> None:
+    if cfg.start_global:
+        loc.global_localise()
+        log.info("amcl: global localisation at start")
+    elif cfg.init_from_ground_truth:
+        log.info("amcl: waiting for the first ground_truth message as the initial pose")
+    else:
+        pose = np.array([cfg.initial_x_m, cfg.initial_y_m, cfg.initial_yaw_rad])
+        _set_pose_or_count(loc, node, pose, "config")
+
+
+def _set_pose_or_count(loc: AmclLocalizer, node: Node, pose: np.ndarray, where: str) -> None:
+    try:
+        loc.set_pose(pose, loc.initial_covariance)
+        log.info("amcl: initial pose (%.2f, %.2f, %.3f) from %s", *pose, where)
+    except InitialPoseError as exc:
+        node.drops.reject(f"initial_pose/{where}", f"{exc}; waiting for a localizer command")
+        loc.hold_off_initial_pose()
+
+
+def _feed_odometry(loc: AmclLocalizer, odom: Fifo[m.Odometry], node: Node) -> None:
+    for msg in odom.drain():
+        try:
+            loc.add_odometry(msg)
+        except AmclInputError as exc:
+            node.drops.reject("odom", str(exc))
+
+
+@dataclass(frozen=True)
+class Outputs:
+    pose: m.PoseEstimate
+    correction: m.MapFromOdom | None  # None while there is no belief
+
+
+class AmclLocalizer:
+    """Bus-free message handling around a ``ParticleFilter``: messages in, messages out."""
+
+    def __init__(self, occ_map: OccupancyMap, cfg: LocalizerConfig,
+                 amcl: AmclConfig | None = None) -> None:
+        self._pf = ParticleFilter(occ_map, amcl or AmclConfig(), np.random.default_rng(cfg.seed))
+        self._odom = OdomHistory(span_s=cfg.odom_history_s, max_gap_s=cfg.max_odom_gap_s)
+        self.initial_covariance = np.diag(
+            [cfg.initial_std_xy_m**2, cfg.initial_std_xy_m**2, cfg.initial_std_yaw_rad**2])
+        self._has_belief = False
+        self._initial_pose_refused = False
+
+    @property
+    def awaiting_initial_pose(self) -> bool:
+        """No belief yet and no initial pose refused (a refused one is not retried)."""
+        return not (self._has_belief or self._initial_pose_refused)
+
+    @property
+    def latest_stamp(self) -> float:
+        return max(0.0, self._odom.latest_stamp)
+
+    def set_pose(self, pose: np.ndarray, cov: np.ndarray) -> None:
+        """InitialPoseError (filter unchanged): pose off the map, or cov not a 3×3 PSD matrix."""
+        self._pf.initialise(pose, cov)
+        self._has_belief = True
+
+    def hold_off_initial_pose(self) -> None:
+        self._initial_pose_refused = True
+
+    def global_localise(self) -> None:
+        self._pf.global_localise()
+        self._has_belief = True
+
+    def handle(self, cmd: m.LocalizerCommand) -> m.Reply:
+        """Answer one command; a refused one leaves the filter as it was."""
+        stamp = self.latest_stamp
+        if cmd.action == "global_localise":
+            self.global_localise()
+            return m.Reply(stamp=stamp, message="global localisation started")
+        if cmd.action != "set_pose":
+            return m.Reply(stamp=stamp, code="UNKNOWN_ACTION", message=f"action {cmd.action!r}")
+        try:
+            self.set_pose(np.array([cmd.x_m, cmd.y_m, cmd.yaw_rad]), cmd.covariance)
+        except InitialPoseError as exc:
+            return m.Reply(stamp=stamp, code="POSE_REJECTED", message=str(exc))
+        return m.Reply(stamp=stamp, message=f"pose set to ({cmd.x_m:.2f}, {cmd.y_m:.2f})")
+
+    def add_odometry(self, msg: m.Odometry) -> None:
+        """StampError when the sample does not move forward in time."""
+        self._odom.add(msg.stamp, (msg.x_m, msg.y_m, msg.yaw_rad))
+
+    def on_scan(self, scan: m.LaserScan) -> Outputs:
+        """Filter one scan; AmclInputError (filter unchanged) for unusable scans or stamps."""
+        odom = self._odom.pose_at(scan.stamp)
+        points = scan_points(scan) if scan.valid else np.zeros((0, 2))
+        if not self._has_belief:
+            return Outputs(_pose_msg(scan.stamp, odom, UNKNOWN_COV, valid=False), None)
+        self._pf.update(odom, points, stamp=scan.stamp)
+        map_from_odom = self._pf.map_from_odom
+        estimate = self._pf.estimate
+        if map_from_odom is None or estimate is None:  # first scan after (re)initialisation
+            return Outputs(_pose_msg(scan.stamp, odom, UNKNOWN_COV, valid=False), None)
+        pose = compose(map_from_odom, odom)
+        correction = m.MapFromOdom(stamp=scan.stamp, x_m=float(map_from_odom[0]),
+                                   y_m=float(map_from_odom[1]), yaw_rad=float(map_from_odom[2]),
+                                   source=SOURCE)
+        return Outputs(_pose_msg(scan.stamp, pose, estimate.covariance, valid=scan.valid),
+                       correction)
+
+
+def scan_points(scan: m.LaserScan) -> np.ndarray:
+    """(K, 2) base-frame points of a scan's returns; ScanInputError for an unusable scan."""
+    n = scan.ranges.size
+    if scan.ranges.ndim != 1 or n == 0:
+        raise ScanInputError(f"scan has {scan.ranges.shape} ranges")
+    if not 0.0 < scan.angle_increment_rad or n * scan.angle_increment_rad > FULL_TURN_RAD + 1e-6:
+        raise ScanInputError(
+            f"{n} ranges at {scan.angle_increment_rad:.5f} rad do not fit in one turn")
+    if (scan.ranges < 0).any():
+        raise ScanInputError("scan has negative ranges")
+    angles = scan.angle_min_rad + scan.angle_increment_rad * np.arange(n)
+    return points_from_ranges(scan.ranges, angles, range_max_m=scan.range_max_m)
+
+
+def _pose_msg(stamp: float, pose: np.ndarray, cov: np.ndarray, *, valid: bool) -> m.PoseEstimate:
+    return m.PoseEstimate(stamp=stamp, x_m=float(pose[0]), y_m=float(pose[1]),
+                          yaw_rad=float(pose[2]), covariance=np.asarray(cov, np.float64),
+                          source=SOURCE, valid=valid)
+
