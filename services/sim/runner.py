@@ -78,6 +78,7 @@ class SimLoop:
             return False
         self.pending_steps = max(0, self.pending_steps - 1)
         self._apply_command()
+        self._wait_for_controller()
         tick = self.sim.tick()
         self.pubs["clock"].put(m.Clock(stamp=tick.stamp, real_time_factor=self.rtf,
                                        paused=self.paused))
@@ -95,16 +96,31 @@ class SimLoop:
             lambda reason: m.Reply(stamp=t, code="INVALID_REQUEST", message=reason),
             timeout_s=wait_s)
 
-    def _apply_command(self) -> None:
-        cmd = self.cmd.take_new()
+    def _apply_command(self, cmd: m.CmdVel | None = None) -> None:
+        cmd = cmd or self.cmd.take_new()
         if cmd is not None:
             try:
                 self.sim.set_command(cmd.v_mps, cmd.w_radps)
                 self.last_cmd_stamp = self.sim.sim_t
+                self.cmd_data_stamp = cmd.stamp
             except CommandError as exc:
                 self.drops.reject("cmd_vel", str(exc))
         elif self.sim.sim_t - self.last_cmd_stamp > self.cfg.cmd_timeout_s:
             self.sim.set_command(0.0, 0.0)
+
+    def _wait_for_controller(self) -> None:
+        """Back-pressure from the control loop: while a controller is talking (a cmd_vel in the
+        last second of sim time) and its newest command was computed from data older than
+        ``max_control_lag_s``, hold sim time still (bounded wall wait) until a newer one arrives.
+        So 'max' speed is as fast as the closed loop keeps up, on a loaded machine too."""
+        bound = self.cfg.max_control_lag_s
+        if bound <= 0 or self.sim.sim_t - self.last_cmd_stamp > 1.0:
+            return
+        deadline = time.monotonic() + self.cfg.max_wait_per_tick_s
+        while self.sim.sim_t - self.cmd_data_stamp > bound and time.monotonic() < deadline:
+            cmd = self.cmd.take_new(0.005)
+            if cmd is not None:
+                self._apply_command(cmd)
 
     def _pace(self) -> None:
         now = time.monotonic()
