@@ -1,11 +1,21 @@
 """pybullet physics of a Panther-class skid-steer in a world: bodies, velocity control with limits,
-contacts and collision counting, wheel odometry with yaw slip. No bus, no wall clock.
+contacts, collision counting, and the wheel motion that odometry (services/sim/odometry.py) reads.
 
-Drive model (walking-skeleton level): the body is a box with ground friction; each physics step
-the commanded (v, ω), clipped to the velocity and acceleration limits, is applied as the body's
-planar velocity, and the solver keeps it out of walls. Collisions are contact onsets between the
-body and any non-ground body. Odometry integrates the body's measured velocity with a yaw-scale
-error (skid slip) and small multiplicative noise, as a driver that trusts its wheels would.
+Drive model — a velocity-controlled rigid body with real contacts, not friction-driven wheels.
+The robot is one compound collision body (chassis, four wheels, lidar mast and plate); each
+physics step the motors' velocity — the command, clipped to the speed limits and ramped at the
+acceleration limits — is set as the body's planar velocity, minus any component that would push
+into a touching obstacle, and Bullet's contact solver resolves what is left, so the robot slides
+along walls and never passes through them. Why not wheels with friction: a skid-steer turns by
+dragging its wheels sideways, and in Bullet the resulting slip depends on solver iterations,
+contact stiffness and the one-point wheel contact, not on anything we could calibrate or document;
+the issue asks for a slip of a known, configurable magnitude. So the wheel–ground skid lives in the
+odometry model (the body turns ω, the wheels report ω·(1 + slip)), and pybullet does what it is
+good at: body–obstacle contacts. Ground contact is not simulated (the floor is flat and the robot
+is held level: z, roll and pitch fixed), which also keeps the lidar level for the analytic caster.
+
+Collisions: an onset is counted when the body first touches a non-ground body (distance ≤ 0),
+and released when it is clear by ``release_m``.
 """
 
 from __future__ import annotations
@@ -17,98 +27,110 @@ import numpy as np
 import pybullet as pb
 
 from common.robot import RobotGeometry
+from services.sim.lidar import RayMasks
 from services.sim.world import Obstacle, World
 
 
 @dataclass(frozen=True)
 class Limits:
-    max_speed_mps: float
-    max_turn_radps: float
-    max_accel_mps2: float
-    max_turn_accel_radps2: float
+    max_speed_mps: float = 1.0
+    max_turn_radps: float = 1.5
+    max_accel_mps2: float = 1.5
+    max_turn_accel_radps2: float = 3.0
 
 
-@dataclass
-class OdomState:
-    x_m: float = 0.0
-    y_m: float = 0.0
-    yaw_rad: float = 0.0
-    v_mps: float = 0.0
-    w_radps: float = 0.0
+@dataclass(frozen=True)
+class BodyParts:
+    """Collision shapes of the robot, base frame (x fwd, y left, z up, origin on the ground)."""
+
+    chassis_half_m: tuple[float, float, float] = (0.40, 0.29, 0.125)
+    chassis_z_m: float = 0.225  # chassis from 0.10 to 0.35 m
+    wheel_radius_m: float = 0.17
+    wheel_width_m: float = 0.12
+    wheel_xy_m: tuple[float, float] = (0.22, 0.36)  # outer wheel face at y = ±0.42 m
+    mast_radius_m: float = 0.04
+    plate_half_m: tuple[float, float, float] = (0.08, 0.08, 0.01)
+    release_m: float = 0.005
 
 
 class Physics:
     """One pybullet DIRECT client holding the world, the robot and the unmapped obstacles."""
 
     def __init__(self, world: World, robot: RobotGeometry, limits: Limits, *, dt_s: float,
-                 rng: np.random.Generator, yaw_slip: float, odom_noise: float) -> None:
+                 parts: BodyParts | None = None, masks: RayMasks | None = None) -> None:
         self.client = pb.connect(pb.DIRECT)
-        self.robot_geometry = robot
+        self.geometry = robot
         self.limits = limits
         self.dt_s = dt_s
-        self.rng = rng
-        self.yaw_slip = yaw_slip
-        self.odom_noise = odom_noise
-        pb.setGravity(0, 0, -9.81, physicsClientId=self.client)
+        self.parts = parts or BodyParts()
+        self.masks = masks or RayMasks()
+        pb.setGravity(0, 0, 0, physicsClientId=self.client)
         pb.setTimeStep(dt_s, physicsClientId=self.client)
         self.ground = self._ground()
-        self.static_ids = [self.add_obstacle(o) for o in world.obstacles]
-        self.extra: dict[str, int] = {}
+        self.bodies: dict[int, Obstacle] = {}
+        for o in world.obstacles:
+            self.add_obstacle(o)
         self.robot = self._robot(world.start)
         self.cmd = (0.0, 0.0)
-        self.vel = (0.0, 0.0)
+        self.wheel_vel = (0.0, 0.0)  # what the motors run: (v [m/s], ω [rad/s])
         self.collisions = 0
         self.in_contact = False
-        self.odom = OdomState()
 
     # --- construction ----------------------------------------------------------------------------
 
     def _ground(self) -> int:
         shape = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=self.client)
         body = pb.createMultiBody(0, shape, physicsClientId=self.client)
-        pb.changeDynamics(body, -1, lateralFriction=0.8, physicsClientId=self.client)
+        pb.setCollisionFilterGroupMask(body, -1, self.masks.ground, self.masks.world,
+                                       physicsClientId=self.client)
         return body
 
     def add_obstacle(self, o: Obstacle) -> int:
         if o.shape == "cylinder":
-            r, h = o.size_m[0], o.size_m[1]
-            shape = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=r, height=h,
-                                            physicsClientId=self.client)
-            z = h / 2
+            shape = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=o.size_m[0],
+                                            height=o.size_m[1], physicsClientId=self.client)
         else:
-            sx, sy, sz = o.size_m[:3]
-            shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[sx / 2, sy / 2, sz / 2],
+            half = [v / 2 for v in o.size_m[:3]]
+            shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half,
                                             physicsClientId=self.client)
-            z = sz / 2
-        orn = pb.getQuaternionFromEuler([0, 0, o.yaw_rad])
-        return pb.createMultiBody(0, shape, basePosition=[o.x_m, o.y_m, z],
-                                  baseOrientation=orn, physicsClientId=self.client)
+        body = pb.createMultiBody(0, shape, basePosition=[o.x_m, o.y_m, o.z_m + o.height_m / 2],
+                                  baseOrientation=pb.getQuaternionFromEuler([0, 0, o.yaw_rad]),
+                                  physicsClientId=self.client)
+        pb.setCollisionFilterGroupMask(body, -1, self.masks.world, 0xFFFF,
+                                       physicsClientId=self.client)
+        self.bodies[body] = o
+        return body
 
     def remove_body(self, body: int) -> None:
+        self.bodies.pop(body, None)
         pb.removeBody(body, physicsClientId=self.client)
 
     def _robot(self, start: tuple[float, float, float]) -> int:
-        g = self.robot_geometry
-        clearance = 0.02
-        half_h = (g.body_height_m - clearance) / 2
-        body = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[g.length_m / 2, g.width_m / 2, half_h],
-                                       physicsClientId=self.client)
-        mount_h = g.lidar_xyz_m[2] - g.body_height_m - 0.04
-        mount = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=0.04, height=mount_h,
-                                        physicsClientId=self.client)
-        base_z = clearance + half_h
-        robot = pb.createMultiBody(
-            baseMass=55.0, baseCollisionShapeIndex=body,
-            basePosition=[start[0], start[1], base_z],
-            baseOrientation=pb.getQuaternionFromEuler([0, 0, start[2]]),
-            linkMasses=[0.5], linkCollisionShapeIndices=[mount], linkVisualShapeIndices=[-1],
-            linkPositions=[[g.lidar_xyz_m[0], g.lidar_xyz_m[1], half_h + mount_h / 2]],
-            linkOrientations=[[0, 0, 0, 1]], linkInertialFramePositions=[[0, 0, 0]],
-            linkInertialFrameOrientations=[[0, 0, 0, 1]], linkParentIndices=[0],
-            linkJointTypes=[pb.JOINT_FIXED], linkJointAxis=[[0, 0, 1]],
+        p, lidar = self.parts, self.geometry.lidar_xyz_m
+        wx, wy = p.wheel_xy_m
+        mast_h = lidar[2] - 2 * p.plate_half_m[2] - (p.chassis_z_m + p.chassis_half_m[2]) - 0.04
+        mast_z = p.chassis_z_m + p.chassis_half_m[2] + mast_h / 2
+        plate_z = mast_z + mast_h / 2 + p.plate_half_m[2]
+        wheel_orn = pb.getQuaternionFromEuler([math.pi / 2, 0, 0])
+        shapes = [(pb.GEOM_BOX, 0, p.chassis_half_m, 0, (0, 0, p.chassis_z_m), (0, 0, 0, 1))]
+        shapes += [(pb.GEOM_CYLINDER, p.wheel_radius_m, (0, 0, 0), p.wheel_width_m,
+                    (sx * wx, sy * wy, p.wheel_radius_m), wheel_orn)
+                   for sx in (1, -1) for sy in (1, -1)]
+        shapes += [(pb.GEOM_CYLINDER, p.mast_radius_m, (0, 0, 0), mast_h,
+                    (lidar[0], lidar[1], mast_z), (0, 0, 0, 1)),
+                   (pb.GEOM_BOX, 0, p.plate_half_m, 0, (lidar[0], lidar[1], plate_z), (0, 0, 0, 1))]
+        types, radii, halves, lengths, positions, orns = map(list, zip(*shapes, strict=True))
+        compound = pb.createCollisionShapeArray(
+            shapeTypes=types, radii=radii, halfExtents=halves, lengths=lengths,
+            collisionFramePositions=positions, collisionFrameOrientations=orns,
             physicsClientId=self.client)
-        pb.changeDynamics(robot, -1, lateralFriction=0.0, physicsClientId=self.client)
-        self.base_z = base_z
+        robot = pb.createMultiBody(55.0, compound, basePosition=[start[0], start[1], 0.0],
+                                   baseOrientation=pb.getQuaternionFromEuler([0, 0, start[2]]),
+                                   physicsClientId=self.client)
+        pb.changeDynamics(robot, -1, lateralFriction=0.3, restitution=0.0, linearDamping=0.0,
+                          angularDamping=0.0, physicsClientId=self.client)
+        pb.setCollisionFilterGroupMask(robot, -1, self.masks.robot, self.masks.world,
+                                       physicsClientId=self.client)
         return robot
 
     # --- stepping --------------------------------------------------------------------------------
@@ -118,52 +140,66 @@ class Physics:
         self.cmd = (float(np.clip(v_mps, -lim.max_speed_mps, lim.max_speed_mps)),
                     float(np.clip(w_radps, -lim.max_turn_radps, lim.max_turn_radps)))
 
-    def step(self) -> None:
-        """Advance one physics step: ramp toward the command, apply it, integrate odometry."""
+    def step(self) -> tuple[float, float]:
+        """Advance one physics step; returns the wheels' (forward travel [m], rotation [rad])."""
         lim, dt = self.limits, self.dt_s
-        v = _ramp(self.vel[0], self.cmd[0], lim.max_accel_mps2 * dt)
-        w = _ramp(self.vel[1], self.cmd[1], lim.max_turn_accel_radps2 * dt)
-        self.vel = (v, w)
+        v = _ramp(self.wheel_vel[0], self.cmd[0], lim.max_accel_mps2 * dt)
+        w = _ramp(self.wheel_vel[1], self.cmd[1], lim.max_turn_accel_radps2 * dt)
+        self.wheel_vel = (v, w)
         x, y, yaw = self.pose()
-        lin, _ = pb.getBaseVelocity(self.robot, physicsClientId=self.client)
-        pb.resetBaseVelocity(self.robot, [v * math.cos(yaw), v * math.sin(yaw), min(lin[2], 0.0)],
-                             [0, 0, w], physicsClientId=self.client)
+        lin, ang = self._unblocked(np.array([v * math.cos(yaw), v * math.sin(yaw), 0.0]), w)
+        pb.resetBaseVelocity(self.robot, lin.tolist(), [0.0, 0.0, ang], physicsClientId=self.client)
         pb.stepSimulation(physicsClientId=self.client)
-        self._keep_upright()
+        self._keep_level()
         self._update_contacts()
-        self._integrate_odometry(yaw)
+        return v * dt, w * dt
 
-    def _keep_upright(self) -> None:
+    def _unblocked(self, lin: np.ndarray, w: float) -> tuple[np.ndarray, float]:
+        """Drop the part of the linear velocity that pushes into obstacles the body touches (a
+        rotation into a wall is left to the solver, which pushes the body off it, as a skidding
+        base does)."""
+        for c in pb.getContactPoints(bodyA=self.robot, physicsClientId=self.client):
+            if c[8] > self.parts.release_m:
+                continue
+            normal = np.array(c[7])  # on B, pointing from the obstacle towards the robot
+            normal[2] = 0.0
+            into = float(np.dot(lin, normal))
+            if into < 0:
+                lin = lin - into * normal
+        return lin, w
+
+    def _keep_level(self) -> None:
         pos, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=self.client)
         yaw = pb.getEulerFromQuaternion(orn)[2]
-        pb.resetBasePositionAndOrientation(self.robot, [pos[0], pos[1], self.base_z],
+        pb.resetBasePositionAndOrientation(self.robot, [pos[0], pos[1], 0.0],
                                            pb.getQuaternionFromEuler([0, 0, yaw]),
                                            physicsClientId=self.client)
 
     def _update_contacts(self) -> None:
-        touching = any(c[2] != self.ground for c in
-                       pb.getContactPoints(bodyA=self.robot, physicsClientId=self.client))
+        distances = self._contact_distances()
+        touching = any(d <= 0.0 for d in distances)
+        clear = all(d > self.parts.release_m for d in distances)
         if touching and not self.in_contact:
             self.collisions += 1
-        self.in_contact = touching
-
-    def _integrate_odometry(self, yaw_before: float) -> None:
-        x, y, yaw = self.pose()
-        lin, ang = pb.getBaseVelocity(self.robot, physicsClientId=self.client)
-        v_true = lin[0] * math.cos(yaw) + lin[1] * math.sin(yaw)
-        dyaw_true = math.atan2(math.sin(yaw - yaw_before), math.cos(yaw - yaw_before))
-        noise = self.rng.normal(0.0, self.odom_noise, 2)
-        ds = v_true * self.dt_s * (1 + noise[0])
-        dyaw = dyaw_true * (1 + self.yaw_slip + noise[1])
-        o = self.odom
-        o.x_m += ds * math.cos(o.yaw_rad + dyaw / 2)
-        o.y_m += ds * math.sin(o.yaw_rad + dyaw / 2)
-        o.yaw_rad = math.atan2(math.sin(o.yaw_rad + dyaw), math.cos(o.yaw_rad + dyaw))
-        o.v_mps, o.w_radps = ds / self.dt_s, dyaw / self.dt_s
+        self.in_contact = touching or (self.in_contact and not clear)
 
     def pose(self) -> tuple[float, float, float]:
         pos, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=self.client)
         return pos[0], pos[1], pb.getEulerFromQuaternion(orn)[2]
+
+    def sensor_pose(self) -> tuple[np.ndarray, float]:
+        """Map-frame lidar origin and heading (the sensor is level, yawed with the base)."""
+        x, y, yaw = self.pose()
+        lx, ly, lz = self.geometry.lidar_xyz_m
+        c, s = math.cos(yaw), math.sin(yaw)
+        return np.array([x + c * lx - s * ly, y + s * lx + c * ly, lz]), yaw
+
+    def penetration_m(self) -> float:
+        """Deepest current penetration into any obstacle (0 when clear)."""
+        return max([0.0] + [-d for d in self._contact_distances()])
+
+    def _contact_distances(self) -> list[float]:
+        return [c[8] for c in pb.getContactPoints(bodyA=self.robot, physicsClientId=self.client)]
 
     def close(self) -> None:
         pb.disconnect(physicsClientId=self.client)

@@ -1,0 +1,189 @@
+"""The simulator without a bus: world + physics + odometry + lidar + scripted events, advanced one
+tick (1 / odom_hz sim seconds) at a time. Each tick returns the messages to publish, keyed by
+their registry name, so the same class drives the service (runner.py), the tests and the bench.
+
+Determinism: one seeded ``numpy.random.Generator`` feeds odometry and lidar noise in a fixed
+order; pybullet's solver is deterministic; obstacles are kept in insertion order. Two simulators
+with the same world, config, seed and command sequence produce identical messages.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from common import messages as m
+from common.robot import PANTHER
+from services.sim.config import SimConfig
+from services.sim.lidar import Lidar, LidarModel
+from services.sim.odometry import OdometryParams, OdomState, integrate_wheels
+from services.sim.physics import Limits, Physics
+from services.sim.raycast import PrismScene
+from services.sim.scenario import Scenario
+from services.sim.world import SHAPES, Obstacle, World
+
+MAX_OBSTACLE_SIZE_M = 50.0
+ABSURD_SPEED_MPS = 20.0
+ABSURD_TURN_RADPS = 20.0
+
+
+class ObstacleError(ValueError):
+    """An obstacle request that cannot be honoured; ``code`` is the Reply code."""
+
+    def __init__(self, code: str, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+class CommandError(ValueError):
+    """A cmd_vel that is not finite or absurdly large."""
+
+
+@dataclass(frozen=True)
+class Tick:
+    stamp: float
+    messages: dict[str, m.Message]  # registry key name -> message
+
+
+class Simulator:
+    def __init__(self, world: World, cfg: SimConfig, scenario: Scenario | None = None) -> None:
+        self.world = world
+        self.cfg = cfg
+        self.scenario = scenario
+        self.rng = np.random.default_rng(cfg.seed)
+        limits = Limits(cfg.max_speed_mps, cfg.max_turn_radps, cfg.max_accel_mps2,
+                        cfg.max_turn_accel_radps2)
+        self.physics = Physics(world, PANTHER, limits, dt_s=1.0 / cfg.physics_hz)
+        self.scene = PrismScene(world.obstacles)
+        self.lidar = Lidar(
+            LidarModel(cfg.lidar_channels, cfg.lidar_columns, max_range_m=cfg.lidar_max_range_m,
+                       noise_m=cfg.lidar_noise_m),
+            client=self.physics.client, sensor_pose=self.physics.sensor_pose(), scene=self.scene,
+            rng=self.rng, backend=_backend(cfg, len(world.obstacles)))
+        self.odom_params = OdometryParams(yaw_slip=cfg.odom_yaw_slip, wheel_noise=cfg.odom_noise)
+        self.odom = OdomState()
+        self.extra: dict[str, int] = {}  # unmapped obstacle id -> pybullet body
+        self.physics_per_tick = max(1, round(cfg.physics_hz / cfg.odom_hz))
+        self.ticks = 0
+        self.sim_t = 0.0
+
+    # --- inputs ----------------------------------------------------------------------------------
+
+    def set_command(self, v_mps: float, w_radps: float) -> None:
+        """Command the base; raises CommandError (and changes nothing) for NaN or absurd values."""
+        if not (math.isfinite(v_mps) and math.isfinite(w_radps)):
+            raise CommandError(f"cmd_vel must be finite, got v={v_mps} w={w_radps}")
+        if abs(v_mps) > ABSURD_SPEED_MPS or abs(w_radps) > ABSURD_TURN_RADPS:
+            raise CommandError(f"absurd cmd_vel v={v_mps} w={w_radps}")
+        self.physics.set_command(v_mps, w_radps)
+
+    def add_obstacle(self, obstacle_id: str, o: Obstacle) -> None:
+        """Add (or move) an unmapped obstacle; ObstacleError says why it was refused."""
+        problem = self._obstacle_problem(obstacle_id, o)
+        if problem:
+            raise ObstacleError("INVALID_REQUEST", problem)
+        if obstacle_id in self.extra:
+            self.physics.remove_body(self.extra.pop(obstacle_id))
+        self.extra[obstacle_id] = self.physics.add_obstacle(o)
+        self._sync_scene()
+
+    def remove_obstacle(self, obstacle_id: str) -> None:
+        body = self.extra.pop(obstacle_id, None)
+        if body is None:
+            raise ObstacleError("NOT_FOUND", f"no unmapped obstacle {obstacle_id!r}")
+        self.physics.remove_body(body)
+        self._sync_scene()
+
+    def clear_obstacles(self) -> None:
+        for body in self.extra.values():
+            self.physics.remove_body(body)
+        self.extra.clear()
+        self._sync_scene()
+
+    def _sync_scene(self) -> None:
+        self.scene.set_obstacles(tuple(self.physics.bodies.values()))
+
+    def _obstacle_problem(self, obstacle_id: str, o: Obstacle) -> str:
+        xmin, ymin, xmax, ymax = self.world.bounds_m
+        if not obstacle_id:
+            return "obstacle_id is required"
+        if o.shape not in SHAPES:
+            return f"unknown shape {o.shape!r} (box | cylinder)"
+        values = (o.x_m, o.y_m, o.yaw_rad, o.z_m, *o.size_m)
+        if not all(math.isfinite(v) for v in values):
+            return "obstacle pose and size must be finite"
+        need = 3 if o.shape == "box" else 2
+        if len(o.size_m) != need or not all(0 < v <= MAX_OBSTACLE_SIZE_M for v in o.size_m):
+            return (f"a {o.shape} needs {need} sizes in (0, {MAX_OBSTACLE_SIZE_M:g}] m, "
+                    f"got {o.size_m}")
+        if not (xmin <= o.x_m <= xmax and ymin <= o.y_m <= ymax):
+            return f"pose ({o.x_m:.2f}, {o.y_m:.2f}) is outside the world {self.world.bounds_m}"
+        x, y, _ = self.physics.pose()
+        near = math.hypot(o.x_m - x, o.y_m - y) < o.bound_radius_m + PANTHER.robot_radius_m
+        if near and o.z_m < PANTHER.lidar_xyz_m[2]:
+            return (f"obstacle at ({o.x_m:.2f}, {o.y_m:.2f}) would overlap the robot at "
+                    f"({x:.2f}, {y:.2f})")
+        return ""
+
+    # --- time ------------------------------------------------------------------------------------
+
+    def tick(self) -> Tick:
+        """Advance 1 / odom_hz sim seconds; return the messages due now."""
+        self._run_scenario()
+        for _ in range(self.physics_per_tick):
+            ds, dyaw = self.physics.step()
+            self.odom = integrate_wheels(self.odom, ds_m=ds, dyaw_rad=dyaw, dt_s=self.physics.dt_s,
+                                         params=self.odom_params, rng=self.rng)
+        before_s = self.sim_t
+        self.ticks += 1
+        self.sim_t = self.ticks * self.physics_per_tick * self.physics.dt_s
+        messages = self._state_messages()
+        if _revolutions(self.sim_t, self.cfg.lidar_hz) > _revolutions(before_s, self.cfg.lidar_hz):
+            messages["lidar"] = self.scan()
+        return Tick(self.sim_t, messages)
+
+    def _run_scenario(self) -> None:
+        if self.scenario is None:
+            return
+        x, y, _ = self.physics.pose()
+        positions = {k: (self.physics.bodies[b].x_m, self.physics.bodies[b].y_m)
+                     for k, b in self.extra.items()}
+        for ev in self.scenario.due(self.sim_t, (x, y), positions):
+            if ev.add is not None:
+                self.add_obstacle(ev.obstacle_id, ev.add)
+            elif ev.obstacle_id in self.extra:
+                self.remove_obstacle(ev.obstacle_id)
+
+    def _state_messages(self) -> dict[str, m.Message]:
+        t, o = self.sim_t, self.odom
+        x, y, yaw = self.physics.pose()
+        return {
+            "odom": m.Odometry(stamp=t, x_m=o.x_m, y_m=o.y_m, yaw_rad=o.yaw_rad, v_mps=o.v_mps,
+                               w_radps=o.w_radps),
+            "ground_truth": m.GroundTruth(stamp=t, x_m=x, y_m=y, yaw_rad=yaw,
+                                          collisions=self.physics.collisions,
+                                          in_contact=self.physics.in_contact),
+        }
+
+    def scan(self) -> m.LidarPoints:
+        sensor, yaw = self.physics.sensor_pose()
+        points, ring = self.lidar.scan(sensor, yaw)
+        lx, ly, lz = PANTHER.lidar_xyz_m
+        return m.LidarPoints(stamp=self.sim_t, points=points, ring=ring,
+                             sensor_in_base=(lx, ly, lz, 0.0))
+
+    def close(self) -> None:
+        self.physics.close()
+
+
+def _revolutions(t_s: float, rate_hz: float) -> int:
+    """Lidar revolutions completed by sim time ``t_s`` (a revolution ends every 1 / rate_hz)."""
+    return int(math.floor(t_s * rate_hz + 1e-9))
+
+
+def _backend(cfg: SimConfig, n_obstacles: int) -> str:
+    if cfg.lidar_backend != "auto":
+        return cfg.lidar_backend
+    return "analytic" if n_obstacles <= cfg.lidar_analytic_max_prisms else "pybullet"
