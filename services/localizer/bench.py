@@ -11,11 +11,15 @@ Run: ``python -m services.localizer.bench [--repeats N] [--seed S]``.
 3. Kidnapped robot, recovery on: at t = 20, 30, 40, 50 s the robot is teleported ~3 m back to
    an earlier stretch of its path; the wheels do not notice. Recovery time = sim seconds until
    the error falls below 0.2 m and stays there for 2 s.
+Live stack (``services/localizer/mission_bench.py``; ``covnav bench localizer --drive --mission
+--out docs/results_localizer.md``): a lawnmower drive steered on ground truth and full coverage
+missions, amcl beside the odometry-only baseline (and ground_truth for the mission's coverage).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import numpy as np
@@ -26,13 +30,27 @@ from services.localizer.amcl import AmclConfig, ParticleFilter
 DT_S = 0.1
 LANES_Y_M = (1.0, 1.8, 2.6, 3.4, 4.2)
 KIDNAP_TIMES_S = (20.0, 30.0, 40.0, 50.0)
+DRIVE_LANES_Y_M = (1.0, 2.0, 3.0, 4.0, 5.0)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args()
+    parser.add_argument("--drive", action="store_true",
+                        help="live stack: lawnmower drive on ground truth, per localizer method")
+    parser.add_argument("--mission", action="store_true",
+                        help="live stack: full coverage missions (covnav demo) per method")
+    parser.add_argument("--methods", default="amcl,odometry", help="localizer methods for --drive")
+    parser.add_argument("--mission-methods", default="amcl,ground_truth",
+                        help="localizer methods for --mission (ground_truth: the coverage reference)")
+    parser.add_argument("--world", default="indoor_square")
+    parser.add_argument("--timeout", type=float, default=900.0, help="wall seconds per mission")
+    parser.add_argument("--out", default="", help="also write the results here (markdown)")
+    args = parser.parse_args(argv)
+    if args.drive or args.mission:
+        live_report(args, argv)
+        return
     occ = syn.room_map()
     for n_particles, n_beams in ((500, 60), (2000, 120)):
         ms = time_update_ms(occ, n_particles=n_particles, n_beams=n_beams, repeats=args.repeats)
@@ -41,6 +59,30 @@ def main() -> None:
                                 turn_rate_radps=0.8, dt_s=DT_S)  # fmt: skip
     report_accuracy(occ, truth, seed=args.seed)
     report_kidnapping(occ, truth, seed=args.seed)
+
+
+def live_report(args: argparse.Namespace, argv: list[str] | None) -> None:
+    """--drive / --mission: run the stack per method, print markdown tables, optionally save."""
+    from services.localizer import mission_bench as mb
+
+    methods = [m for m in args.methods.split(",") if m]
+    mission_methods = [m for m in args.mission_methods.split(",") if m]
+    command = "covnav bench localizer " + " ".join(argv if argv is not None else sys.argv[1:])
+    sections = [f"# Localizer on the live stack ({args.world})", "", f"Command: `{command}`", ""]
+    if args.drive:
+        rows = [mb.run_drive(m, world=args.world, speed="max", lanes_y_m=list(DRIVE_LANES_Y_M),
+                             x_range_m=(1.0, 5.0), timeout_s=600.0, seed=args.seed)
+                for m in methods]  # fmt: skip
+        sections += ["## Lawnmower drive, steered on ground truth", "", mb.table(rows, mb.DRIVE_COLUMNS), ""]
+    if args.mission:
+        rows = [mb.run_mission(m, world=args.world, timeout_s=args.timeout, seed=args.seed)
+                for m in mission_methods]
+        sections += ["## Coverage mission (covnav demo)", "", mb.table(rows, mb.MISSION_COLUMNS), ""]
+    text = "\n".join(sections)
+    print(text)
+    if args.out:
+        with open(args.out, "w") as f:
+            f.write(text)
 
 
 def time_update_ms(occ, *, n_particles: int, n_beams: int, repeats: int) -> float:

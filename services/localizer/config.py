@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-METHODS = ("ground_truth", "amcl")
+METHODS = ("ground_truth", "amcl", "odometry")
 
 
 def _opt(default, help_text: str):
@@ -18,10 +18,11 @@ def _opt(default, help_text: str):
 @dataclass(frozen=True)
 class LocalizerConfig:
     method: str = _opt("ground_truth", "ground_truth: republish the sim's true pose (baseline); "
-                                       "amcl: particle filter on odom + perception/scan + map")
+                                       "amcl: particle filter on odom + perception/scan + map; "
+                                       "odometry: dead reckoning from the initial pose")
     position_std_m: float = _opt(0.01, "ground_truth: std-dev reported in the covariance [m]")
     yaw_std_rad: float = _opt(0.01, "ground_truth: std-dev reported in the covariance [rad]")
-    # amcl: where the belief starts (indoor_square's start pose; the sim world yaml's `start`)
+    # amcl / odometry: where the belief starts (indoor_square's start pose; the sim world yaml's `start`)
     initial_x_m: float = _opt(1.0, "amcl: initial pose x, map frame [m]")
     initial_y_m: float = _opt(1.0, "amcl: initial pose y, map frame [m]")
     initial_yaw_rad: float = _opt(0.0, "amcl: initial pose yaw, map frame [rad]")

@@ -5,6 +5,7 @@ the pose, with the configured covariance: the baseline every other localizer is 
 method amcl — AMCL-class particle filter on odometry, perception/scan and the map; also writes
 covnav/<robot>/localizer/map_from_odom and serves covnav/<robot>/localizer/command
 (``set_pose`` / ``global_localise``); see ``services/localizer/amcl_node.py``.
+method odometry — dead reckoning from the initial pose (the drift baseline, no correction).
 Writes: covnav/<robot>/localizer/pose (PoseEstimate), stamped with the input's stamp.
 """
 
@@ -19,12 +20,13 @@ from common.bus import Fifo, Node
 from common.service import run
 from services.localizer.amcl_node import make_amcl_loop
 from services.localizer.config import LocalizerConfig
+from services.localizer.dead_reckoning import make_odometry_loop
 
 
 def make_loop(node: Node, cfg: LocalizerConfig):
-    if cfg.method == "amcl":
-        return make_amcl_loop(node, cfg)
-    return make_ground_truth_loop(node, cfg)
+    loops = {"amcl": make_amcl_loop, "odometry": make_odometry_loop,
+             "ground_truth": make_ground_truth_loop}
+    return loops[cfg.method](node, cfg)
 
 
 def make_ground_truth_loop(node: Node, cfg: LocalizerConfig):

@@ -17,6 +17,7 @@ from services.localizer import synthetic as syn
 from services.localizer.amcl import ScanInputError, StampError
 from services.localizer.amcl_node import AmclLocalizer, scan_points
 from services.localizer.config import LocalizerConfig
+from services.localizer.dead_reckoning import DeadReckoning
 from services.localizer.odom_history import OdomHistory
 
 
@@ -154,3 +155,12 @@ def test_localizer_messages_round_trip(msg):
         m.decode(m.encode(msg), other)
     with pytest.raises(m.MessageError):  # non-finite pose fields never decode
         m.decode(m.encode(dataclasses.replace(msg, x_m=math.nan)), type(msg))
+
+
+def test_dead_reckoning_follows_odometry_from_the_start_pose():
+    reckoner = DeadReckoning(np.array([1.0, 2.0, math.pi / 2]))
+    assert reckoner.pose_in_map(odom_msg(0.0, (5.0, 5.0, 0.0))) == pytest.approx((1.0, 2.0, math.pi / 2))
+    x, y, yaw = reckoner.pose_in_map(odom_msg(0.1, (6.0, 5.0, 0.1)))  # 1 m forward in odom
+    assert (x, y, yaw) == pytest.approx((1.0, 3.0, math.pi / 2 + 0.1))
+    with pytest.raises(StampError):
+        reckoner.pose_in_map(odom_msg(0.1, (7.0, 5.0, 0.1)))

@@ -1,0 +1,64 @@
+"""The localizer's ``odometry`` method: dead reckoning from the initial pose, no correction.
+
+Reads:  covnav/<robot>/sim/odom (Odometry).
+Writes: covnav/<robot>/localizer/pose (PoseEstimate, source "odometry") once per odometry
+        sample, stamped with it: the configured initial pose composed with the odometry moved
+        since the first sample. It is the baseline that shows how far odometry alone drifts
+        (``covnav bench localizer --mission`` runs it beside amcl). Samples that go back in time
+        are dropped and counted.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from common import messages as m
+from common.bus import Fifo, Node
+from services.localizer.amcl import StampError
+from services.localizer.amcl.pose2d import compose, relative
+from services.localizer.config import LocalizerConfig
+
+SOURCE = "odometry"
+
+
+def make_odometry_loop(node: Node, cfg: LocalizerConfig):
+    odom = node.subscribe("odom", Fifo(512))
+    pose_pub = node.publisher("pose")
+    reckoner = DeadReckoning(np.array([cfg.initial_x_m, cfg.initial_y_m, cfg.initial_yaw_rad]))
+    cov = np.diag([cfg.initial_std_xy_m**2, cfg.initial_std_xy_m**2, cfg.initial_std_yaw_rad**2])
+
+    def step(timeout_s: float) -> bool:
+        msg = odom.get(timeout_s)
+        if msg is None:
+            return False
+        try:
+            x, y, yaw = reckoner.pose_in_map(msg)
+        except StampError as exc:
+            node.drops.reject("odom", str(exc))
+            return False
+        pose_pub.put(m.PoseEstimate(stamp=msg.stamp, x_m=x, y_m=y, yaw_rad=yaw, covariance=cov,
+                                    source=SOURCE))
+        return True
+
+    return step
+
+
+class DeadReckoning:
+    """Map pose = start pose ⊕ (odometry moved since the first sample)."""
+
+    def __init__(self, start_in_map: np.ndarray) -> None:
+        self._start_in_map = start_in_map
+        self._first_odom: np.ndarray | None = None
+        self._last_stamp = -math.inf
+
+    def pose_in_map(self, msg: m.Odometry) -> tuple[float, float, float]:
+        """StampError (state unchanged) when the sample does not move forward in time."""
+        if msg.stamp <= self._last_stamp:
+            raise StampError(f"odometry stamp {msg.stamp:.3f} does not follow {self._last_stamp:.3f}")
+        odom = np.array([msg.x_m, msg.y_m, msg.yaw_rad])
+        self._first_odom = odom if self._first_odom is None else self._first_odom
+        self._last_stamp = msg.stamp
+        x, y, yaw = compose(self._start_in_map, relative(self._first_odom, odom))
+        return float(x), float(y), float(yaw)
