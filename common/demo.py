@@ -23,6 +23,7 @@ from common import messages as m
 from common.bus import Fifo, Latest, Node, RequestError, bus_from_env
 from common.footprint import reachable_band_mask
 from common.launcher import Stack, load_compose
+from common.loc_eval import LocalizationErrors
 from common.mapclient import KnownMap, fetch_map
 from common.robot import PANTHER
 from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
@@ -51,7 +52,9 @@ class Evaluator:
     """Ground-truth bookkeeping while the mission runs."""
 
     known: KnownMap
+    poses: Fifo | None = None  # the localizer's pose stream, scored against ground truth
     track: CoverageTrack = field(init=False)
+    loc: LocalizationErrors = field(default_factory=LocalizationErrors)
     path_length_m: float = 0.0
     collisions: int = 0
     last: m.GroundTruth | None = None
@@ -72,6 +75,9 @@ class Evaluator:
             and self.known.region[r, c]
         self.outside_samples += 0 if inside else 1
         self.last = gt
+        self.loc.add_truth(gt)
+        for pose in self.poses.drain() if self.poses is not None else ():
+            self.loc.add_pose(pose)
 
 
 def stack_env(opts: DemoOptions) -> dict[str, str]:
@@ -117,7 +123,7 @@ def run_demo(opts: DemoOptions) -> dict:
 def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> dict:
     _wait_for_services(node, [s.name for s in stack.specs])
     known = fetch_map(node, timeout_s=30.0)
-    evaluator = Evaluator(known)
+    evaluator = Evaluator(known, poses=node.subscribe("pose", Fifo(100_000)))
     truth = node.subscribe("ground_truth", Fifo(100_000))
     clock = node.subscribe("clock", Latest())
     progress = node.subscribe("progress", Latest())
@@ -200,6 +206,8 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
         "waypoints_failed": final.waypoints_failed if final else 0,
         "plans": final.plans if final else 0,
         "outside_region_fraction": round(ev.outside_samples / max(1, ev.samples), 4),
+        **{k: v for k, v in ev.loc.summary().items()
+           if k in ("loc_err_mean_m", "loc_err_p95_m", "loc_yaw_err_mean_deg")},
         "region_m2": round(float(region.sum()) * known.spec.cell_area_m2, 2),
         "rrd": opts.record,
     }
