@@ -24,6 +24,7 @@ from services.sim.raycast import PrismScene, cast_prisms
 
 MAX_BATCH = 8192
 BACKENDS = ("analytic", "pybullet")
+SELF_REACH_M = 1.5  # the robot's own shapes are all within this of the sensor
 
 
 @dataclass(frozen=True)
@@ -102,22 +103,22 @@ class Lidar:
         mask = self.masks.world | self.masks.ground
         out = np.full(self.self_ranges.shape, np.inf)
         out[self.world_rays] = self._cast(self.dirs[self.world_rays], sensor_xyz_m, sensor_yaw_rad,
-                                          mask)
+                                          mask, reach_m=self.model.max_range_m)
         return out
 
     def _self_view(self, sensor_xyz_m: np.ndarray, sensor_yaw_rad: float) -> np.ndarray:
         """(C, W) ranges of the rays that hit the robot itself, cast once from the sensor's
         current map-frame pose against the robot's collision shapes only."""
         ranges = self._cast(self.dirs.reshape(-1, 3), sensor_xyz_m, sensor_yaw_rad,
-                            self.masks.robot)
+                            self.masks.robot, reach_m=min(SELF_REACH_M, self.model.max_range_m))
         return ranges.reshape(self.dirs.shape[:2])
 
     def _cast(self, dirs_sensor: np.ndarray, sensor_xyz_m: np.ndarray, yaw_rad: float,
-              mask: int) -> np.ndarray:
+              mask: int, *, reach_m: float) -> np.ndarray:
         """Ranges of (N, 3) sensor-frame rays through pybullet, inf = no return within range."""
         c, s = math.cos(yaw_rad), math.sin(yaw_rad)
         world_dirs = dirs_sensor @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]).T
-        lo, hi = self.model.min_range_m, self.model.max_range_m
+        lo, hi = self.model.min_range_m, reach_m
         starts = sensor_xyz_m + world_dirs * lo
         ends = sensor_xyz_m + world_dirs * hi
         fractions = np.full(len(world_dirs), np.inf)

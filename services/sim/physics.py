@@ -137,8 +137,7 @@ class Physics:
 
     def set_command(self, v_mps: float, w_radps: float) -> None:
         lim = self.limits
-        self.cmd = (float(np.clip(v_mps, -lim.max_speed_mps, lim.max_speed_mps)),
-                    float(np.clip(w_radps, -lim.max_turn_radps, lim.max_turn_radps)))
+        self.cmd = (_clip(v_mps, lim.max_speed_mps), _clip(w_radps, lim.max_turn_radps))
 
     def step(self) -> tuple[float, float]:
         """Advance one physics step; returns the wheels' (forward travel [m], rotation [rad])."""
@@ -206,4 +205,8 @@ class Physics:
 
 
 def _ramp(current: float, target: float, max_delta: float) -> float:
-    return current + float(np.clip(target - current, -max_delta, max_delta))
+    return current + _clip(target - current, max_delta)
+
+
+def _clip(value: float, limit: float) -> float:
+    return float(min(limit, max(-limit, value)))

@@ -17,7 +17,8 @@ def open_world(*, start=(0.0, 0.0, 0.0), obstacles: tuple[Obstacle, ...] = ()) -
 
 
 def simulator(world: World, **overrides) -> Simulator:
-    return Simulator(world, SimConfig(**overrides))
+    """A Simulator with the given config overrides (a light 16 × 256 lidar unless overridden)."""
+    return Simulator(world, SimConfig(**{"lidar_channels": 16, "lidar_columns": 256, **overrides}))
 
 
 def run(sim: Simulator, v_mps: float, w_radps: float, seconds: float) -> list[Tick]:

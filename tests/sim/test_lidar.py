@@ -18,7 +18,8 @@ def _to_map(points, sensor_xyz, yaw):
 
 
 def test_range_to_a_known_wall_within_3_sigma():
-    sim = simulator(load_world("indoor_square"), seed=11)  # wall face at x = 0, robot at x = 1
+    # wall face at x = 0, robot at x = 1
+    sim = simulator(load_world("indoor_square"), seed=11, lidar_channels=32, lidar_columns=512)
     msg = sim.scan()
     sensor, yaw = sim.physics.sensor_pose()
     pts = _to_map(msg.points.astype(np.float64), sensor, yaw)
@@ -32,7 +33,7 @@ def test_range_to_a_known_wall_within_3_sigma():
 
 
 def test_sees_the_ground_and_its_own_body_inside_the_perception_box():
-    sim = simulator(open_world())
+    sim = simulator(open_world(), lidar_channels=32, lidar_columns=512)
     msg = sim.scan()
     base = msg.points + np.array(msg.sensor_in_base[:3], dtype=np.float32)
     body = (np.abs(base[:, 0]) <= 0.45) & (np.abs(base[:, 1]) <= 0.47) & (base[:, 2] >= -0.1) & \
@@ -66,7 +67,7 @@ def test_analytic_and_pybullet_casters_agree(world_name, poses):
 
 def test_table_top_is_seen_in_3d_but_missing_from_the_2d_map():
     world = load_world("outdoor_open")
-    sim = simulator(world)
+    sim = simulator(world, lidar_channels=32, lidar_columns=512)
     sensor = np.array([21.0, 24.6, 0.55])  # 1.9 m south of the table's centre
     ranges = sim.lidar.ranges(sensor, math.pi / 2)
     dirs = sim.lidar.dirs

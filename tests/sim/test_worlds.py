@@ -1,0 +1,93 @@
+"""Worlds and their a-priori maps: outdoor_open contents, from_map round trip, bad world files."""
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from common.grid import load_map_yaml, save_map_yaml
+from services.sim.maps import build_map, build_region, iou
+from services.sim.world import WorldError, load_world, occupied_rectangles
+
+DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+
+
+def test_outdoor_open_yard_region_and_obstacles():
+    world = load_world("outdoor_open")
+    occ = build_map(world)
+    region = build_region(world, occ)
+    assert occ.spec.resolution_m == 0.05
+    assert world.bounds_m == (-1.0, -1.0, 35.0, 56.0)
+    assert abs(region.sum() * 0.05**2 - 22 * 14) < 2.0
+    # the fountain: flat west face at x = 16.0, curved east side out to x = 19.0
+    assert occ.occupied[occ.spec.world_to_index(16.1, 27.0)]
+    assert occ.occupied[occ.spec.world_to_index(18.9, 27.0)]
+    assert not occ.occupied[occ.spec.world_to_index(18.9, 28.5)]  # the curve has receded there
+    assert occ.occupied[occ.spec.world_to_index(16.1, 28.7)]  # the flat side's corner has not
+    # the table: its legs are in the map, its top (above the 0.55 m scan plane) is not
+    assert occ.free[occ.spec.world_to_index(21.0, 26.5)]
+    assert occ.occupied[occ.spec.world_to_index(20.47, 26.17)]
+    values = set(np.unique(occ.image).tolist())
+    assert values == {0, 205, 254}  # free, occupied and unknown (outside the fences)
+
+
+def test_rectangles_cover_a_mask_exactly():
+    rng = np.random.default_rng(0)
+    mask = rng.random((40, 60)) > 0.7
+    rebuilt = np.zeros_like(mask)
+    for r0, c0, r1, c1 in occupied_rectangles(mask):
+        assert not rebuilt[r0:r1 + 1, c0:c1 + 1].any()
+        rebuilt[r0:r1 + 1, c0:c1 + 1] = True
+    assert np.array_equal(mask, rebuilt)
+
+
+def test_from_map_round_trip_iou(tmp_path):
+    source = DATA / "ipa_maps" / "lab_c_scan.png"
+    if not source.exists():
+        pytest.skip("shared data folder is absent")
+    shutil.copy(source, tmp_path / "lab_c.png")
+    (tmp_path / "lab_c.yaml").write_text(yaml.safe_dump({
+        "image": "lab_c.png", "resolution": 0.05, "origin": [-3.0, 2.0, 0.0], "negate": 0,
+        "occupied_thresh": 0.65, "free_thresh": 0.196}))
+    original = load_map_yaml(tmp_path / "lab_c.yaml")
+    world = load_world(str(tmp_path / "lab_c.yaml"))  # map -> world (extruded walls)
+    exported = load_map_yaml(save_map_yaml(build_map(world), tmp_path / "out" / "lab_c"))
+    assert exported.spec == original.spec
+    assert iou(exported.occupied, original.occupied) >= 0.98
+    assert iou(exported.free, original.free) >= 0.98
+    assert len(world.obstacles) < original.occupied.sum() / 5  # merged, not one box per cell
+    assert original.free[original.spec.world_to_index(*world.start[:2])]
+
+
+def test_from_map_world_file_by_name():
+    if not (DATA / "ipa_maps" / "lab_c_scan.png").exists():
+        pytest.skip("shared data folder is absent")
+    world = load_world("from_map")
+    assert world.source_map is not None and len(world.obstacles) > 100
+    assert all(o.height_m == 1.2 for o in world.obstacles)
+
+
+@pytest.mark.parametrize("text, reason", [
+    ("just a string", "mapping"),
+    ("name: x\nstart: [0, 0, 0]\n", "bounds"),
+    ("bounds: [0, 0, 5, 5]\nstart: [1, .nan, 0]\n", "finite"),
+    ("bounds: [0, 0, 5, 5]\nstart: [9, 1, 0]\n", "outside"),
+    ("bounds: [5, 0, 0, 5]\nstart: [1, 1, 0]\n", "max > min"),
+    ("bounds: [0, 0, 5, 5]\nstart: [1, 1, 0]\nobstacles: [{shape: cone, x: 1, y: 1}]\n", "cone"),
+    ("bounds: [0, 0, 5, 5]\nstart: [1, 1, 0]\nobstacles: [{shape: box, x: 1, y: 1, "
+     "size: [1, -1, 1]}]\n", "positive"),
+    ("bounds: [0, 0, 5, 5\n", "world file"),
+    ("from_map: {map: missing.yaml}\n", "missing"),
+])
+def test_malformed_world_files_give_a_clear_error(tmp_path, text, reason):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(WorldError, match=reason):
+        load_world(str(path))
+
+
+def test_unknown_world_name_lists_the_known_ones():
+    with pytest.raises(WorldError, match="indoor_square"):
+        load_world("no_such_world")
