@@ -102,18 +102,18 @@ class Lidar:
     def _cast_pybullet(self, sensor_xyz_m: np.ndarray, sensor_yaw_rad: float) -> np.ndarray:
         mask = self.masks.world | self.masks.ground
         out = np.full(self.self_ranges.shape, np.inf)
-        out[self.world_rays] = self._cast(self.dirs[self.world_rays], sensor_xyz_m, sensor_yaw_rad,
+        out[self.world_rays] = self.cast_rays(self.dirs[self.world_rays], sensor_xyz_m, sensor_yaw_rad,
                                           mask, reach_m=self.model.max_range_m)
         return out
 
     def _self_view(self, sensor_xyz_m: np.ndarray, sensor_yaw_rad: float) -> np.ndarray:
         """(C, W) ranges of the rays that hit the robot itself, cast once from the sensor's
         current map-frame pose against the robot's collision shapes only."""
-        ranges = self._cast(self.dirs.reshape(-1, 3), sensor_xyz_m, sensor_yaw_rad,
+        ranges = self.cast_rays(self.dirs.reshape(-1, 3), sensor_xyz_m, sensor_yaw_rad,
                             self.masks.robot, reach_m=min(SELF_REACH_M, self.model.max_range_m))
         return ranges.reshape(self.dirs.shape[:2])
 
-    def _cast(self, dirs_sensor: np.ndarray, sensor_xyz_m: np.ndarray, yaw_rad: float,
+    def cast_rays(self, dirs_sensor: np.ndarray, sensor_xyz_m: np.ndarray, yaw_rad: float,
               mask: int, *, reach_m: float) -> np.ndarray:
         """Ranges of (N, 3) sensor-frame rays through pybullet, inf = no return within range."""
         c, s = math.cos(yaw_rad), math.sin(yaw_rad)

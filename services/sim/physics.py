@@ -30,6 +30,8 @@ from common.robot import RobotGeometry
 from services.sim.lidar import RayMasks
 from services.sim.world import Obstacle, World
 
+STATIC_CHUNK = 16  # pybullet keeps at most 16 children per compound shape (silently drops more)
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -67,9 +69,9 @@ class Physics:
         pb.setGravity(0, 0, 0, physicsClientId=self.client)
         pb.setTimeStep(dt_s, physicsClientId=self.client)
         self.ground = self._ground()
-        self.bodies: dict[int, Obstacle] = {}
-        for o in world.obstacles:
-            self.add_obstacle(o)
+        self.bodies: dict[int, Obstacle] = {}  # bodies added at run time
+        self.static_bodies = [self._static_compound(world.obstacles[a:a + STATIC_CHUNK])
+                              for a in range(0, len(world.obstacles), STATIC_CHUNK)]
         self.robot = self._robot(world.start)
         self.cmd = (0.0, 0.0)
         self.wheel_vel = (0.0, 0.0)  # what the motors run: (v [m/s], ω [rad/s])
@@ -85,6 +87,21 @@ class Physics:
                                        physicsClientId=self.client)
         return body
 
+    def _static_compound(self, obstacles: tuple[Obstacle, ...]) -> int:
+        """One static body holding many obstacles: Bullet steps a few compounds far faster than
+        hundreds of bodies."""
+        shapes = [_shape_args(o) for o in obstacles]
+        types, radii, halves, lengths, positions, orns = map(list, zip(*shapes, strict=True))
+        compound = pb.createCollisionShapeArray(
+            shapeTypes=types, radii=radii, halfExtents=halves, lengths=lengths,
+            collisionFramePositions=positions, collisionFrameOrientations=orns,
+            physicsClientId=self.client)
+        body = pb.createMultiBody(0, compound, useMaximalCoordinates=True,
+                                  physicsClientId=self.client)
+        pb.setCollisionFilterGroupMask(body, -1, self.masks.world, 0xFFFF,
+                                       physicsClientId=self.client)
+        return body
+
     def add_obstacle(self, o: Obstacle) -> int:
         if o.shape == "cylinder":
             shape = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=o.size_m[0],
@@ -95,6 +112,7 @@ class Physics:
                                             physicsClientId=self.client)
         body = pb.createMultiBody(0, shape, basePosition=[o.x_m, o.y_m, o.z_m + o.height_m / 2],
                                   baseOrientation=pb.getQuaternionFromEuler([0, 0, o.yaw_rad]),
+                                  useMaximalCoordinates=True,  # a static rigid body: cheap
                                   physicsClientId=self.client)
         pb.setCollisionFilterGroupMask(body, -1, self.masks.world, 0xFFFF,
                                        physicsClientId=self.client)
@@ -202,6 +220,16 @@ class Physics:
 
     def close(self) -> None:
         pb.disconnect(physicsClientId=self.client)
+
+
+def _shape_args(o: Obstacle) -> tuple:
+    """(type, radius, half extents, length, position, orientation) of one compound child."""
+    position = (o.x_m, o.y_m, o.z_m + o.height_m / 2)
+    orientation = pb.getQuaternionFromEuler([0, 0, o.yaw_rad])
+    if o.shape == "cylinder":
+        return pb.GEOM_CYLINDER, o.size_m[0], (0, 0, 0), o.size_m[1], position, orientation
+    half = tuple(v / 2 for v in o.size_m[:3])
+    return pb.GEOM_BOX, 0, half, 0, position, orientation
 
 
 def _ramp(current: float, target: float, max_delta: float) -> float:

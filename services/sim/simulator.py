@@ -103,7 +103,7 @@ class Simulator:
         self._sync_scene()
 
     def _sync_scene(self) -> None:
-        self.scene.set_obstacles(tuple(self.physics.bodies.values()))
+        self.scene.set_obstacles(self.world.obstacles + tuple(self.physics.bodies.values()))
 
     def _obstacle_problem(self, obstacle_id: str, o: Obstacle) -> str:
         xmin, ymin, xmax, ymax = self.world.bounds_m
