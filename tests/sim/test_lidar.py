@@ -52,7 +52,7 @@ def test_sees_the_ground_and_its_own_body_inside_the_perception_box():
 @pytest.mark.parametrize("world_name, poses", [
     ("outdoor_open", [(7.0, 21.0, 0.0), (21.0, 24.6, 1.2), (14.0, 27.0, -2.0)]),
     ("indoor_square", [(1.0, 1.0, 0.0), (3.3, 4.1, 2.5)]),
-    ("from_map", [(25.6, 18.9, 0.0)]),  # 896 extruded walls in 16-child static compounds
+    ("from_map", [(25.61, 18.93, 0.0), (20.0, 14.0, 1.0)]),  # 896 walls, 16-child compounds
 ])
 def test_analytic_and_pybullet_casters_agree(world_name, poses):
     if world_name == "from_map" and not (DATA / "ipa_maps" / "lab_c_scan.png").exists():
