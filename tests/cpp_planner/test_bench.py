@@ -131,11 +131,12 @@ def test_bench_map_records_failures_and_goes_on(tmp_path):
 
 @needs_data
 def test_bench_command_end_to_end(tmp_path):
-    available, _ = bench.resolve_algorithms("all")
+    available = list(bench.resolve_algorithms("all")[0])[:2]  # the golden test runs them all
     if not available:
         pytest.skip("no planner module exists yet")
     out = tmp_path / "bench"
-    cmd = [sys.executable, "-m", "services.cpp_planner.bench", "--maps", str(SMALL_ORIGINAL),
+    cmd = [sys.executable, "-m", "services.cpp_planner.bench", "--algorithms", ",".join(available),
+           "--maps", str(SMALL_ORIGINAL),
            str(SMALL_TRACED), "--jobs", "1", "--resolution", "0.05", "--json", "--out", str(out),
            "--figures", "1", "--timeout-s", "20", "--results", str(tmp_path / "results.md")]
     done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=120)
