@@ -193,3 +193,22 @@ def _differences(expected: dict, actual: dict) -> list[str]:
         if abs(got - want) > abs_tol + rel_tol * abs(want):
             diffs.append(f"{metric} {got:.4g} != golden {want:.4g}")
     return diffs
+
+
+@needs_data
+def test_plan_cli_prints_poses_in_the_map_frame(capsys):
+    from services.cpp_planner import plan_cli
+
+    available = list(bench.resolve_algorithms("all")[0])
+    if not available:
+        pytest.skip("no planner module exists yet")
+    argv = ["--map", str(SMALL_ORIGINAL), "--algorithm", available[0], "--resolution", "0.05",
+            "--start", "1.0", "1.0", "--json"]
+    assert plan_cli.main(argv) == 0
+    reply = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    poses_m = np.array(reply["poses"])
+    assert reply["status"] == "OK" and len(poses_m) == reply["stats"]["n_poses"] > 0
+    assert poses_m[:, 0].min() > 0.1 and poses_m[:, 0].max() < 6.4  # inside the plan's bbox
+    assert poses_m[:, 1].min() > 0.1 and poses_m[:, 1].max() < 4.8
+    assert plan_cli.main(argv[:3] + ["no_such_planner", "--json"]) == 2
+    assert json.loads(capsys.readouterr().out)["status"] == "UNKNOWN_ALGORITHM"
