@@ -128,7 +128,7 @@ class AmclLocalizer:
 
     def __init__(self, occ_map: OccupancyMap, cfg: LocalizerConfig,
                  amcl: AmclConfig | None = None) -> None:
-        self._pf = ParticleFilter(occ_map, amcl or AmclConfig(), np.random.default_rng(cfg.seed))
+        self._pf = ParticleFilter(occ_map, amcl or cfg.amcl(), np.random.default_rng(cfg.seed))
         self._odom = OdomHistory(span_s=cfg.odom_history_s, max_gap_s=cfg.max_odom_gap_s)
         self.initial_covariance = np.diag(
             [cfg.initial_std_xy_m**2, cfg.initial_std_xy_m**2, cfg.initial_std_yaw_rad**2])

@@ -6,7 +6,10 @@ The particle filter's own parameters (particles, alphas, sensor model) keep thei
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
+
+from services.localizer.amcl import AmclConfig
 
 METHODS = ("ground_truth", "amcl", "odometry")
 
@@ -34,6 +37,21 @@ class LocalizerConfig:
     seed: int = _opt(0, "amcl: seed of the particle filter's random generator")
     max_odom_gap_s: float = _opt(0.1, "amcl: reject a scan with no odometry this close [sim s]")
     odom_history_s: float = _opt(2.0, "amcl: odometry kept to match scan stamps [sim s]")
+    # amcl_<name> overrides AmclConfig.<name> (whose defaults are Nav2's). Tuned here to the
+    # simulator's skid-steer odometry (1 % noise, 1 % yaw slip): Nav2's alphas of 0.2 spread the
+    # particles by ~9 cm per 0.2 rad of on-the-spot turning (α4), and coverage turns a lot.
+    amcl_alpha1: float = _opt(0.05, "amcl: rotation noise from rotation (Nav2 0.2)")
+    amcl_alpha2: float = _opt(0.05, "amcl: rotation noise from translation (Nav2 0.2)")
+    amcl_alpha3: float = _opt(0.05, "amcl: translation noise from translation (Nav2 0.2)")
+    amcl_alpha4: float = _opt(0.01, "amcl: translation noise from rotation (Nav2 0.2)")
+    amcl_sigma_hit_m: float = _opt(0.1, "amcl: likelihood-field std-dev [m] (Nav2 0.2)")
+    amcl_max_beams: int = _opt(60, "amcl: beams used per update (Nav2 60)")
+
+    def amcl(self) -> AmclConfig:
+        """The particle filter's parameters: AmclConfig defaults with the amcl_* overrides."""
+        prefix = "amcl_"
+        return AmclConfig(**{f.name[len(prefix):]: getattr(self, f.name)
+                             for f in dataclasses.fields(self) if f.name.startswith(prefix)})
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -44,3 +62,4 @@ class LocalizerConfig:
             raise ValueError("need 0 < max_odom_gap_s < odom_history_s")
         if self.init_from_ground_truth and self.start_global:
             raise ValueError("init_from_ground_truth and start_global exclude each other")
+        self.amcl()  # AmclConfig validates the overrides
