@@ -35,7 +35,7 @@ from services.sim.world import load_world
 LAYOUTS = ((16, 512), (32, 512), (32, 1024), (64, 1024), (128, 2048))
 CASTERS = ("analytic", "pybullet", "pybullet-all")
 WORLDS = ("indoor_square", "outdoor_open", "from_map")
-SLOW_CASTER_MAX_RAYS = 70_000  # pybullet casters are skipped above this (minutes per run)
+CASTER_MAX_RAYS = {"pybullet": 70_000, "pybullet-all": 35_000}  # above: minutes per run
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         layouts = LAYOUTS if world_name == "indoor_square" else ((32, 512),)
         for channels, columns in layouts:
             for caster in CASTERS:
-                if caster != "analytic" and channels * columns > SLOW_CASTER_MAX_RAYS:
+                if channels * columns > CASTER_MAX_RAYS.get(caster, channels * columns):
                     continue
                 row = _measure(world_name, channels, columns, caster, seconds_s=args.seconds,
                                repeats=args.repeats)
@@ -74,10 +74,13 @@ def _measure(world_name: str, channels: int, columns: int, caster: str, *, secon
     lidar_s = statistics.median(r[1] for r in runs) / seconds_s
     encode_s = statistics.median(r[2] for r in runs) / seconds_s
     rays_per_s = channels * columns * cfg.lidar_hz
+    best_lidar_s = min(r[1] for r in runs) / seconds_s
+    best_total_s = min(sum(r) for r in runs) / seconds_s
     return {"world": world_name, "layout": f"{channels}x{columns}", "caster": caster,
             "physics_ms": 1e3 * physics_s, "lidar_ms": 1e3 * lidar_s, "encode_ms": 1e3 * encode_s,
             "us_per_ray": 1e6 * lidar_s / rays_per_s,
-            "rtf": 1.0 / (physics_s + lidar_s + encode_s)}
+            "best_us_per_ray": 1e6 * best_lidar_s / rays_per_s,
+            "rtf": 1.0 / (physics_s + lidar_s + encode_s), "best_rtf": 1.0 / best_total_s}
 
 
 def _scan_fn(sim: Simulator, caster: str) -> Callable[[], m.LidarPoints]:
@@ -122,7 +125,8 @@ def _one_run(sim: Simulator, scan: Callable[[], m.LidarPoints],
 def _format_row(r: dict) -> str:
     return (f"{r['world']:14s} {r['layout']:9s} {r['caster']:13s} physics {r['physics_ms']:7.1f} "
             f"ms/s  lidar {r['lidar_ms']:8.1f} ms/s  encode {r['encode_ms']:6.1f} ms/s  "
-            f"{r['us_per_ray']:6.3f} us/ray  {r['rtf']:7.1f}x real time")
+            f"{r['us_per_ray']:6.3f} us/ray (best {r['best_us_per_ray']:.3f})  "
+            f"{r['rtf']:7.1f}x real time (best {r['best_rtf']:.1f}x)")
 
 
 def _write_report(path: Path, rows: list[dict], args: argparse.Namespace) -> None:
@@ -134,14 +138,17 @@ def _write_report(path: Path, rows: list[dict], args: argparse.Namespace) -> Non
         f"with other engineers' jobs (load average at the end {load[0]:.1f} / {load[1]:.1f} / "
         f"{load[2]:.1f}); one thread. Medians of {args.repeats} runs of {args.seconds:g} sim s "
         "each, lidar at 10 Hz, physics at 100 Hz. Costs are wall milliseconds per sim second; "
-        "real-time factor = 1 / (physics + lidar + encode) for the simulator alone (no bus).",
+        "real-time factor = 1 / (physics + lidar + encode) for the simulator alone (no bus). "
+        "'best' = the least contended run (closest to an idle core).",
         "",
-        "| world | lidar | caster | physics ms/s | lidar ms/s | encode ms/s | µs/ray | × real time |",
-        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: |",
+        "| world | lidar | caster | physics ms/s | lidar ms/s | encode ms/s | µs/ray | "
+        "µs/ray best | × real time | × real time best |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     lines += [f"| {r['world']} | {r['layout']} | {r['caster']} | {r['physics_ms']:.1f} | "
               f"{r['lidar_ms']:.1f} | {r['encode_ms']:.1f} | {r['us_per_ray']:.3f} | "
-              f"{r['rtf']:.1f} |" for r in rows]
+              f"{r['best_us_per_ray']:.3f} | {r['rtf']:.1f} | {r['best_rtf']:.1f} |"
+              for r in rows]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")
 

@@ -130,7 +130,7 @@ class Physics:
         mast_z = p.chassis_z_m + p.chassis_half_m[2] + mast_h / 2
         plate_z = mast_z + mast_h / 2 + p.plate_half_m[2]
         wheel_orn = pb.getQuaternionFromEuler([math.pi / 2, 0, 0])
-        shapes = [(pb.GEOM_BOX, 0, p.chassis_half_m, 0, (0, 0, p.chassis_z_m), (0, 0, 0, 1))]
+        shapes: list[tuple] = [(pb.GEOM_BOX, 0, p.chassis_half_m, 0, (0, 0, p.chassis_z_m), (0, 0, 0, 1))]
         shapes += [(pb.GEOM_CYLINDER, p.wheel_radius_m, (0, 0, 0), p.wheel_width_m,
                     (sx * wx, sy * wy, p.wheel_radius_m), wheel_orn)
                    for sx in (1, -1) for sy in (1, -1)]

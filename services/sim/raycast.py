@@ -73,7 +73,7 @@ def _band(tan_el: np.ndarray, z0: np.ndarray, z1: np.ndarray, sz: float):
 def _hit_one(s_in: np.ndarray, s_out: np.ndarray, z0: float, z1: float, tan_el: np.ndarray,
              sz: float) -> np.ndarray:
     """(C, W) hit distance on one prism (inf where the ray misses it)."""
-    lo, hi = _band(tan_el, np.float64(z0), np.float64(z1), sz)
+    lo, hi = _band(tan_el, np.array([z0]), np.array([z1]), sz)
     enter = np.maximum(np.maximum(s_in[None, :], lo), 0.0)
     return np.where(enter <= np.minimum(s_out[None, :], hi), enter, np.inf)
 

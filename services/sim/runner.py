@@ -13,13 +13,13 @@ import dataclasses
 import logging
 import math
 import time
-from pathlib import Path
 
 from common import messages as m
 from common.bus import Latest, Node
-from common.grid import encode_png, save_map_yaml
+from common.grid import encode_png
 from services.sim.config import SimConfig
-from services.sim.maps import build_map, build_region
+from services.sim.export import export_world_maps
+from services.sim.maps import build_region
 from services.sim.scenario import load_scenario
 from services.sim.simulator import CommandError, ObstacleError, Simulator
 from services.sim.world import Obstacle, WorldError, load_world
@@ -36,9 +36,8 @@ def make_loop(node: Node, cfg: SimConfig):
         scenario = load_scenario(cfg.scenario) if cfg.scenario else None
     except WorldError as exc:
         raise SystemExit(f"sim: {exc}") from None
-    occ = build_map(world)
+    map_path, _, occ = export_world_maps(world, cfg.map_dir)
     region = build_region(world, occ)
-    map_path = save_map_yaml(occ, Path(cfg.map_dir) / world.name)
     log.info("world %s: %d obstacles, map %dx%d px at %.3f m/px written to %s", world.name,
              len(world.obstacles), occ.spec.width, occ.spec.height, occ.spec.resolution_m, map_path)
     sim = Simulator(world, cfg, scenario)
@@ -56,7 +55,8 @@ class SimLoop:
         self.sim = sim
         self.map_msg = map_msg
         self.drops = node.drops
-        self.cmd = node.subscribe("cmd_vel", Latest())
+        self.cmd: Latest[m.CmdVel] = Latest()
+        node.subscribe("cmd_vel", self.cmd)
         self.pubs = {name: node.publisher(name)
                      for name in ("clock", "lidar", "odom", "ground_truth")}
         self.map_q = node.queryable("map")

@@ -218,5 +218,5 @@ def _deepest_free_pose(source: OccupancyMap) -> tuple[float, float, float]:
     free = source.free.astype(np.uint8)
     dist = cv2.distanceTransform(free, cv2.DIST_L2, 5)
     row, col = np.unravel_index(int(np.argmax(dist)), dist.shape)
-    x, y = source.spec.cell_to_world(row, col)
+    x, y = source.spec.cell_to_world(float(row), float(col))
     return float(x), float(y), 0.0

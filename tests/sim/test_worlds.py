@@ -21,11 +21,12 @@ def test_outdoor_open_yard_region_and_obstacles():
     assert occ.spec.resolution_m == 0.05
     assert world.bounds_m == (-1.0, -1.0, 35.0, 56.0)
     assert abs(region.sum() * 0.05**2 - 22 * 14) < 2.0
-    # the fountain: flat west face at x = 16.0, curved east side out to x = 19.0
-    assert occ.occupied[occ.spec.world_to_index(16.1, 27.0)]
-    assert occ.occupied[occ.spec.world_to_index(18.9, 27.0)]
+    # the fountain: flat west face at x = 15.4 with square corners, curved east side to x = 19.0
+    assert occ.occupied[occ.spec.world_to_index(15.45, 27.0)]
+    assert not occ.occupied[occ.spec.world_to_index(15.35, 27.0)]
+    assert occ.occupied[occ.spec.world_to_index(15.5, 28.7)]  # the flat side's corner
+    assert occ.occupied[occ.spec.world_to_index(18.95, 27.0)]
     assert not occ.occupied[occ.spec.world_to_index(18.9, 28.5)]  # the curve has receded there
-    assert occ.occupied[occ.spec.world_to_index(16.1, 28.7)]  # the flat side's corner has not
     # the table: its legs are in the map, its top (above the 0.55 m scan plane) is not
     assert occ.free[occ.spec.world_to_index(21.0, 26.5)]
     assert occ.occupied[occ.spec.world_to_index(20.47, 26.17)]

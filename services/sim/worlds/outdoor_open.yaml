@@ -1,6 +1,6 @@
 # outdoor_open: the thesis' outdoor test site, re-imagined: a 34 m x 55 m yard closed by building
 # walls and fences, with a 22 m x 14 m area of interest. Inside the area: a fountain with one flat
-# and one curved side (a half-disc basin on a rectangular step), trees, lamp poles and a garden
+# and one curved side (a D: a square-cornered west half and a half-disc east half), trees, lamp poles and a garden
 # table whose top (0.72-0.76 m) is above the 2D mapping lidar's plane (0.55 m): the a-priori map
 # shows only its four legs, the 3D lidar sees the top. Format: see indoor_square.yaml.
 name: outdoor_open
@@ -15,8 +15,8 @@ obstacles:
   - {shape: box, x: -0.2, y: 27.5, size: [0.4, 55.0, 1.5]}
   - {shape: box, x: 34.2, y: 27.5, size: [0.4, 55.0, 1.5]}
   # fountain: flat west side, curved east side, 0.8 m high basin
-  - {shape: box, x: 16.6, y: 27.0, size: [1.2, 3.6, 0.8]}
-  - {shape: cylinder, x: 17.2, y: 27.0, radius: 1.8, height: 0.8}
+  - {shape: box, x: 16.3, y: 27.0, size: [1.8, 3.6, 0.8]}  # west half: square corners
+  - {shape: cylinder, x: 17.2, y: 27.0, radius: 1.8, height: 0.8}  # east half: round
   # trees and lamp poles in the area of interest
   - {shape: cylinder, x: 10.0, y: 31.0, radius: 0.22, height: 5.0}
   - {shape: cylinder, x: 24.5, y: 23.0, radius: 0.25, height: 5.0}
