@@ -18,7 +18,7 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 import zenoh
 
@@ -27,6 +27,7 @@ from common.keys import ALIVE_TEMPLATE, Key, key
 
 T = TypeVar("T")
 M = TypeVar("M", bound=m.Message)
+S = TypeVar("S", bound="Latest[Any] | Fifo[Any]")
 
 log = logging.getLogger("covnav.bus")
 
@@ -181,8 +182,7 @@ class Node:
         self._declared.append(pub)
         return Publisher(k, pub)
 
-    def subscribe(self, name: str, sink: Latest[M] | Fifo[M],
-                  accept: Callable[[M], str | None] | None = None) -> Latest[M] | Fifo[M]:
+    def subscribe(self, name: str, sink: S, accept: Callable[[Any], str | None] | None = None) -> S:
         """Decode each sample of ``name`` into ``sink``; rejects are counted, never raised.
 
         ``accept`` may return a reason string to reject a message that decodes but is unusable.

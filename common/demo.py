@@ -88,7 +88,6 @@ def stack_env(opts: DemoOptions) -> dict[str, str]:
         "COVNAV_SIM_SEED": str(opts.seed),
         "COVNAV_LOCAL_PLANNER_PLANNER": opts.local_planner,
         "COVNAV_LOCALIZER_METHOD": opts.localizer,
-        "COVNAV_EXECUTIVE_WALL_REACH": "false" if opts.local_planner == "pure_pursuit" else "true",
         "COVNAV_RECORDER_RRD": opts.record or "",
         "COVNAV_ZENOH_GROUP": private_group(),
     }
@@ -123,11 +122,11 @@ def run_demo(opts: DemoOptions) -> dict:
 def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> dict:
     _wait_for_services(node, [s.name for s in stack.specs])
     known = fetch_map(node, timeout_s=30.0)
-    evaluator = Evaluator(known, poses=node.subscribe("pose", Fifo(100_000)))
-    truth = node.subscribe("ground_truth", Fifo(100_000))
-    clock = node.subscribe("clock", Latest())
-    progress = node.subscribe("progress", Latest())
-    state = node.subscribe("executive_state", Latest())
+    evaluator = Evaluator(known, poses=node.subscribe("pose", Fifo[m.PoseEstimate](100_000)))
+    truth = node.subscribe("ground_truth", Fifo[m.GroundTruth](100_000))
+    clock = node.subscribe("clock", Latest[m.Clock]())
+    progress = node.subscribe("progress", Latest[m.CoverageProgress]())
+    state = node.subscribe("executive_state", Latest[m.ExecutiveState]())
     mission_id = f"demo-{uuid.uuid4().hex[:8]}"
     reply = node.request("mission", m.MissionCommand(
         stamp=0.0, command="start", mission_id=mission_id, algorithm=opts.algorithm,

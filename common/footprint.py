@@ -2,7 +2,9 @@
 
 The swept area between two poses is approximated by the convex hull of the two rectangles plus
 intermediate rectangles every ``max_step`` of translation or rotation, so a fast or turning robot
-leaves no gaps. All painting happens in pixel space with ``cv2.fillConvexPoly``.
+leaves no gaps. All painting happens in pixel space with ``cv2.fillConvexPoly`` on corners rounded
+to cell centres: a cell counts as covered when its centre lies within about half a cell of the
+footprint, i.e. when the footprint touches it (at most one cell more per side than the exact area).
 """
 
 from __future__ import annotations
@@ -55,7 +57,7 @@ def reachable_band_mask(free: np.ndarray, spec: GridSpec, robot: RobotGeometry,
     for yaw in np.linspace(0, math.pi, 8, endpoint=False):
         kernel = _rect_kernel(spec, robot, yaw, clearance_m)
         centres = cv2.dilate(blocked, kernel) == 0
-        reach |= cv2.dilate(centres.astype(np.uint8), _rect_kernel(spec, robot, yaw, 0.0))
+        reach |= cv2.dilate(centres.astype(np.uint8), _rect_kernel(spec, robot, yaw, 0.0)).astype(np.uint8)
     return (reach > 0) & free
 
 

@@ -481,7 +481,7 @@ def _coerce(value: Any, hint: Any, f: dataclasses.Field, owner: str) -> Any:
     raise MessageError(f"{where}: unsupported field type {hint}")
 
 
-def _unpack_array(value: Any, meta: dict[str, Any], where: str) -> np.ndarray:
+def _unpack_array(value: Any, meta: typing.Mapping[str, Any], where: str) -> np.ndarray:
     if not (isinstance(value, dict) and isinstance(value.get("__nd__"), list) and len(value["__nd__"]) == 3):
         raise MessageError(f"{where} must be an array")
     dtype_str, shape, data = value["__nd__"]

@@ -48,7 +48,7 @@ def config_parser(service: str, config_cls: type, description: str) -> argparse.
                                help=help_text)
         else:
             group.add_argument(flag, default=default, help=help_text,
-                               type=lambda s, h=hints[f.name], n=flag: _parse_value(s, h, n))
+                               type=_value_parser(hints[f.name], flag))
     env_bus = bus_from_env()
     bus = parser.add_argument_group("bus (env COVNAV_ROBOT, COVNAV_ZENOH_MODE/CONNECT/LISTEN/GROUP)")
     bus.add_argument("--robot", default=env_bus.robot, help="robot id")
@@ -64,6 +64,12 @@ def config_parser(service: str, config_cls: type, description: str) -> argparse.
     run.add_argument("--max-steps", type=int, default=0, help="stop after N loop steps (0 = run)")
     run.add_argument("--log-level", default=os.environ.get("COVNAV_LOG_LEVEL", "INFO"))
     return parser
+
+
+def _value_parser(hint: Any, where: str) -> Callable[[str], Any]:
+    def parse(text: str) -> Any:
+        return _parse_value(text, hint, where)
+    return parse
 
 
 def _field_default(f: dataclasses.Field) -> Any:
@@ -99,7 +105,7 @@ def setup_logging(level: str, service: str) -> None:
                         datefmt="%H:%M:%S")
 
 
-def parse_config(service: str, config_cls: type[C], description: str,
+def parse_config(service: str, config_cls: Any, description: str,
                  argv: list[str] | None) -> tuple[C, BusConfig, argparse.Namespace]:
     parser = config_parser(service, config_cls, description)
     args = parser.parse_args(argv)
@@ -113,9 +119,10 @@ def parse_config(service: str, config_cls: type[C], description: str,
     return cfg, bus, args
 
 
-def run(service: str, config_cls: type[C], make_loop: Callable[[Node, C], StepFn],
+def run(service: str, config_cls: Any, make_loop: Callable[[Node, Any], StepFn],
         argv: list[str] | None = None, description: str = "") -> int:
     """Parse config, open the session, run the loop until a signal or ``--max-steps``."""
+    cfg: Any
     cfg, bus, args = parse_config(service, config_cls, description, argv)
     setup_logging(args.log_level, service)
     log.info("config %s", cfg)

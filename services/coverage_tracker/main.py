@@ -34,8 +34,8 @@ class TrackerLoop:
         self.mission_id = ""
         self.belief = CoverageTrack(known.spec, PANTHER, cfg.max_jump_m)
         self.truth = CoverageTrack(known.spec, PANTHER, cfg.max_jump_m)
-        self.poses = node.subscribe("pose", Fifo(512), accept=_valid_pose)
-        self.gt = node.subscribe("ground_truth", Fifo(512))
+        self.poses = node.subscribe("pose", Fifo[m.PoseEstimate](512), accept=_valid_pose)
+        self.gt = node.subscribe("ground_truth", Fifo[m.GroundTruth](512))
         self.progress_pub = node.publisher("progress")
         self.map_pub = node.publisher("coverage_map")
         self.commands = node.queryable("coverage_cmd")

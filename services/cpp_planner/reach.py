@@ -5,7 +5,10 @@ radius, the circumscribed circle). A rectangle driving straight needs only its h
 so at each turn of a plan the robot can first drive straight on until its footprint (grown by a
 clearance) would touch an obstacle, then reverse back, and only then turn. Likewise after a turn
 it can back up along its new heading before driving off. On a 6 m × 6 m room and a Panther-size
-robot this moves the lane ends about 0.17 m closer to the walls.
+robot this moves the lane ends about 0.09 m closer to the walls; ideal-execution coverage of
+indoor_square rises only from 0.957 to 0.959 (boustrophedon) and 0.974 to 0.978 (grid_tsp),
+because turning in place already sweeps much of the band, while every excursion costs a short,
+slow move next to a wall. So the executive asks for it only when ``wall_reach`` is set.
 
 Pure; pixels in image convention; yaw is the map-frame heading (see ``common.grid``).
 """

@@ -83,12 +83,13 @@ class ExecutiveLoop:
             return self._start(req)
         if req.command in ("pause", "resume", "cancel") and self.root is None:
             return self._state_msg(f"no mission to {req.command}")
-        if req.command == "pause" and self.state == "running":
+        assert self.root is not None or req.command == "status"
+        if req.command == "pause" and self.state == "running" and self.root is not None:
             self.root.stop(Status.INVALID)  # cancels the current goal; resume replans
             self.state = "paused"
         elif req.command == "resume" and self.state == "paused":
             self.state = "running"
-        elif req.command == "cancel":
+        elif req.command == "cancel" and self.root is not None:
             self.root.stop(Status.INVALID)
             self.state = "canceled"
         elif req.command != "status":
@@ -96,7 +97,7 @@ class ExecutiveLoop:
         return self._state_msg()
 
     def _start(self, req: m.MissionCommand) -> m.ExecutiveState:
-        if self.state in ("running", "paused"):
+        if self.state in ("running", "paused") and self.mission is not None:
             return self._state_msg(f"mission {self.mission.mission_id} is {self.state}; cancel first")
         try:
             region = decode_png(req.region_png) > 127 if req.region_png else None

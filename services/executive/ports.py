@@ -17,9 +17,9 @@ from services.executive.config import ExecutiveConfig
 class BusPorts:
     def __init__(self, node: Node, cfg: ExecutiveConfig, known: KnownMap) -> None:
         self.node, self.cfg, self.known = node, cfg, known
-        self.clock = node.subscribe("clock", Latest())
-        self.pose = node.subscribe("pose", Latest())
-        self.statuses = node.subscribe("goal_status", Fifo(1024))
+        self.clock = node.subscribe("clock", Latest[m.Clock]())
+        self.pose = node.subscribe("pose", Latest[m.PoseEstimate]())
+        self.statuses = node.subscribe("goal_status", Fifo[m.GoalStatus](1024))
         self.goal_pub = node.publisher("goal")
         self.plan_pub = node.publisher("plan")
         self.latest_status: dict[str, m.GoalStatus] = {}

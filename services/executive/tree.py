@@ -15,6 +15,7 @@ in ``initialise``, poll in ``update``, cancel in ``terminate`` and never block.
 
 from __future__ import annotations
 
+import logging
 import math
 from concurrent.futures import Future
 from dataclasses import dataclass, field
@@ -28,6 +29,8 @@ from common import messages as m
 from common.mapclient import KnownMap
 from services.executive.config import ExecutiveConfig
 from services.executive.sections import split_sections
+
+log = logging.getLogger("covnav.executive")
 
 
 class Ports(Protocol):
@@ -210,15 +213,20 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
             return Status.RUNNING
         status = self.ports.goal_status(self.goal.goal_id)
         state = status.state if status else ""
+        reason = status.reason if status else ""
+        heard_at = status.stamp if status else -math.inf
         if state == m.GoalState.SUCCEEDED.value:
             mission.waypoints_reached += 1
             self._advance()
         elif state in (m.GoalState.ABORTED.value, m.GoalState.TIMED_OUT.value,
                        m.GoalState.CANCELED.value):
             mission.waypoints_failed += 1
-            mission.message = f"waypoint {mission.waypoint}: {state} ({status.reason})"
+            goal = self.goal
+            mission.message = (f"waypoint {mission.waypoint} ({goal.x_m:.2f}, {goal.y_m:.2f}"
+                               f"{', reverse' if goal.reverse else ''}): {state} ({reason})")
+            log.warning(mission.message)
             self._advance()
-        elif (state != m.GoalState.ACTIVE.value or status.stamp < now - 2 * self.cfg.goal_resend_s) \
+        elif (state != m.GoalState.ACTIVE.value or heard_at < now - 2 * self.cfg.goal_resend_s) \
                 and now - self.sent_at >= self.cfg.goal_resend_s:
             self._send(now)  # unanswered or the planner went quiet: whoever answers now gets it
         return Status.SUCCESS if mission.waypoint >= len(mission.plan) else Status.RUNNING
@@ -246,12 +254,28 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
         excursion = reverse or (i + 1 < len(mission.plan) and _is_reverse(mission.plan[i],
                                                                            mission.plan[i + 1]))
         self.counter += 1
+        if excursion:
+            tolerance = cfg.excursion_tolerance_m
+        elif _passes_through(mission.plan, i, cfg.pass_through_turn_rad):
+            tolerance = cfg.pass_through_tolerance_m
+        else:
+            tolerance = cfg.goal_tolerance_m
         return m.Goal(stamp=now, goal_id=f"{mission.mission_id}-{self.counter}", x_m=x, y_m=y,
-                      yaw_rad=yaw, tolerance_m=cfg.excursion_tolerance_m if excursion
-                      else cfg.goal_tolerance_m,
+                      yaw_rad=yaw, tolerance_m=tolerance,
                       yaw_tolerance_rad=0.15 if reverse else -1.0, timeout_s=cfg.goal_timeout_s,
                       prev_x_m=float(prev[0]) if prev is not None else math.nan,
                       prev_y_m=float(prev[1]) if prev is not None else math.nan, reverse=reverse)
+
+
+def _passes_through(plan: np.ndarray, i: int, max_turn_rad: float) -> bool:
+    """Waypoint i lies on a straight run: the path turns by less than ``max_turn_rad`` there."""
+    if i == 0 or i + 1 >= len(plan):
+        return False
+    d_in, d_out = plan[i, :2] - plan[i - 1, :2], plan[i + 1, :2] - plan[i, :2]
+    if np.hypot(*d_in) < 1e-3 or np.hypot(*d_out) < 1e-3:
+        return False
+    turn = math.atan2(d_in[0] * d_out[1] - d_in[1] * d_out[0], float(d_in @ d_out))
+    return abs(turn) < max_turn_rad
 
 
 def _is_reverse(a: np.ndarray, b: np.ndarray) -> bool:

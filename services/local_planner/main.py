@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import sys
+import time
 
 import numpy as np
 
@@ -24,10 +25,10 @@ log = logging.getLogger("covnav.local_planner")
 
 
 def make_loop(node: Node, cfg: LocalPlannerConfig):
-    poses = node.subscribe("pose", Latest())
-    cloud = node.subscribe("cloud2d", Latest())
-    odom = node.subscribe("odom", Latest())
-    goals = node.subscribe("goal", Fifo(64))
+    poses = node.subscribe("pose", Latest[m.PoseEstimate]())
+    cloud = node.subscribe("cloud2d", Latest[m.Cloud2D]())
+    odom = node.subscribe("odom", Latest[m.Odometry]())
+    goals = node.subscribe("goal", Fifo[m.Goal](64))
     cmd_pub, status_pub = node.publisher("cmd_vel"), node.publisher("goal_status")
     runner = GoalRunner(cfg.planner, forward_only=cfg.planner == "pure_pursuit")
     clock = {"next_control": -np.inf, "next_status": -np.inf, "stale_warned": False}
@@ -58,7 +59,14 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
             cmd_pub.put(m.CmdVel(stamp=pose.stamp))
             return True
         clock["stale_warned"] = False
+        started_s = time.perf_counter()
         command, status = runner.step(pose.stamp, state, obstacles.points)
+        log.debug(
+            "t %.2f pose (%.2f %.2f %.2f) vel (%.2f %.2f) cmd (%.2f %.2f) %s %d pts %.1f ms",
+            pose.stamp, state.x_m, state.y_m, state.yaw_rad, state.v_mps, state.w_radps,
+            command.v_mps, command.w_radps, command.reason.value, len(obstacles.points),
+            (time.perf_counter() - started_s) * 1e3,
+        )
         cmd_pub.put(m.CmdVel(stamp=pose.stamp, v_mps=command.v_mps, w_radps=command.w_radps))
         if status is not None:
             log.info("goal %s %s: %s", status.goal_id, status.state, status.reason)

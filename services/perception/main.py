@@ -22,8 +22,8 @@ from services.perception.pipeline import PerceptionConfig, PerceptionInputError,
 
 
 def make_loop(node: Node, cfg: PerceptionServiceConfig):
-    lidar = node.subscribe("lidar", Latest())
-    clock = node.subscribe("clock", Latest())
+    lidar = node.subscribe("lidar", Latest[m.LidarPoints]())
+    clock = node.subscribe("clock", Latest[m.Clock]())
     scan_pub, cloud_pub = node.publisher("scan"), node.publisher("cloud2d")
     core_cfg = PerceptionConfig(**{f.name: getattr(cfg, f.name)
                                    for f in dataclasses.fields(PerceptionConfig)})

@@ -1,0 +1,42 @@
+"""Real processes on real Zenoh sessions: every test stack gets a private multicast group, so
+tests never see each other's (or a developer's) running services."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from common.bus import Node, bus_from_env
+from common.demo import private_group
+from common.launcher import Stack, load_compose
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@contextmanager
+def running(services: list[str], log_path: Path, env: dict[str, str] | None = None
+            ) -> Iterator[tuple[Stack, Node]]:
+    """Start ``services`` from compose.yaml; yield the stack and a Node on the same group."""
+    group = private_group()
+    specs = [s for s in load_compose(REPO / "compose.yaml") if s.name in services]
+    stack = Stack(specs, env={"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_SPEED": "max",
+                              "COVNAV_SIM_MAP_DIR": str(log_path.parent / "maps"), **(env or {})},
+                  log_stream=log_path.open("w"))
+    stack.start()
+    try:
+        with Node("test", bus_from_env(group=group)) as node:
+            wait_alive(node, services)
+            yield stack, node
+    finally:
+        stack.stop()
+
+
+def wait_alive(node: Node, services: list[str], timeout_s: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while set(services) - node.alive_services():
+        if time.monotonic() > deadline:
+            missing = set(services) - node.alive_services()
+            raise AssertionError(f"services not alive after {timeout_s} s: {missing}")
+        time.sleep(0.3)
