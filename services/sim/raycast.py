@@ -41,11 +41,12 @@ def cast_prisms(scene: PrismScene, sensor_xyz_m: np.ndarray, sensor_yaw_rad: flo
     for group in scene.groups(sz):
         s_in, s_out = group.horizontal(sx, sy, ux, uy)  # (P, W) each
         if group.spans_sensor:
-            s_best = np.minimum(s_best, _nearest_in_band(group, s_in, s_out, tan_el, sz))
+            hits = [_nearest_in_band(group, s_in, s_out, tan_el, sz)]
         else:
-            for k in range(group.size):
-                s_best = np.minimum(s_best, _hit_one(s_in[k], s_out[k], group.z0[k],
-                                                     group.z1[k], tan_el, sz))
+            hits = [_hit_one(s_in[k], s_out[k], group.z0[k], group.z1[k], tan_el, sz)
+                    for k in range(group.size)]
+        for cols, s_hit in hits:  # only the columns whose rays cross the footprint
+            s_best[:, cols] = np.minimum(s_best[:, cols], s_hit)
     ranges = s_best / cos_el
     ranges[(ranges < min_range_m) | (ranges > max_range_m)] = np.inf
     return ranges
@@ -71,21 +72,25 @@ def _band(tan_el: np.ndarray, z0: np.ndarray, z1: np.ndarray, sz: float):
 
 
 def _hit_one(s_in: np.ndarray, s_out: np.ndarray, z0: float, z1: float, tan_el: np.ndarray,
-             sz: float) -> np.ndarray:
-    """(C, W) hit distance on one prism (inf where the ray misses it)."""
+             sz: float) -> tuple[np.ndarray, np.ndarray]:
+    """Columns crossing one prism's footprint, and their (C, K) hit distances (inf = miss)."""
+    cols = np.flatnonzero((s_out >= 0) & (s_out >= s_in))
     lo, hi = _band(tan_el, np.array([z0]), np.array([z1]), sz)
-    enter = np.maximum(np.maximum(s_in[None, :], lo), 0.0)
-    return np.where(enter <= np.minimum(s_out[None, :], hi), enter, np.inf)
+    enter = np.maximum(np.maximum(s_in[None, cols], lo), 0.0)
+    return cols, np.where(enter <= np.minimum(s_out[None, cols], hi), enter, np.inf)
 
 
 def _nearest_in_band(group: PrismGroup, s_in: np.ndarray, s_out: np.ndarray, tan_el: np.ndarray,
-                     sz: float) -> np.ndarray:
-    """(C, W) hits on a group whose shared height band holds the sensor: nearest footprint only."""
+                     sz: float) -> tuple[np.ndarray, np.ndarray]:
+    """Hits on a group whose shared height band holds the sensor (nearest footprint only): the
+    columns that cross any footprint and their (C, K) hit distances."""
     valid = (s_out >= 0) & (s_out >= s_in)
     enter = np.where(valid, np.maximum(s_in, 0.0), np.inf)
     s_near = enter.min(axis=0)  # (W,)
+    cols = np.flatnonzero(np.isfinite(s_near))
     _, hi = _band(tan_el, group.z0[:1], group.z1[:1], sz)
-    return np.where(s_near[None, :] <= hi, s_near[None, :], np.inf)
+    near = s_near[None, cols]
+    return cols, np.where(near <= hi, near, np.inf)
 
 
 @dataclass

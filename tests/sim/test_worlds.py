@@ -3,11 +3,13 @@
 import shutil
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import yaml
 
 from common.grid import load_map_yaml, save_map_yaml
+from services.sim.export import main as export_main
 from services.sim.maps import build_map, build_region, iou
 from services.sim.world import WorldError, load_world, occupied_rectangles
 
@@ -92,3 +94,12 @@ def test_malformed_world_files_give_a_clear_error(tmp_path, text, reason):
 def test_unknown_world_name_lists_the_known_ones():
     with pytest.raises(WorldError, match="indoor_square"):
         load_world("no_such_world")
+
+
+def test_export_writes_map_yaml_and_region_mask(tmp_path):
+    assert export_main(["indoor_square", "--out", str(tmp_path)]) == 0
+    occ = load_map_yaml(tmp_path / "indoor_square.yaml")
+    region = cv2.imread(str(tmp_path / "indoor_square_region.png"), cv2.IMREAD_GRAYSCALE)
+    assert region.shape == occ.image.shape
+    assert abs((region == 255).sum() * 0.05**2 - 36.0) < 1.0
+    assert occ.free.sum() * 0.05**2 == pytest.approx(36.0, abs=0.5)
