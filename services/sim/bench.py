@@ -9,8 +9,9 @@ Casters compared (same rays, same world):
   included — the walking skeleton's way;
 - ``pybullet``: the robot's self-view cast once at start, only the other rays cast each frame;
 - ``analytic``: services/sim/raycast.py (vertical prisms on flat ground), self-view as above.
-Figures are medians over ``--repeats`` runs; each run drives ``--seconds`` of sim time with a
-turning command. One thread; the machine is shared, so absolute numbers move with its load.
+Figures are medians over ``--repeats`` runs (and the best run); each run drives ``--seconds`` of
+sim time with a turning command, the casters' runs interleaved. One thread; the machine is shared,
+so absolute numbers move with its load — compare casters within a table, not across tables.
 """
 
 from __future__ import annotations
@@ -49,11 +50,10 @@ def main(argv: list[str] | None = None) -> int:
     for world_name in WORLDS:
         layouts = LAYOUTS if world_name == "indoor_square" else ((32, 512),)
         for channels, columns in layouts:
-            for caster in CASTERS:
-                if channels * columns > CASTER_MAX_RAYS.get(caster, channels * columns):
-                    continue
-                row = _measure(world_name, channels, columns, caster, seconds_s=args.seconds,
-                               repeats=args.repeats)
+            casters = [c for c in CASTERS
+                       if channels * columns <= CASTER_MAX_RAYS.get(c, channels * columns)]
+            for row in _measure(world_name, channels, columns, casters, seconds_s=args.seconds,
+                                repeats=args.repeats):
                 print(_format_row(row), flush=True)
                 rows.append(row)
     if args.out:
@@ -62,18 +62,32 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _measure(world_name: str, channels: int, columns: int, caster: str, *, seconds_s: float,
-             repeats: int) -> dict:
-    cfg = SimConfig(world=world_name, lidar_channels=channels, lidar_columns=columns,
-                    lidar_backend="analytic" if caster == "analytic" else "pybullet")
-    sim = Simulator(load_world(world_name), cfg)
-    scan = _scan_fn(sim, caster)
-    runs = [_one_run(sim, scan, seconds_s) for _ in range(repeats)]
-    sim.close()
+def _measure(world_name: str, channels: int, columns: int, casters: list[str], *,
+             seconds_s: float, repeats: int) -> list[dict]:
+    """One row per caster; the casters' runs are interleaved so the machine's load hits them alike."""
+    sims, scans = {}, {}
+    for caster in casters:
+        cfg = SimConfig(world=world_name, lidar_channels=channels, lidar_columns=columns,
+                        lidar_backend="analytic" if caster == "analytic" else "pybullet")
+        sims[caster] = Simulator(load_world(world_name), cfg)
+        scans[caster] = _scan_fn(sims[caster], caster)
+    runs: dict[str, list[tuple[float, float, float]]] = {c: [] for c in casters}
+    for _ in range(repeats):
+        for caster in casters:
+            runs[caster].append(_one_run(sims[caster], scans[caster], seconds_s))
+    rows = [_row(world_name, channels, columns, c, runs[c], seconds_s, sims[c].cfg.lidar_hz)
+            for c in casters]
+    for sim in sims.values():
+        sim.close()
+    return rows
+
+
+def _row(world_name: str, channels: int, columns: int, caster: str,
+         runs: list[tuple[float, float, float]], seconds_s: float, lidar_hz: float) -> dict:
     physics_s = statistics.median(r[0] for r in runs) / seconds_s
     lidar_s = statistics.median(r[1] for r in runs) / seconds_s
     encode_s = statistics.median(r[2] for r in runs) / seconds_s
-    rays_per_s = channels * columns * cfg.lidar_hz
+    rays_per_s = channels * columns * lidar_hz
     best_lidar_s = min(r[1] for r in runs) / seconds_s
     best_total_s = min(sum(r) for r in runs) / seconds_s
     return {"world": world_name, "layout": f"{channels}x{columns}", "caster": caster,

@@ -3,7 +3,9 @@
 Reads:  covnav/<robot>/cmd_vel (CmdVel)
 Writes: covnav/<robot>/sim/clock, sim/lidar/points, sim/odom, sim/ground_truth
 Serves: covnav/map (the world's a-priori map + area of interest), covnav/<robot>/sim/obstacles
-Also writes the map as PNG + YAML (map_server conventions) under --map-dir.
+        (add / remove / clear unmapped obstacles; pause / resume / step sim time)
+Also writes the map as PNG + YAML (map_server conventions) and the area-of-interest mask under
+--map-dir. See services/sim/README.md for the models, worlds, scenarios and their parameters.
 """
 
 from __future__ import annotations
