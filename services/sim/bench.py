@@ -163,6 +163,17 @@ def _write_report(path: Path, rows: list[dict], args: argparse.Namespace) -> Non
               f"{r['lidar_ms']:.1f} | {r['encode_ms']:.1f} | {r['us_per_ray']:.3f} | "
               f"{r['best_us_per_ray']:.3f} | {r['rtf']:.1f} | {r['best_rtf']:.1f} |"
               for r in rows]
+    lines += [
+        "",
+        "Casters: `pybullet-all` = every ray through `rayTestBatch` (numpy arrays, batches of "
+        "8,192), robot included, as the walking skeleton did; `pybullet` = the robot's self-view "
+        "(about a quarter of a 32 × 512 revolution hits the chassis, wheels and mast) cast once "
+        "at start and reused, the rest through `rayTestBatch`; `analytic` = "
+        "`services/sim/raycast.py`, exact ray–prism intersection split into a per-column "
+        "horizontal part and a per-channel vertical part, prisms grouped by height band, only "
+        "the columns that cross a footprint evaluated (the sim's default caster). The analytic "
+        "and pybullet casters agree to < 0.1 mm on boxes (tests/sim/test_lidar.py).",
+    ]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n")
 
