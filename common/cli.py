@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
         return _demo(args)
     if args.command == "interfaces":
         from common.interfaces import markdown
-        print(markdown())
+        print(markdown(), end="")
         return 0
     parser.print_help()
     return 2
