@@ -281,7 +281,7 @@ class Queryable:
         self._pending = pending
         self._drops = drops
 
-    def poll(self, handler: Callable[[m.Message], m.Message],
+    def poll(self, handler: Callable[[Any], m.Message],
              on_invalid: Callable[[str], m.Message], timeout_s: float = 0.0) -> int:
         """Answer waiting queries (waiting up to ``timeout_s`` for the first); returns the count.
 

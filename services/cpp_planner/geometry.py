@@ -293,7 +293,7 @@ class GridPaths:
         h, w = self.mask.shape
         padded = np.zeros((-(-h // k) * k, -(-w // k) * k), bool)
         padded[:h, :w] = self.mask
-        coarse = padded.reshape(padded.shape[0] // k, k, padded.shape[1] // k, k).any(axis=(1, 3))
+        coarse = np.asarray(padded.reshape(padded.shape[0] // k, k, padded.shape[1] // k, k).any(axis=(1, 3)))
         return _grid_graph(coarse, step_px=float(k))
 
     def _coarse_nodes(self, rc: np.ndarray) -> np.ndarray:
@@ -356,7 +356,7 @@ class GridPaths:
         while node >= 0:
             cells.flat[flat[node]] = 1
             node = int(pred[node])
-        cells = cv2.dilate(cells, np.ones((3, 3), np.uint8))
+        cells = np.asarray(cv2.dilate(cells, np.ones((3, 3), np.uint8)), np.uint8)
         k = self.coarse_factor
         up = np.kron(cells, np.ones((k, k), np.uint8))[: self.mask.shape[0], : self.mask.shape[1]]
         return self.mask & (up > 0)
@@ -447,7 +447,7 @@ def params_from(cls: type[P], params: Mapping[str, Any]) -> P:
         raise InvalidRequest(f"unknown parameter(s) {unknown}; known: {sorted(known)}")
     values = {}
     for name, value in params.items():
-        kind = type(known[name].default)
+        kind: Any = type(known[name].default)
         try:
             values[name] = kind(value)
         except (TypeError, ValueError) as exc:

@@ -138,6 +138,7 @@ def _save_figure(cfg: PlanConfig, problem: CoverageProblem, poses: np.ndarray, *
                               radius_px=problem.coverage_radius_m / problem.resolution_m)
     title = (f"{Path(cfg.map_path).stem} / {cfg.algorithm}  {len(poses)} poses  "
              f"C_path {coverage_path_pct:.1f}%")
+    assert cfg.png_path is not None
     figures.save_plan_figure(cfg.png_path, problem.free, poses, target=problem.target,
                              covered=covered, title=title)
 

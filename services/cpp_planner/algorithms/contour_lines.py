@@ -97,7 +97,7 @@ def track_levels(depth: np.ndarray, *, spacing_px: float, reach_px: float,
     A piece of a level with no next level inside it but cells deeper than the level + reach gets
     a core level {depth > max − 0.9·reach} of its own.
     """
-    levels = []
+    levels: list[np.ndarray] = []
     k = 0
     while True:
         at_px = margin_px + k * spacing_px
@@ -107,7 +107,7 @@ def track_levels(depth: np.ndarray, *, spacing_px: float, reach_px: float,
         levels.append(level)
         n, pieces = cv2.connectedComponents(level.astype(np.uint8), connectivity=8)
         deepest = np.zeros(n)
-        np.maximum.at(deepest, pieces[level], depth[level])
+        np.maximum.at(deepest, pieces[level].astype(np.intp), depth[level])
         for piece in range(1, n):
             if at_px + reach_px < deepest[piece] <= at_px + spacing_px:
                 levels.append((pieces == piece) & (depth > deepest[piece] - 0.9 * reach_px))
