@@ -14,6 +14,7 @@ import json
 import logging
 import os
 import threading
+import time
 from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -30,6 +31,8 @@ M = TypeVar("M", bound=m.Message)
 S = TypeVar("S", bound="Latest[Any] | Fifo[Any]")
 
 log = logging.getLogger("covnav.bus")
+
+REQUEST_RETRY_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -160,14 +163,20 @@ class DropCounter:
 class Node:
     """One service's session: everything declared up front, closed on exit."""
 
-    def __init__(self, service: str, bus: BusConfig) -> None:
+    def __init__(self, service: str, bus: BusConfig, *, announce: bool = True) -> None:
         self.service = service
         self.bus = bus
         self.drops = DropCounter(service)
         self.session = zenoh.open(zenoh_config(bus))
         self._declared: list = []
         self._requests = ThreadPoolExecutor(max_workers=2, thread_name_prefix=f"{service}-req")
-        token_key = ALIVE_TEMPLATE.format(robot=bus.robot, service=service)
+        if announce:
+            self.announce()
+
+    def announce(self) -> None:
+        """Declare this service's liveliness token: call once everything is declared, so that
+        "alive" means "answering"."""
+        token_key = ALIVE_TEMPLATE.format(robot=self.bus.robot, service=self.service)
         self._declared.append(self.session.liveliness().declare_token(token_key))
 
     def expr(self, name: str) -> str:
@@ -214,19 +223,29 @@ class Node:
         return Queryable(k, pending, self.drops)
 
     def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
-        """Send a query and return the first decoded reply; raises RequestError."""
+        """Send a query and return the first decoded reply; raises RequestError.
+
+        A query that no queryable matches returns at once, so it is re-sent until ``timeout_s``
+        (wall clock: this is transport, not robot time) to ride out a service that is starting.
+        """
         k = key(name)
         assert k.reply is not None, f"{name} is not a queryable"
-        replies = self.session.get(k.expr(self.bus.robot), payload=m.encode(msg),
-                                   timeout=timeout_s)
-        for reply in replies:
-            if reply.ok is None:
-                continue
-            try:
-                return m.decode(reply.ok.payload.to_bytes(), k.reply)
-            except m.MessageError as exc:
-                raise RequestError(f"{name}: undecodable reply: {exc}") from exc
-        raise RequestError(f"{name}: no reply within {timeout_s:.1f} s (is the service running?)")
+        payload = m.encode(msg)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            remaining = deadline - time.monotonic()
+            replies = self.session.get(k.expr(self.bus.robot), payload=payload,
+                                       timeout=max(remaining, 0.05))
+            for reply in replies:
+                if reply.ok is None:
+                    continue
+                try:
+                    return m.decode(reply.ok.payload.to_bytes(), k.reply)
+                except m.MessageError as exc:
+                    raise RequestError(f"{name}: undecodable reply: {exc}") from exc
+            if time.monotonic() + REQUEST_RETRY_S >= deadline:
+                raise RequestError(f"{name}: no reply within {timeout_s:.1f} s (is the service running?)")
+            time.sleep(REQUEST_RETRY_S)
 
     def submit(self, fn: Callable[..., T], *args: object) -> Future:
         """Run ``fn`` (typically a chain of requests) on a worker thread; the future holds its

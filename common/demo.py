@@ -82,6 +82,7 @@ class Evaluator:
 
 def stack_env(opts: DemoOptions) -> dict[str, str]:
     """Env overrides that configure the compose services for this demo."""
+    group = private_group()
     env = {
         "COVNAV_SIM_WORLD": opts.world,
         "COVNAV_SIM_SPEED": opts.speed,
@@ -89,7 +90,8 @@ def stack_env(opts: DemoOptions) -> dict[str, str]:
         "COVNAV_LOCAL_PLANNER_PLANNER": opts.local_planner,
         "COVNAV_LOCALIZER_METHOD": opts.localizer,
         "COVNAV_RECORDER_RRD": opts.record or "",
-        "COVNAV_ZENOH_GROUP": private_group(),
+        "COVNAV_ZENOH_GROUP": group,
+        "COVNAV_COVERAGE_TRACKER_STATE_PATH": f"out/demo/{group.split(':')[1]}/coverage_state.npz",
     }
     return env
 

@@ -341,7 +341,7 @@ class CoverageMap(Message):
 class CoverageCommand(Message):
     """Reset the tracker for a new mission (region = PNG mask on the map grid) or query its state."""
 
-    action: str = "status"  # reset | status
+    action: str = "status"  # reset | status | uncovered (the section in region_png)
     mission_id: str = ""
     region_png: bytes = b""
 

@@ -1,8 +1,9 @@
 """Service lifecycle: config (dataclass defaults < env < CLI), logging, SIGTERM/SIGINT, the loop.
 
 A service module calls ``run(NAME, Config, make_loop)``. ``make_loop(node, cfg)`` declares
-everything up front and returns a ``step(timeout_s) -> bool`` function; ``run`` calls it until a
-signal arrives or ``--max-steps`` productive steps have run, then closes the session.
+everything up front and returns a ``step(timeout_s) -> bool`` function (or an object with such a
+``step`` and an optional ``close()``, called on the way out); ``run`` calls it until a signal
+arrives or ``--max-steps`` productive steps have run, then closes the session.
 
 Env overrides: ``COVNAV_<SERVICE>_<FIELD>`` (e.g. ``COVNAV_SIM_SPEED=max``) and the bus options
 ``COVNAV_ROBOT``, ``COVNAV_ZENOH_MODE``, ``COVNAV_ZENOH_CONNECT``, ``COVNAV_ZENOH_LISTEN``
@@ -129,14 +130,21 @@ def run(service: str, config_cls: Any, make_loop: Callable[[Node, Any], StepFn],
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
-    with Node(service, bus) as node:
-        step = make_loop(node, cfg)
+    with Node(service, bus, announce=False) as node:
+        loop = make_loop(node, cfg)
+        node.announce()
+        step = getattr(loop, "step", loop)
         steps = 0
-        while not stop.is_set():
-            if step(0.1):
-                steps += 1
-                if args.max_steps and steps >= args.max_steps:
-                    break
+        try:
+            while not stop.is_set():
+                if step(0.1):
+                    steps += 1
+                    if args.max_steps and steps >= args.max_steps:
+                        break
+        finally:
+            close = getattr(loop, "close", None)
+            if close is not None:
+                close()
         if node.drops.total:
             log.info("dropped payloads: %s", node.drops.counts)
     log.info("stopped after %d steps", steps)

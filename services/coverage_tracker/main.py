@@ -3,13 +3,19 @@
 Reads:  covnav/map (query, once), covnav/<robot>/localizer/pose (PoseEstimate, the belief),
         covnav/<robot>/sim/ground_truth (GroundTruth, for evaluation)
 Writes: covnav/<robot>/coverage/progress (CoverageProgress), covnav/<robot>/coverage/map
-Serves: covnav/<robot>/coverage/command (reset for a new mission with its region; status = mask)
-Progress is measured over the free cells of the region (the a-priori map, not eroded).
+Serves: covnav/<robot>/coverage/command (reset: a new mission with its region; status: the covered
+        mask; uncovered: the still uncovered free cells of a given section)
+Progress is measured over the free cells of the region (the a-priori map, not eroded). The state
+is saved atomically every ``save_interval_s`` of sim time and on exit, and restored on start, so a
+SIGKILL loses at most one interval.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import logging
 import sys
+from pathlib import Path
 
 from common import messages as m
 from common.bus import Fifo, Node
@@ -18,12 +24,15 @@ from common.mapclient import fetch_map
 from common.robot import PANTHER
 from common.service import run
 from services.coverage_tracker.config import TrackerConfig
+from services.coverage_tracker.store import TrackerState, load_state, save_state
 from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
+
+log = logging.getLogger("covnav.coverage_tracker")
 
 
 def make_loop(node: Node, cfg: TrackerConfig):
     known = fetch_map(node, timeout_s=cfg.map_timeout_s)
-    return TrackerLoop(node, cfg, known).step
+    return TrackerLoop(node, cfg, known)
 
 
 class TrackerLoop:
@@ -42,6 +51,27 @@ class TrackerLoop:
         self.stamp = 0.0
         self.next_progress = 0.0
         self.next_map = 0.0
+        self.state_path = Path(cfg.state_path.format(robot=node.bus.robot)) if cfg.state_path else None
+        self.next_save = 0.0
+        self._restore()
+
+    def _restore(self) -> None:
+        state = load_state(self.state_path, self.free.shape) if self.state_path else None
+        if state is None:
+            return
+        self.mission_id, self.region = state.mission_id, state.region & self.free
+        self.belief.covered[:] = state.belief
+        self.truth.covered[:] = state.truth
+        log.info("restored mission %r from %s: %.3f covered", self.mission_id, self.state_path,
+                 covered_fraction(self.belief.covered, self.region))
+
+    def save(self) -> None:
+        if self.state_path is not None:
+            save_state(self.state_path, TrackerState(self.mission_id, self.region, self.belief.covered,
+                                                     self.truth.covered, self.stamp))
+
+    def close(self) -> None:
+        self.save()
 
     def step(self, timeout_s: float) -> bool:
         self.commands.poll(self._on_command, self._invalid)
@@ -56,6 +86,9 @@ class TrackerLoop:
             pose = self.poses.get()
         if got:
             self._publish()
+            if self.stamp >= self.next_save:
+                self.next_save = self.stamp + self.cfg.save_interval_s
+                self.save()
         return got
 
     def _publish(self) -> None:
@@ -89,10 +122,29 @@ class TrackerLoop:
             self.truth.reset()
             self.mission_id = req.mission_id
             self.next_progress = self.next_map = 0.0
+            self.save()
             return self._status("OK", f"reset for mission {req.mission_id!r}")
         if req.action == "status":
             return self._status("OK", "")
-        return self._status("INVALID_REQUEST", f"unknown action {req.action!r} (reset | status)")
+        if req.action == "uncovered":
+            return self._uncovered(req.region_png)
+        return self._status("INVALID_REQUEST",
+                            f"unknown action {req.action!r} (reset | status | uncovered)")
+
+    def _uncovered(self, section_png: bytes) -> m.CoverageStatus:
+        """Free cells of the section (default: the region) that are not covered yet, as the mask."""
+        section = self.region
+        if section_png:
+            try:
+                section = decode_png(section_png) > 127
+            except ValueError as exc:
+                return self._status("INVALID_REQUEST", f"section: {exc}")
+            if section.shape != self.free.shape:
+                return self._status("INVALID_REQUEST",
+                                    f"section is {section.shape}, map is {self.free.shape}")
+        uncovered = section & self.free & (self.belief.covered == 0)
+        status = self._status("OK", f"{int(uncovered.sum())} cells uncovered")
+        return dataclasses.replace(status, covered_png=encode_png(uncovered))
 
     def _status(self, code: str, message: str) -> m.CoverageStatus:
         return m.CoverageStatus(stamp=self.stamp, code=code, message=message,

@@ -7,7 +7,7 @@ from concurrent.futures import Future
 import numpy as np
 
 from common import messages as m
-from common.bus import Fifo, Latest, Node
+from common.bus import Fifo, Latest, Node, RequestError
 from common.grid import decode_png, encode_png
 from common.mapclient import KnownMap
 from common.robot import PANTHER
@@ -46,11 +46,12 @@ class BusPorts:
         return self.node.submit(self._plan, section, start)
 
     def _plan(self, section: np.ndarray, start: m.PoseEstimate) -> m.CoveragePlanReply:
-        status = self.node.request("coverage_cmd", m.CoverageCommand(stamp=self.now()), timeout_s=5.0)
+        status = self.node.request("coverage_cmd", m.CoverageCommand(
+            stamp=self.now(), action="uncovered", region_png=encode_png(section)), timeout_s=5.0)
         assert isinstance(status, m.CoverageStatus)
-        covered = decode_png(status.covered_png) > 127 if status.covered_png else None
-        target = section & ~covered if covered is not None and covered.shape == section.shape \
-            else section
+        if status.code != "OK":
+            raise RequestError(f"coverage tracker: {status.code} {status.message}")
+        target = decode_png(status.covered_png) > 127
         mission = self.mission
         assert mission is not None
         spec = self.known.spec
