@@ -2,8 +2,13 @@
 
 Fox, Burgard, Thrun, "The Dynamic Window Approach to Collision Avoidance", IEEE RAM 1997; the
 critic set follows Nav2 DWB (GoalDist, GoalAlign, PathAlign, BaseObstacle/ObstacleFootprint,
-PreferForward) and the sample counts its defaults (20 × 20 samples, window = acceleration × one
-control period of 0.05 s).
+PreferForward). Departure from both: the samples are TARGET velocities spread over what the
+base reaches within ``window_time_s`` (not within one control period), and each is rolled out
+with the acceleration ramp from the measured velocity (``motion.ramped_poses``) instead of at
+constant velocity. The command is the first control period of the chosen ramp, so it stays
+inside the classic one-period dynamic window; but a fast in-place turn can now see that braking
+to ω = 0 ends on the goal heading, and a full-speed run sees that it can still stop, which
+one-period constant-velocity arcs cannot (they overshoot turns and creep up to speed).
 
 One cycle (``dwa_control``), everything in the robot base frame:
 1. goal within the position tolerance → rotate in place to the goal yaw (if requested and the
@@ -11,9 +16,10 @@ One cycle (``dwa_control``), everything in the robot base frame:
 2. goal behind and roughly on the robot's axis, same heading → drive straight back to it
    (coverage lane-end excursions);
 3. heading error to the goal large (or an in-place turn still under way) and the rotation is
-   free → rotate in place;
-4. otherwise sample (v, ω) in the dynamic window, roll each out at constant velocity for
-   ``sim_time_s``, reject those whose rectangle comes too close to a point, score the rest.
+   free → rotate in place; blocked → the shortest straight or arced move (backward first) after
+   which the turn is free (``_escape_to_turn``: a three-point turn out of a corner);
+4. otherwise sample target (v, ω), roll each out for ``sim_time_s``, reject those whose
+   rectangle comes too close to a point, score the rest.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ from services.local_planner.motion import (
     RobotState,
     arc_poses,
     limited_command,
+    ramped_poses,
     rotation_rate_radps,
     to_base_frame,
     validate_inputs,
@@ -50,8 +57,9 @@ class DwaConfig:
 
     kinematics: Kinematics = Kinematics()
     footprint: Footprint = Footprint()
-    v_samples: int = 20
-    w_samples: int = 20
+    v_samples: int = 15
+    w_samples: int = 21  # the current (v, ω) and ω = 0 are always added
+    window_time_s: float = 1.0  # targets reachable within this time at the acceleration limits
     sim_time_s: float = 1.5
     sim_dt_s: float = 0.1
     allow_reversing: bool = True
@@ -64,15 +72,22 @@ class DwaConfig:
     clearance_weight: float = 0.2  # 0 at clearance_cap_m, 1 at contact
     speed_weight: float = 0.4  # per max_v_mps of deviation from the approach speed
     reverse_weight: float = 0.5  # per max_reverse_v_mps of reversing in the sampled case
-    approach_decel_mps2: float = 0.5  # the approach speed is √(2·a·distance)
+    approach_decel_mps2: float = 0.8  # approach speed √(v_arrive² + 2·a·(distance − tolerance))
+    arrival_speed_mps: float = 0.15  # speed allowed on the tolerance circle of a goal
+    pass_through_speed_mps: float = 0.6  # … of a goal with a tolerance of at least:
+    pass_through_tolerance_m: float = 0.3  # (the executive's straight pass-through waypoints)
     rotate_in_place_above_rad: float = 0.785  # Nav2 RPP rotate_to_heading_min_angle
-    rotate_until_rad: float = 0.15  # an in-place turn under way continues down to this error
+    rotate_until_rad: float = 0.1  # an in-place turn under way continues down to this error
+    rotate_decel_radps2: float = 1.5  # in-place turns brake as if this were the limit (lag)
     reverse_lateral_tolerance_m: float = 0.10
     reverse_max_distance_m: float = 1.5
     reverse_yaw_tolerance_rad: float = 0.35
     reverse_heading_gain: float = 1.5  # ω per rad of error while reversing
     path_step_m: float = 0.05  # sampling of straight reverse paths for the collision check
-    back_off_steps_m: tuple[float, ...] = (0.1, 0.2, 0.3, 0.45, 0.6)  # to find room to turn
+    back_off_steps_m: tuple[float, ...] = (0.1, 0.2, 0.3, 0.45, 0.6, 0.8)  # to find room to turn
+    escape_curvatures_radpm: tuple[float, ...] = (0.0, 0.8, -0.8, 1.6, -1.6)  # yaw per metre
+    escape_lead_back_m: tuple[float, ...] = (0.0, 0.2, 0.4)  # straight back before the escape
+    escape_corner_step_m: float = 0.03  # corner travel between samples of an escape's turn
 
 
 @dataclass(frozen=True)
@@ -156,11 +171,26 @@ def _reverse_to_goal(
         return None
     kin = cfg.kinematics
     speed = min(
-        kin.max_reverse_v_mps, math.sqrt(2.0 * cfg.approach_decel_mps2 * frame.goal_distance_m)
+        kin.max_reverse_v_mps, _approach_speed_mps(frame.goal_distance_m, goal.xy_tolerance_m, cfg)
     )
     back_error_rad = float(wrap_angle_rad(frame.goal_bearing_rad - math.pi))
     w = cfg.reverse_heading_gain * back_error_rad
     return limited_command(state, -speed, w, reason=Reason.REVERSE_TO_GOAL, kin=kin)
+
+
+def _approach_speed_mps(distance_m: float, tolerance_m: float, cfg: DwaConfig) -> float:
+    """Highest speed that still slows to the arrival speed on the goal's tolerance circle.
+
+    A goal with a pass-through tolerance is crossed faster: the next waypoint continues the run.
+    """
+    arrive_mps = (
+        cfg.pass_through_speed_mps
+        if tolerance_m >= cfg.pass_through_tolerance_m
+        else cfg.arrival_speed_mps
+    )
+    to_go_m = max(distance_m - tolerance_m, 0.0)
+    speed = math.sqrt(arrive_mps * arrive_mps + 2.0 * cfg.approach_decel_mps2 * to_go_m)
+    return min(cfg.kinematics.max_v_mps, speed)
 
 
 def _wants_reverse(state: RobotState, goal: GoalPose, frame: _Frame, cfg: DwaConfig) -> bool:
@@ -206,7 +236,7 @@ def _rotate_toward_goal(
     bearing_rad = frame.goal_bearing_rad
     turning_in_place = (
         abs(state.v_mps) < 0.05
-        and abs(state.w_radps) > 0.2
+        and abs(state.w_radps) > 0.1
         and state.w_radps * bearing_rad > 0.0
         and abs(bearing_rad) > cfg.rotate_until_rad
     )
@@ -215,47 +245,121 @@ def _rotate_toward_goal(
     if not rotation_is_free(
         points, 0.0, bearing_rad, footprint=cfg.footprint, margin_m=cfg.collision_margin_m
     ):
-        return _back_off_to_turn(state, frame, points, cfg)
-    w = rotation_rate_radps(bearing_rad, kin=kin, max_w_radps=kin.max_w_radps)
+        return _escape_to_turn(state, frame, points, cfg)
+    w = rotation_rate_radps(
+        bearing_rad, kin=kin, max_w_radps=kin.max_w_radps, decel_radps2=cfg.rotate_decel_radps2
+    )
     return limited_command(state, 0.0, w, reason=Reason.ROTATE_TO_HEADING, kin=kin)
 
 
-def _back_off_to_turn(
+def _escape_to_turn(
     state: RobotState, frame: _Frame, points: np.ndarray, cfg: DwaConfig
 ) -> Command | None:
-    """A needed turn is blocked (a wall ahead at a lane end): drive straight to where it is free.
+    """A needed turn is blocked (a wall ahead at a lane end, two walls in a corner): make the
+    shortest move after which the turn toward the goal is free.
 
-    Candidates are straight moves along the robot's axis, shortest first, backward before forward;
-    the first whose path is free and from whose end the turn toward the goal is free is taken.
+    Candidates are a straight back-off of ``escape_lead_back_m`` (0 = none) followed by a
+    straight or arced move (``escape_curvatures_radpm``) of ``back_off_steps_m`` — a three-point
+    turn when the robot hugs a wall with another wall ahead — shortest first, backward before
+    forward. The first whose whole path is free and from whose end the in-place turn toward the
+    goal is free is driven, one control period at a time. None when no candidate works.
     """
+    lead_m, distance_m, sign, curvature = _escape_candidates(cfg)
+    fractions = np.linspace(0.0, 1.0, 17)
+    paths = arc_poses(sign * distance_m, sign * distance_m * curvature, fractions)
+    paths[..., 0] -= lead_m[:, None]
+    lead = np.stack([-np.outer(lead_m, fractions[:-1]), 0 * np.outer(lead_m, fractions[:-1])], -1)
+    lead = np.concatenate([lead, np.zeros(lead.shape[:-1] + (1,))], axis=-1)
+    paths = np.concatenate([lead, paths], axis=1)
+    path_clear = pose_clearances_m(points, paths, footprint=cfg.footprint, cap_m=cfg.clearance_cap_m)
+    ok = motion_is_free(
+        path_clear[:, 1:],
+        current_clearance_m=float(path_clear[0, 0]),
+        margin_m=cfg.collision_margin_m,
+        tolerance_m=cfg.collision_tolerance_m,
+    )
+    candidates = np.flatnonzero(ok)
+    if len(candidates) == 0:
+        return None
+    turn_ok = _turns_are_free(paths[candidates, -1], frame, points, cfg)
+    if not turn_ok.any():
+        return None
+    best = int(candidates[np.argmax(turn_ok)])
+    if lead_m[best] > 0.0:
+        first_m, first_sign, first_curvature = float(lead_m[best]), -1.0, 0.0
+    else:
+        first_m, first_sign, first_curvature = (
+            float(distance_m[best]), float(sign[best]), float(curvature[best])
+        )
     kin = cfg.kinematics
+    top_mps = kin.max_reverse_v_mps if first_sign < 0 else kin.max_v_mps
+    speed = min(top_mps, math.sqrt(2.0 * cfg.approach_decel_mps2 * first_m) + 0.05)
+    v = first_sign * speed
+    return limited_command(state, v, v * first_curvature, reason=Reason.BACK_OFF_TO_TURN, kin=kin)
+
+
+def _escape_candidates(
+    cfg: DwaConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(lead_back_m, distance_m, sign, curvature_radpm) of every escape, most preferred first."""
     signs = (-1.0, 1.0) if cfg.allow_reversing else (1.0,)
-    for distance_m in cfg.back_off_steps_m:
-        for sign in signs:
-            shift_m = sign * distance_m
-            shifted = points - np.array([shift_m, 0.0], dtype=np.float32)
-            bearing_rad = math.atan2(frame.goal_y_m, frame.goal_x_m - shift_m)
-            if not rotation_is_free(
-                shifted, 0.0, bearing_rad, footprint=cfg.footprint, margin_m=cfg.collision_margin_m
-            ):
-                continue
-            if not _straight_path_is_free(shift_m, 0.0, points, cfg):
-                continue
-            top_mps = kin.max_reverse_v_mps if sign < 0 else kin.max_v_mps
-            speed = min(top_mps, math.sqrt(2.0 * cfg.approach_decel_mps2 * distance_m))
-            return limited_command(
-                state, sign * speed, 0.0, reason=Reason.BACK_OFF_TO_TURN, kin=kin
+    leads = cfg.escape_lead_back_m if cfg.allow_reversing else (0.0,)
+    rows = [
+        (lead, d, sg, k)
+        for lead in leads
+        for d in cfg.back_off_steps_m
+        for k in sorted(cfg.escape_curvatures_radpm, key=abs)
+        for sg in signs
+    ]
+    rows.sort(key=lambda row: row[0] + row[1])
+    table = np.array(rows, dtype=np.float64)
+    return table[:, 0], table[:, 1], table[:, 2], table[:, 3]
+
+
+def _turns_are_free(
+    end_poses: np.ndarray, frame: _Frame, points: np.ndarray, cfg: DwaConfig
+) -> np.ndarray:
+    """For end poses (C, 3) in the base frame: is the in-place turn toward the goal free there?"""
+    to_goal_rad = wrap_angle_rad(
+        np.arctan2(frame.goal_y_m - end_poses[:, 1], frame.goal_x_m - end_poses[:, 0])
+        - end_poses[:, 2]
+    )
+    steps = max(
+        1,
+        math.ceil(
+            float(np.abs(to_goal_rad).max())
+            * cfg.footprint.circumscribed_radius_m
+            / cfg.escape_corner_step_m
+        ),
+    )
+    fractions = np.linspace(0.0, 1.0, steps + 1)
+    sweeps = np.repeat(end_poses[:, None, :], steps + 1, axis=1)
+    sweeps[..., 2] += to_goal_rad[:, None] * fractions[None, :]
+    clear = pose_clearances_m(points, sweeps, footprint=cfg.footprint, cap_m=cfg.clearance_cap_m)
+    free = [
+        bool(
+            motion_is_free(
+                row[1:],
+                current_clearance_m=float(row[0]),
+                margin_m=cfg.collision_margin_m,
+                tolerance_m=cfg.collision_tolerance_m,
             )
-    return None
+        )
+        for row in clear
+    ]
+    return np.array(free, dtype=bool)
 
 
 def _sample_window(
     state: RobotState, goal: GoalPose, frame: _Frame, points: np.ndarray, cfg: DwaConfig
 ) -> Command:
-    """Score the (v, ω) samples of the dynamic window; brake when none is collision-free."""
+    """Score the target (v, ω) samples; brake when none is collision-free."""
+    kin = cfg.kinematics
     v, w = _window_samples(state, cfg)
-    times_s = cfg.sim_dt_s * np.arange(1, round(cfg.sim_time_s / cfg.sim_dt_s) + 1)
-    poses = arc_poses(v, w, times_s)
+    steps = round(cfg.sim_time_s / cfg.sim_dt_s)
+    poses = ramped_poses(
+        state.v_mps, state.w_radps, v, w, dt_s=cfg.sim_dt_s, steps=steps, kin=kin
+    )
     clearances = pose_clearances_m(
         points, poses, footprint=cfg.footprint, cap_m=cfg.clearance_cap_m
     )
@@ -269,26 +373,29 @@ def _sample_window(
         tolerance_m=cfg.collision_tolerance_m,
     )
     if not free.any():
-        return limited_command(state, 0.0, 0.0, reason=Reason.BLOCKED, kin=cfg.kinematics)
+        return limited_command(state, 0.0, 0.0, reason=Reason.BLOCKED, kin=kin)
     costs = _trajectory_costs(poses, v, clearances, goal=goal, frame=frame, cfg=cfg)
     costs[~free] = np.inf
     best = int(np.argmin(costs))
-    return Command(float(v[best]), float(w[best]), Reason.TRACKING)
+    return limited_command(state, float(v[best]), float(w[best]), reason=Reason.TRACKING, kin=kin)
 
 
 def _window_samples(state: RobotState, cfg: DwaConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Flattened (v, ω) grid over the velocities reachable within one control period."""
+    """Flattened grid of target (v, ω) reachable within ``window_time_s``, plus the current
+    velocity and ω = 0 (so that holding a straight run or a turn is always a candidate)."""
     kin = cfg.kinematics
     v_min = -kin.max_reverse_v_mps if cfg.allow_reversing else 0.0
-    dv = kin.accel_mps2 * kin.control_period_s
-    dw = kin.accel_w_radps2 * kin.control_period_s
-    v_lo = min(max(v_min, state.v_mps - dv), kin.max_v_mps)
-    v_hi = max(min(kin.max_v_mps, state.v_mps + dv), v_min)
-    w_lo = min(max(-kin.max_w_radps, state.w_radps - dw), kin.max_w_radps)
-    w_hi = max(min(kin.max_w_radps, state.w_radps + dw), -kin.max_w_radps)
-    v_grid, w_grid = np.meshgrid(
-        np.linspace(v_lo, v_hi, cfg.v_samples), np.linspace(w_lo, w_hi, cfg.w_samples)
-    )
+    dv = kin.accel_mps2 * cfg.window_time_s
+    dw = kin.accel_w_radps2 * cfg.window_time_s
+    v_now = min(max(state.v_mps, v_min), kin.max_v_mps)
+    w_now = min(max(state.w_radps, -kin.max_w_radps), kin.max_w_radps)
+    v_lo, v_hi = max(v_min, v_now - dv), min(kin.max_v_mps, v_now + dv)
+    w_lo, w_hi = max(-kin.max_w_radps, w_now - dw), min(kin.max_w_radps, w_now + dw)
+    v_axis = np.unique(np.append(np.linspace(v_lo, v_hi, cfg.v_samples), [v_now, 0.0]))
+    w_axis = np.unique(np.append(np.linspace(w_lo, w_hi, cfg.w_samples), [w_now, 0.0]))
+    v_axis = v_axis[(v_axis >= v_lo) & (v_axis <= v_hi)]
+    w_axis = w_axis[(w_axis >= w_lo) & (w_axis <= w_hi)]
+    v_grid, w_grid = np.meshgrid(v_axis, w_axis)
     return v_grid.ravel(), w_grid.ravel()
 
 
@@ -311,9 +418,7 @@ def _trajectory_costs(
         wrap_angle_rad(np.arctan2(to_goal_y[:, -1], to_goal_x[:, -1]) - travel_yaw)
     )
     heading_error = np.where(closest_m <= goal.xy_tolerance_m, 0.0, heading_error)
-    approach_mps = min(
-        kin.max_v_mps, math.sqrt(2.0 * cfg.approach_decel_mps2 * frame.goal_distance_m)
-    )
+    approach_mps = _approach_speed_mps(frame.goal_distance_m, goal.xy_tolerance_m, cfg)
     clearance_cost = np.clip(
         (cfg.clearance_cap_m - clearances.min(axis=1)) / cfg.clearance_cap_m, 0, 1
     )

@@ -4,6 +4,11 @@
 core behind the progress guard (recovery: rotate, back up, wait) and the collision monitor, and
 returns the command plus any status to publish. A goal re-sent with an id already finished gets its
 final status again (the executive re-sends until it hears back); a goal with a new id preempts.
+A goal whose position is reached but whose final in-place turn is blocked by the rectangle
+succeeds with the reason ``Reason.YAW_BLOCKED`` (the executive's goals are position-only except
+reverse excursions). A forward-only planner recovers with rotate and wait only (never v < 0).
+Between goals (the executive sends the next one a tick later) the robot brakes at the
+acceleration limit, checked by the collision monitor, instead of stopping dead.
 
 Pure: no bus. Times are sim seconds from the input stamps.
 """
@@ -23,9 +28,11 @@ from services.local_planner.motion import (
     Command,
     GoalPose,
     InvalidInputError,
+    Kinematics,
     Reason,
     RobotState,
     goal_reached,
+    limited_command,
 )
 from services.local_planner.progress import GuardAction, ProgressConfig, ProgressGuard
 from services.local_planner.pure_pursuit import PurePursuitConfig, pure_pursuit_control
@@ -60,7 +67,9 @@ class GoalRunner:
         self.planner_name = planner_name
         self.plan = make_planner(planner_name)
         self.forward_only = forward_only
-        self.guard = ProgressGuard(ProgressConfig())
+        behaviours = ("rotate", "wait") if forward_only else ProgressConfig.behaviours
+        self.guard = ProgressGuard(ProgressConfig(behaviours=behaviours))
+        self.kinematics = Kinematics()
         self.safety = SafetyConfig()
         self.active: ActiveGoal | None = None
         self.finished: OrderedDict[str, m.GoalStatus] = OrderedDict()
@@ -90,7 +99,7 @@ class GoalRunner:
         )
         self.active = ActiveGoal(goal.goal_id, pose, prev, stamp_s, goal.timeout_s)
         if state is not None:
-            self.guard.reset(stamp_s=stamp_s, state=state)
+            self.guard.reset(stamp_s=stamp_s, state=state, goal_distance_m=_distance_m(state, pose))
         if preempted is not None:
             self._remember(
                 self._status(stamp_s, m.GoalState.CANCELED, "preempted", goal_id=preempted.goal_id)
@@ -101,7 +110,7 @@ class GoalRunner:
         self, stamp_s: float, state: RobotState, obstacles: np.ndarray
     ) -> tuple[Command, m.GoalStatus | None]:
         """Command for this cycle and a terminal status when the goal ends."""
-        stop = Command(0.0, 0.0, Reason.GOAL_REACHED)
+        stop = self._brake(state, obstacles)
         goal = self.active
         if goal is None:
             return stop, None
@@ -111,7 +120,12 @@ class GoalRunner:
             return stop, self._finish(
                 stamp_s, m.GoalState.TIMED_OUT, f"not reached within {goal.timeout_s:.0f} s"
             )
-        decision = self.guard.step(stamp_s=stamp_s, state=state, obstacles_base=obstacles)
+        decision = self.guard.step(
+            stamp_s=stamp_s,
+            state=state,
+            obstacles_base=obstacles,
+            goal_distance_m=_distance_m(state, goal.pose),
+        )
         if decision.action is GuardAction.GIVE_UP:
             return stop, self._finish(stamp_s, m.GoalState.ABORTED, decision.reason)
         try:
@@ -124,7 +138,21 @@ class GoalRunner:
             return stop, self._finish(stamp_s, m.GoalState.ABORTED, f"invalid input: {exc}")
         if command.reason is Reason.GOAL_REACHED:
             return stop, self._finish(stamp_s, m.GoalState.SUCCEEDED, "reached")
+        if command.reason is Reason.YAW_BLOCKED:
+            return stop, self._finish(stamp_s, m.GoalState.SUCCEEDED, Reason.YAW_BLOCKED.value)
+        if self.forward_only:
+            command = Command(max(command.v_mps, 0.0), command.w_radps, command.reason)
         return limit_command(command, obstacles, cfg=self.safety).command, None
+
+    def _brake(self, state: RobotState, obstacles: np.ndarray) -> Command:
+        """No goal: slow down at the acceleration limit (zero command once nearly still)."""
+        if abs(state.v_mps) < 0.05 and abs(state.w_radps) < 0.1:
+            return Command(0.0, 0.0, Reason.GOAL_REACHED)
+        command = limited_command(state, 0.0, 0.0, reason=Reason.GOAL_REACHED, kin=self.kinematics)
+        try:
+            return limit_command(command, obstacles, cfg=self.safety).command
+        except InvalidInputError:
+            return Command(0.0, 0.0, Reason.GOAL_REACHED)
 
     def heartbeat(self, stamp_s: float) -> m.GoalStatus | None:
         return self._status(stamp_s, m.GoalState.ACTIVE, "") if self.active else None
@@ -147,3 +175,7 @@ class GoalRunner:
         return m.GoalStatus(
             stamp=stamp_s, goal_id=gid, state=state.value, reason=reason, planner=self.planner_name
         )
+
+
+def _distance_m(state: RobotState, pose: GoalPose) -> float:
+    return math.hypot(pose.x_m - state.x_m, pose.y_m - state.y_m)

@@ -32,16 +32,14 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
     cmd_pub, status_pub = node.publisher("cmd_vel"), node.publisher("goal_status")
     runner = GoalRunner(cfg.planner, forward_only=cfg.planner == "pure_pursuit")
     clock = {"next_control": -np.inf, "next_status": -np.inf, "stale_warned": False}
+    last_cmd: dict[str, m.CmdVel | None] = {"cmd": None}
 
     def step(timeout_s: float) -> bool:
         pose = poses.take_new(timeout_s)
         if pose is None or pose.stamp < clock["next_control"]:
             return False
         clock["next_control"] = pose.stamp + 1.0 / cfg.control_hz
-        vel = odom.peek()
-        state = RobotState(
-            pose.x_m, pose.y_m, pose.yaw_rad, vel.v_mps if vel else 0.0, vel.w_radps if vel else 0.0
-        )
+        state = _robot_state(pose, odom.peek(), last_cmd["cmd"], cfg)
         for goal in goals.drain():
             status = runner.offer(goal, pose.stamp, state)
             if status is not None:
@@ -56,7 +54,8 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
             if runner.active and not clock["stale_warned"]:
                 log.warning("pose or obstacle cloud stale/invalid: holding still")
                 clock["stale_warned"] = True
-            cmd_pub.put(m.CmdVel(stamp=pose.stamp))
+            last_cmd["cmd"] = m.CmdVel(stamp=pose.stamp)
+            cmd_pub.put(last_cmd["cmd"])
             return True
         clock["stale_warned"] = False
         started_s = time.perf_counter()
@@ -67,7 +66,8 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
             command.v_mps, command.w_radps, command.reason.value, len(obstacles.points),
             (time.perf_counter() - started_s) * 1e3,
         )
-        cmd_pub.put(m.CmdVel(stamp=pose.stamp, v_mps=command.v_mps, w_radps=command.w_radps))
+        last_cmd["cmd"] = m.CmdVel(stamp=pose.stamp, v_mps=command.v_mps, w_radps=command.w_radps)
+        cmd_pub.put(last_cmd["cmd"])
         if status is not None:
             log.info("goal %s %s: %s", status.goal_id, status.state, status.reason)
             status_pub.put(status)
@@ -79,6 +79,17 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
         return True
 
     return step
+
+
+def _robot_state(
+    pose: m.PoseEstimate, odom: m.Odometry | None, last: m.CmdVel | None, cfg: LocalPlannerConfig
+) -> RobotState:
+    """The pose with the velocity the planner's window starts from (see ``velocity_from_command``)."""
+    if cfg.velocity_from_command and last is not None:
+        if 0.0 <= pose.stamp - last.stamp <= cfg.command_memory_s:
+            return RobotState(pose.x_m, pose.y_m, pose.yaw_rad, last.v_mps, last.w_radps)
+    v_mps, w_radps = (odom.v_mps, odom.w_radps) if odom is not None else (0.0, 0.0)
+    return RobotState(pose.x_m, pose.y_m, pose.yaw_rad, v_mps, w_radps)
 
 
 def main(argv: list[str] | None = None) -> int:

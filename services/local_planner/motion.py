@@ -122,6 +122,35 @@ def arc_poses(v_mps: np.ndarray, w_radps: np.ndarray, times_s: np.ndarray) -> np
     return np.stack(np.broadcast_arrays(x, y, angle), axis=-1)
 
 
+def ramped_poses(
+    v_mps: float,
+    w_radps: float,
+    v_target_mps: np.ndarray,
+    w_target_radps: np.ndarray,
+    *,
+    dt_s: float,
+    steps: int,
+    kin: Kinematics,
+) -> np.ndarray:
+    """Poses (S, steps, 3) after each of ``steps`` periods of ``dt_s``, ramping from the current
+    (v, ω) toward each target at the acceleration limits and holding it once reached.
+
+    The velocity is piecewise linear; each period is integrated with its mid-period velocity and
+    heading (second order, exact for straight lines and in-place turns).
+    """
+    t = dt_s * np.arange(0, steps + 1, dtype=np.float64)
+    v_target = np.asarray(v_target_mps, dtype=np.float64)[:, None]
+    w_target = np.asarray(w_target_radps, dtype=np.float64)[:, None]
+    v = v_mps + np.clip(v_target - v_mps, -kin.accel_mps2 * t, kin.accel_mps2 * t)
+    w = w_radps + np.clip(w_target - w_radps, -kin.accel_w_radps2 * t, kin.accel_w_radps2 * t)
+    v_mid, w_mid = 0.5 * (v[:, 1:] + v[:, :-1]), 0.5 * (w[:, 1:] + w[:, :-1])
+    yaw = np.concatenate([np.zeros((len(v), 1)), np.cumsum(w_mid * dt_s, axis=1)], axis=1)
+    yaw_mid = 0.5 * (yaw[:, 1:] + yaw[:, :-1])
+    x = np.cumsum(v_mid * dt_s * np.cos(yaw_mid), axis=1)
+    y = np.cumsum(v_mid * dt_s * np.sin(yaw_mid), axis=1)
+    return np.stack([x, y, yaw[:, 1:]], axis=-1)
+
+
 def step_toward(current: float, target: float, max_step: float) -> float:
     """Move ``current`` toward ``target`` by at most ``max_step`` (an acceleration limit)."""
     return current + max(-max_step, min(max_step, target - current))
@@ -138,11 +167,16 @@ def limited_command(
     return Command(v, w, reason)
 
 
-def rotation_rate_radps(error_rad: float, *, kin: Kinematics, max_w_radps: float) -> float:
-    """In-place turn rate that can still stop at the target: ω = sign·min(ω_max, √(2·α·|e|))."""
-    magnitude = min(
-        max_w_radps, kin.max_w_radps, math.sqrt(2.0 * kin.accel_w_radps2 * abs(error_rad))
-    )
+def rotation_rate_radps(
+    error_rad: float, *, kin: Kinematics, max_w_radps: float, decel_radps2: float | None = None
+) -> float:
+    """In-place turn rate that can still stop at the target: ω = sign·min(ω_max, √(2·α·|e|)).
+
+    α is ``decel_radps2`` when given (below the limit, to absorb the command-to-motion lag),
+    else the angular acceleration limit.
+    """
+    alpha = kin.accel_w_radps2 if decel_radps2 is None else decel_radps2
+    magnitude = min(max_w_radps, kin.max_w_radps, math.sqrt(2.0 * alpha * abs(error_rad)))
     return math.copysign(magnitude, error_rad)
 
 

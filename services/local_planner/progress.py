@@ -2,7 +2,11 @@
 
 Progress checker: Nav2 ``nav2_controller::SimpleProgressChecker`` semantics (required movement
 0.5 m within 10 s): a baseline pose and stamp are kept; moving more than the radius from the
-baseline resets both; staying within it for longer than the allowance means "stuck".
+baseline resets both; staying within it for longer than the allowance means "stuck". Because
+"no movement" is only a proxy for "no progress", getting closer to the goal counts too: a
+decrease of the distance to the goal by ``goal_progress_fraction`` of the baseline distance (at
+most the required movement) also resets the baseline, so a 0.1 m goal approached slowly, or a
+careful last half metre along a wall, is not aborted.
 
 Recovery: a round robin over Nav2's behaviours (``nav2_behaviors`` Spin 1.57 rad, BackUp 0.30 m
 at 0.15 m/s, Wait) — each time the checker reports "stuck" the next behaviour runs, then the
@@ -45,6 +49,7 @@ class ProgressConfig:
     footprint: Footprint = Footprint()
     required_movement_m: float = 0.5
     movement_time_allowance_s: float = 10.0
+    goal_progress_fraction: float = 0.5  # of the baseline distance to the goal
     spin_rad: float = 1.57
     spin_w_radps: float = 1.0
     backup_distance_m: float = 0.30
@@ -71,25 +76,33 @@ class GuardDecision:
 
 
 class ProgressChecker:
-    """Nav2's simple progress checker on (x, y) poses and sim-time stamps."""
+    """Nav2's simple progress checker on (x, y) poses and sim-time stamps, plus goal distance."""
 
     def __init__(self, cfg: ProgressConfig) -> None:
         self._cfg = cfg
-        self._baseline: tuple[float, float, float] | None = None  # stamp_s, x_m, y_m
+        self._baseline: tuple[float, float, float, float] | None = None  # stamp, x, y, to-goal
 
-    def reset(self, *, stamp_s: float, x_m: float, y_m: float) -> None:
-        self._baseline = (stamp_s, x_m, y_m)
+    def reset(
+        self, *, stamp_s: float, x_m: float, y_m: float, goal_distance_m: float = math.inf
+    ) -> None:
+        self._baseline = (stamp_s, x_m, y_m, goal_distance_m)
 
-    def is_stuck(self, *, stamp_s: float, x_m: float, y_m: float) -> bool:
-        """True when the robot stayed within the radius for longer than the allowance."""
+    def is_stuck(
+        self, *, stamp_s: float, x_m: float, y_m: float, goal_distance_m: float = math.inf
+    ) -> bool:
+        """True when the robot neither moved the radius nor got closer to the goal in time."""
         if self._baseline is None or stamp_s < self._baseline[0]:
-            self.reset(stamp_s=stamp_s, x_m=x_m, y_m=y_m)
+            self.reset(stamp_s=stamp_s, x_m=x_m, y_m=y_m, goal_distance_m=goal_distance_m)
             return False
-        base_stamp_s, base_x_m, base_y_m = self._baseline
-        if math.hypot(x_m - base_x_m, y_m - base_y_m) > self._cfg.required_movement_m:
-            self.reset(stamp_s=stamp_s, x_m=x_m, y_m=y_m)
+        base_stamp_s, base_x_m, base_y_m, base_distance_m = self._baseline
+        cfg = self._cfg
+        moved = math.hypot(x_m - base_x_m, y_m - base_y_m) > cfg.required_movement_m
+        needed_m = min(cfg.required_movement_m, cfg.goal_progress_fraction * base_distance_m)
+        closer = math.isfinite(base_distance_m) and base_distance_m - goal_distance_m >= needed_m
+        if moved or closer:
+            self.reset(stamp_s=stamp_s, x_m=x_m, y_m=y_m, goal_distance_m=goal_distance_m)
             return False
-        return stamp_s - base_stamp_s > self._cfg.movement_time_allowance_s
+        return stamp_s - base_stamp_s > cfg.movement_time_allowance_s
 
 
 class ProgressGuard:
@@ -102,15 +115,24 @@ class ProgressGuard:
         self._active: _Behaviour | None = None
         self._tried: list[str] = []
 
-    def reset(self, *, stamp_s: float, state: RobotState) -> None:
-        """Start afresh for a new goal."""
-        self._checker.reset(stamp_s=stamp_s, x_m=state.x_m, y_m=state.y_m)
+    def reset(
+        self, *, stamp_s: float, state: RobotState, goal_distance_m: float = math.inf
+    ) -> None:
+        """Start afresh for a new goal (``goal_distance_m``: from the robot, inf if unknown)."""
+        self._checker.reset(
+            stamp_s=stamp_s, x_m=state.x_m, y_m=state.y_m, goal_distance_m=goal_distance_m
+        )
         self._next_behaviour = 0
         self._active = None
         self._tried = []
 
     def step(
-        self, *, stamp_s: float, state: RobotState, obstacles_base: np.ndarray
+        self,
+        *,
+        stamp_s: float,
+        state: RobotState,
+        obstacles_base: np.ndarray,
+        goal_distance_m: float = math.inf,
     ) -> GuardDecision:
         """PLAN, RECOVER (with the command to send) or GIVE_UP (with the reason)."""
         if self._active is not None:
@@ -118,9 +140,13 @@ class ProgressGuard:
             if command is not None:
                 return GuardDecision(GuardAction.RECOVER, command, self._active.name)
             self._active = None
-            self._checker.reset(stamp_s=stamp_s, x_m=state.x_m, y_m=state.y_m)
+            self._checker.reset(
+                stamp_s=stamp_s, x_m=state.x_m, y_m=state.y_m, goal_distance_m=goal_distance_m
+            )
             return GuardDecision(GuardAction.PLAN)
-        if not self._checker.is_stuck(stamp_s=stamp_s, x_m=state.x_m, y_m=state.y_m):
+        if not self._checker.is_stuck(
+            stamp_s=stamp_s, x_m=state.x_m, y_m=state.y_m, goal_distance_m=goal_distance_m
+        ):
             return GuardDecision(GuardAction.PLAN)
         if self._next_behaviour >= len(self._cfg.behaviours):
             return GuardDecision(GuardAction.GIVE_UP, None, self._give_up_reason())
@@ -128,7 +154,12 @@ class ProgressGuard:
         self._next_behaviour += 1
         self._tried.append(name)
         self._active = _Behaviour(name, stamp_s=stamp_s, state=state, cfg=self._cfg)
-        return self.step(stamp_s=stamp_s, state=state, obstacles_base=obstacles_base)
+        return self.step(
+            stamp_s=stamp_s,
+            state=state,
+            obstacles_base=obstacles_base,
+            goal_distance_m=goal_distance_m,
+        )
 
     def _give_up_reason(self) -> str:
         cfg = self._cfg

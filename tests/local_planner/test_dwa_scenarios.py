@@ -24,7 +24,8 @@ def _drive(start, goal, world, *, steps, prev=None):
         return dwa_control(state, goal, points, prev_waypoint=prev, cfg=CFG)
 
     def done(state, command):
-        return command.reason is Reason.GOAL_REACHED and abs(state.v_mps) < 0.05
+        finished = command.reason in (Reason.GOAL_REACHED, Reason.YAW_BLOCKED)
+        return finished and abs(state.v_mps) < 0.05
 
     return simulate(planner, start, world, steps=steps, footprint=CFG.footprint, stop=done)
 
