@@ -70,8 +70,7 @@ class Physics:
         pb.setTimeStep(dt_s, physicsClientId=self.client)
         self.ground = self._ground()
         self.bodies: dict[int, Obstacle] = {}  # bodies added at run time
-        self.static_bodies = [self._static_compound(world.obstacles[a:a + STATIC_CHUNK])
-                              for a in range(0, len(world.obstacles), STATIC_CHUNK)]
+        self.static_bodies = self._static_world(world.obstacles)
         self.robot = self._robot(world.start)
         self.cmd = (0.0, 0.0)
         self.wheel_vel = (0.0, 0.0)  # what the motors run: (v [m/s], ω [rad/s])
@@ -87,20 +86,38 @@ class Physics:
                                        physicsClientId=self.client)
         return body
 
+    def _static_world(self, obstacles: tuple[Obstacle, ...]) -> list[int]:
+        """The mapped world as few static bodies: every box in one triangle mesh (Bullet's BVH
+        mesh steps in microseconds where hundreds of bodies or compounds cost milliseconds), the
+        cylinders — exact shapes, few per world — in compounds of ``STATIC_CHUNK``."""
+        boxes = [o for o in obstacles if o.shape == "box"]
+        cylinders = tuple(o for o in obstacles if o.shape == "cylinder")
+        bodies = [self._static_mesh(boxes)] if boxes else []
+        bodies += [self._static_compound(cylinders[a:a + STATIC_CHUNK])
+                   for a in range(0, len(cylinders), STATIC_CHUNK)]
+        return bodies
+
+    def _static_mesh(self, boxes: list[Obstacle]) -> int:
+        vertices, indices = _box_mesh(boxes)
+        shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=vertices, indices=indices,
+                                        physicsClientId=self.client)
+        return self._static_body(shape)
+
+    def _static_body(self, shape: int) -> int:
+        body = pb.createMultiBody(0, shape, useMaximalCoordinates=True,
+                                  physicsClientId=self.client)
+        pb.setCollisionFilterGroupMask(body, -1, self.masks.world, 0xFFFF,
+                                       physicsClientId=self.client)
+        return body
+
     def _static_compound(self, obstacles: tuple[Obstacle, ...]) -> int:
-        """One static body holding many obstacles: Bullet steps a few compounds far faster than
-        hundreds of bodies."""
         shapes = [_shape_args(o) for o in obstacles]
         types, radii, halves, lengths, positions, orns = map(list, zip(*shapes, strict=True))
         compound = pb.createCollisionShapeArray(
             shapeTypes=types, radii=radii, halfExtents=halves, lengths=lengths,
             collisionFramePositions=positions, collisionFrameOrientations=orns,
             physicsClientId=self.client)
-        body = pb.createMultiBody(0, compound, useMaximalCoordinates=True,
-                                  physicsClientId=self.client)
-        pb.setCollisionFilterGroupMask(body, -1, self.masks.world, 0xFFFF,
-                                       physicsClientId=self.client)
-        return body
+        return self._static_body(compound)
 
     def add_obstacle(self, o: Obstacle) -> int:
         if o.shape == "cylinder":
@@ -220,6 +237,26 @@ class Physics:
 
     def close(self) -> None:
         pb.disconnect(physicsClientId=self.client)
+
+
+_BOX_CORNERS = np.array([[sx, sy, sz] for sx in (-0.5, 0.5) for sy in (-0.5, 0.5)
+                         for sz in (-0.5, 0.5)])
+_BOX_TRIANGLES = np.array([(0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1),
+                           (2, 3, 7), (2, 7, 6), (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3)])
+
+
+def _box_mesh(boxes: list[Obstacle]) -> tuple[list[list[float]], list[int]]:
+    """Vertices and triangle indices of yawed boxes (8 corners, 12 triangles each)."""
+    vertices, indices = [], []
+    for k, o in enumerate(boxes):
+        c, s = math.cos(o.yaw_rad), math.sin(o.yaw_rad)
+        local = _BOX_CORNERS * np.array(o.size_m[:3])
+        world = np.stack([o.x_m + c * local[:, 0] - s * local[:, 1],
+                          o.y_m + s * local[:, 0] + c * local[:, 1],
+                          o.z_m + o.height_m / 2 + local[:, 2]], axis=1)
+        vertices += world.tolist()
+        indices += (_BOX_TRIANGLES + 8 * k).ravel().tolist()
+    return vertices, indices
 
 
 def _shape_args(o: Obstacle) -> tuple:
