@@ -11,8 +11,8 @@ centroid of the free space (the free cell nearest it if no centre is admissible)
 ``time_s`` is the wall time of ``plan(problem)`` on a freshly built problem, so the robot-radius
 erosion counts when an algorithm uses it; ``cpu_time_s`` is the CPU time of the worker process over
 the same call (less sensitive to other load on the machine; threads add up). A planner failure
-is recorded as its error code in the CSV and the run goes on; ``--timeout-s`` bounds each plan
-(SIGALRM in the worker → TIMEOUT).
+is recorded as its error code in the CSV and the run goes on; ``--timeout-s`` bounds the CPU time
+of each plan (SIGPROF in the worker → TIMEOUT).
 
 One process per map (``ProcessPoolExecutor``, ``--jobs`` default = all cores); a plain-text progress
 bar on stderr. Outputs in ``--out`` (default ``out/bench_cpp/``): ``per_map.csv`` (one row per map ×
@@ -182,7 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", dest="is_json")
     p.add_argument("--jobs", type=int, default=d.jobs, help="worker processes (0 = all cores)")
     p.add_argument("--limit", type=int, default=d.limit, help="first N maps only")
-    p.add_argument("--timeout-s", type=float, default=d.timeout_s, dest="timeout_s")
+    p.add_argument("--timeout-s", type=float, default=d.timeout_s, dest="timeout_s",
+                   help="CPU seconds allowed per plan")
     p.add_argument("--figures", type=int, default=d.n_figure_maps, dest="n_figure_maps",
                    help="draw figures for the first N maps")
     p.add_argument("--exclude", action="append", default=list(d.exclude), metavar="GLOB",
@@ -357,7 +358,11 @@ def _plan_and_measure(plan: Algorithm, problem: CoverageProblem, *, timeout_s: f
 
 
 class _Deadline:
-    """Raise PlanningTimeout in this (main) thread after ``seconds`` (SIGALRM); no-op elsewhere."""
+    """Raise PlanningTimeout after ``seconds`` of this process' CPU time (SIGPROF, main thread).
+
+    CPU time, not wall time, so that other load on a shared machine does not turn slow plans into
+    timeouts. A no-op outside the main thread or without ``setitimer``.
+    """
 
     def __init__(self, seconds: float) -> None:
         self.seconds = seconds
@@ -365,16 +370,16 @@ class _Deadline:
 
     def __enter__(self) -> None:
         if self.active:
-            self.previous = signal.signal(signal.SIGALRM, self._expire)
-            signal.setitimer(signal.ITIMER_REAL, self.seconds)
+            self.previous = signal.signal(signal.SIGPROF, self._expire)
+            signal.setitimer(signal.ITIMER_PROF, self.seconds)
 
     def __exit__(self, *exc_info) -> None:
         if self.active:
-            signal.setitimer(signal.ITIMER_REAL, 0)
-            signal.signal(signal.SIGALRM, self.previous)
+            signal.setitimer(signal.ITIMER_PROF, 0)
+            signal.signal(signal.SIGPROF, self.previous)
 
     def _expire(self, signum, frame) -> None:
-        raise PlanningTimeout(f"no plan within {self.seconds:g} s")
+        raise PlanningTimeout(f"no plan within {self.seconds:g} s of CPU time")
 
 
 def _in_main_thread() -> bool:

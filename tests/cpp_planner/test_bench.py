@@ -115,6 +115,19 @@ def crashing_plan(problem):
     raise RuntimeError("boom")
 
 
+def endless_plan(problem):
+    while True:
+        pass
+
+
+@needs_data
+def test_a_plan_over_its_cpu_budget_is_recorded_as_timeout():
+    cfg = bench.BenchConfig(resolution_m=0.05, timeout_s=0.3)
+    rows = bench.bench_map(SMALL_ORIGINAL, cfg=cfg, algorithms={"spin": endless_plan},
+                           figure_dir=None)
+    assert rows[0]["status"] == "TIMEOUT" and "CPU" in rows[0]["message"]
+
+
 @needs_data
 def test_bench_map_records_failures_and_goes_on(tmp_path):
     cfg = bench.BenchConfig(resolution_m=0.05)
