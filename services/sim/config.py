@@ -26,7 +26,7 @@ class SimConfig:
     lidar_noise_m: float = _opt(0.015, "lidar range noise std-dev [m]")
     lidar_backend: str = _opt("auto", "ray caster: analytic | pybullet | auto (analytic up to "
                               "lidar_analytic_max_prisms obstacles)")
-    lidar_analytic_max_prisms: int = _opt(4000, "auto backend: most obstacles for the analytic "
+    lidar_analytic_max_prisms: int = _opt(300, "auto backend: most obstacles for the analytic "
                                           "caster")
     max_speed_mps: float = _opt(1.0, "linear velocity limit [m/s]")
     max_turn_radps: float = _opt(1.5, "angular velocity limit [rad/s]")

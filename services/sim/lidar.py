@@ -1,10 +1,10 @@
 """An Ouster-OS0-like spinning lidar: channels over −45° … +45°, columns over 360°, Gaussian range
 noise, points in the sensor frame (x forward, y left, z up); rays without a return are left out.
 
-Two casters give the same range image (tests/sim/test_lidar.py checks they agree to a millimetre):
+Two casters give the same range image (tests/sim/test_lidar.py: < 0.1 mm median on boxes):
 - ``analytic`` (services/sim/raycast.py): exact ray–prism intersection in numpy, for worlds of
-  boxes and upright cylinders on flat ground — 5–20× cheaper than pybullet for a few hundred
-  prisms;
+  boxes and upright cylinders on flat ground — about 10–50× cheaper per ray than pybullet for
+  tens of prisms (docs/results_sim.md); for hundreds of prisms pybullet's mesh BVH wins;
 - ``pybullet``: ``rayTestBatch`` against the physics world, in batches of ``MAX_BATCH`` numpy rays
   (pybullet silently returns nothing for 16,384 rays and refuses more).
 The robot's own body and mount are rigid in the sensor frame, so the rays that hit them are found
