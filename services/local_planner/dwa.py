@@ -17,7 +17,7 @@ One cycle (``dwa_control``), everything in the robot base frame:
    (coverage lane-end excursions);
 3. heading error to the goal large (or an in-place turn still under way) and the rotation is
    free → rotate in place; blocked → the shortest straight or arced move (backward first) after
-   which the turn is free (``_escape_to_turn``: a three-point turn out of a corner);
+   which the turn is free (``escape.escape_to_turn``: a three-point turn out of a corner);
 4. otherwise sample target (v, ω), roll each out for ``sim_time_s``, reject those whose
    rectangle comes too close to a point, score the rest.
 """
@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from services.local_planner.escape import EscapeConfig, escape_to_turn
 from services.local_planner.footprint import (
     Footprint,
     motion_is_free,
@@ -41,7 +42,6 @@ from services.local_planner.motion import (
     Kinematics,
     Reason,
     RobotState,
-    arc_poses,
     limited_command,
     ramped_poses,
     rotation_rate_radps,
@@ -84,10 +84,7 @@ class DwaConfig:
     reverse_yaw_tolerance_rad: float = 0.35
     reverse_heading_gain: float = 1.5  # ω per rad of error while reversing
     path_step_m: float = 0.05  # sampling of straight reverse paths for the collision check
-    back_off_steps_m: tuple[float, ...] = (0.1, 0.2, 0.3, 0.45, 0.6, 0.8)  # to find room to turn
-    escape_curvatures_radpm: tuple[float, ...] = (0.0, 0.8, -0.8, 1.6, -1.6)  # yaw per metre
-    escape_lead_back_m: tuple[float, ...] = (0.0, 0.2, 0.4)  # straight back before the escape
-    escape_corner_step_m: float = 0.03  # corner travel between samples of an escape's turn
+    escape: EscapeConfig = EscapeConfig()  # moves that make room for a blocked turn
 
 
 @dataclass(frozen=True)
@@ -245,109 +242,11 @@ def _rotate_toward_goal(
     if not rotation_is_free(
         points, 0.0, bearing_rad, footprint=cfg.footprint, margin_m=cfg.collision_margin_m
     ):
-        return _escape_to_turn(state, frame, points, cfg)
+        return escape_to_turn(state, frame.goal_x_m, frame.goal_y_m, points, cfg=cfg.escape)
     w = rotation_rate_radps(
         bearing_rad, kin=kin, max_w_radps=kin.max_w_radps, decel_radps2=cfg.rotate_decel_radps2
     )
     return limited_command(state, 0.0, w, reason=Reason.ROTATE_TO_HEADING, kin=kin)
-
-
-def _escape_to_turn(
-    state: RobotState, frame: _Frame, points: np.ndarray, cfg: DwaConfig
-) -> Command | None:
-    """A needed turn is blocked (a wall ahead at a lane end, two walls in a corner): make the
-    shortest move after which the turn toward the goal is free.
-
-    Candidates are a straight back-off of ``escape_lead_back_m`` (0 = none) followed by a
-    straight or arced move (``escape_curvatures_radpm``) of ``back_off_steps_m`` — a three-point
-    turn when the robot hugs a wall with another wall ahead — shortest first, backward before
-    forward. The first whose whole path is free and from whose end the in-place turn toward the
-    goal is free is driven, one control period at a time. None when no candidate works.
-    """
-    lead_m, distance_m, sign, curvature = _escape_candidates(cfg)
-    fractions = np.linspace(0.0, 1.0, 17)
-    paths = arc_poses(sign * distance_m, sign * distance_m * curvature, fractions)
-    paths[..., 0] -= lead_m[:, None]
-    lead = np.stack([-np.outer(lead_m, fractions[:-1]), 0 * np.outer(lead_m, fractions[:-1])], -1)
-    lead = np.concatenate([lead, np.zeros(lead.shape[:-1] + (1,))], axis=-1)
-    paths = np.concatenate([lead, paths], axis=1)
-    path_clear = pose_clearances_m(points, paths, footprint=cfg.footprint, cap_m=cfg.clearance_cap_m)
-    ok = motion_is_free(
-        path_clear[:, 1:],
-        current_clearance_m=float(path_clear[0, 0]),
-        margin_m=cfg.collision_margin_m,
-        tolerance_m=cfg.collision_tolerance_m,
-    )
-    candidates = np.flatnonzero(ok)
-    if len(candidates) == 0:
-        return None
-    turn_ok = _turns_are_free(paths[candidates, -1], frame, points, cfg)
-    if not turn_ok.any():
-        return None
-    best = int(candidates[np.argmax(turn_ok)])
-    if lead_m[best] > 0.0:
-        first_m, first_sign, first_curvature = float(lead_m[best]), -1.0, 0.0
-    else:
-        first_m, first_sign, first_curvature = (
-            float(distance_m[best]), float(sign[best]), float(curvature[best])
-        )
-    kin = cfg.kinematics
-    top_mps = kin.max_reverse_v_mps if first_sign < 0 else kin.max_v_mps
-    speed = min(top_mps, math.sqrt(2.0 * cfg.approach_decel_mps2 * first_m) + 0.05)
-    v = first_sign * speed
-    return limited_command(state, v, v * first_curvature, reason=Reason.BACK_OFF_TO_TURN, kin=kin)
-
-
-def _escape_candidates(
-    cfg: DwaConfig,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(lead_back_m, distance_m, sign, curvature_radpm) of every escape, most preferred first."""
-    signs = (-1.0, 1.0) if cfg.allow_reversing else (1.0,)
-    leads = cfg.escape_lead_back_m if cfg.allow_reversing else (0.0,)
-    rows = [
-        (lead, d, sg, k)
-        for lead in leads
-        for d in cfg.back_off_steps_m
-        for k in sorted(cfg.escape_curvatures_radpm, key=abs)
-        for sg in signs
-    ]
-    rows.sort(key=lambda row: row[0] + row[1])
-    table = np.array(rows, dtype=np.float64)
-    return table[:, 0], table[:, 1], table[:, 2], table[:, 3]
-
-
-def _turns_are_free(
-    end_poses: np.ndarray, frame: _Frame, points: np.ndarray, cfg: DwaConfig
-) -> np.ndarray:
-    """For end poses (C, 3) in the base frame: is the in-place turn toward the goal free there?"""
-    to_goal_rad = wrap_angle_rad(
-        np.arctan2(frame.goal_y_m - end_poses[:, 1], frame.goal_x_m - end_poses[:, 0])
-        - end_poses[:, 2]
-    )
-    steps = max(
-        1,
-        math.ceil(
-            float(np.abs(to_goal_rad).max())
-            * cfg.footprint.circumscribed_radius_m
-            / cfg.escape_corner_step_m
-        ),
-    )
-    fractions = np.linspace(0.0, 1.0, steps + 1)
-    sweeps = np.repeat(end_poses[:, None, :], steps + 1, axis=1)
-    sweeps[..., 2] += to_goal_rad[:, None] * fractions[None, :]
-    clear = pose_clearances_m(points, sweeps, footprint=cfg.footprint, cap_m=cfg.clearance_cap_m)
-    free = [
-        bool(
-            motion_is_free(
-                row[1:],
-                current_clearance_m=float(row[0]),
-                margin_m=cfg.collision_margin_m,
-                tolerance_m=cfg.collision_tolerance_m,
-            )
-        )
-        for row in clear
-    ]
-    return np.array(free, dtype=bool)
 
 
 def _sample_window(

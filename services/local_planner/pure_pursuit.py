@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from services.local_planner.escape import EscapeConfig, escape_to_turn
 from services.local_planner.footprint import (
     Footprint,
     motion_is_free,
@@ -51,6 +52,7 @@ class PurePursuitConfig:
     max_lookahead_m: float = 0.9
     rotate_to_heading_above_rad: float = 0.785
     rotate_until_rad: float = 0.15
+    rotate_decel_radps2: float = 1.5  # in-place turns brake as if this were the limit (lag)
     rotate_to_heading_w_radps: float = 1.5
     regulated_min_radius_m: float = 0.9
     min_regulated_v_mps: float = 0.25
@@ -61,6 +63,12 @@ class PurePursuitConfig:
     collision_dt_s: float = 0.05
     collision_margin_m: float = 0.03
     collision_tolerance_m: float = 0.005
+    rotate_margin_m: float = 0.01  # in-place turns: the only way out for a forward-only base
+    escape: EscapeConfig = EscapeConfig(
+        allow_reversing=False,
+        collision_margin_m=0.01,
+        curvatures_radpm=(0.0, 0.8, -0.8, 1.6, -1.6, 3.0, -3.0),
+    )
 
 
 def pure_pursuit_control(
@@ -80,7 +88,7 @@ def pure_pursuit_control(
             limited_command(state, 0.0, 0.0, reason=Reason.GOAL_REACHED, kin=cfg.kinematics)
         )
     carrot_x, carrot_y = _carrot(state, goal_x, goal_y, prev_waypoint, cfg)
-    rotation = _rotate_to_heading(state, math.atan2(carrot_y, carrot_x), points, cfg)
+    rotation = _rotate_to_heading(state, carrot_x, carrot_y, points, cfg)
     if rotation is not None:
         return _forward_only(rotation)
     v, w = _regulated_velocity(carrot_x, carrot_y, distance_m, points, cfg)
@@ -124,9 +132,11 @@ def _carrot(
 
 
 def _rotate_to_heading(
-    state: RobotState, bearing_rad: float, points: np.ndarray, cfg: PurePursuitConfig
+    state: RobotState, carrot_x: float, carrot_y: float, points: np.ndarray, cfg: PurePursuitConfig
 ) -> Command | None:
-    """Spin in place toward the carrot when the heading error is large and the turn is free."""
+    """Spin in place toward the carrot when the heading error is large and the turn is free;
+    when the turn is blocked, a forward escape arc that makes room for it (None if none)."""
+    bearing_rad = math.atan2(carrot_y, carrot_x)
     turning_in_place = (
         abs(state.v_mps) < 0.05
         and abs(state.w_radps) > 0.2
@@ -136,11 +146,12 @@ def _rotate_to_heading(
     if abs(bearing_rad) <= cfg.rotate_to_heading_above_rad and not turning_in_place:
         return None
     if not rotation_is_free(
-        points, 0.0, bearing_rad, footprint=cfg.footprint, margin_m=cfg.collision_margin_m
+        points, 0.0, bearing_rad, footprint=cfg.footprint, margin_m=cfg.rotate_margin_m
     ):
-        return None
+        return escape_to_turn(state, carrot_x, carrot_y, points, cfg=cfg.escape)
     w = rotation_rate_radps(
-        bearing_rad, kin=cfg.kinematics, max_w_radps=cfg.rotate_to_heading_w_radps
+        bearing_rad, kin=cfg.kinematics, max_w_radps=cfg.rotate_to_heading_w_radps,
+        decel_radps2=cfg.rotate_decel_radps2,
     )
     return limited_command(state, 0.0, w, reason=Reason.ROTATE_TO_HEADING, kin=cfg.kinematics)
 

@@ -1,0 +1,100 @@
+"""What coverage missions need from the local planner, in the 6 m room at 20 Hz: full speed on a
+straight run, 90° turns without overshoot, corners 0.57 m from two walls reached and left
+(three-point escape), a blocked final turn counted as success, slow short goals not aborted, and
+a forward-only runner that never commands v < 0, not even in recovery."""
+
+import math
+
+import numpy as np
+from local_planner_sim import move, room_points, simulate, to_base
+
+from common import messages as m
+from services.local_planner.dwa import DwaConfig, dwa_control
+from services.local_planner.goals import GoalRunner
+from services.local_planner.motion import GoalPose, Reason, RobotState, goal_reached
+from services.local_planner.progress import ProgressChecker, ProgressConfig
+
+CFG = DwaConfig()
+ROOM = room_points()
+
+
+def _drive(start, goal, *, steps, prev=None):
+    def planner(state, points):
+        return dwa_control(state, goal, points, prev_waypoint=prev, cfg=CFG)
+
+    def done(state, command):
+        finished = command.reason in (Reason.GOAL_REACHED, Reason.YAW_BLOCKED)
+        return finished and abs(state.v_mps) < 0.05
+
+    return simulate(planner, start, ROOM, steps=steps, footprint=CFG.footprint, stop=done)
+
+
+def test_straight_run_reaches_full_speed():
+    run = _drive(RobotState(1.0, 3.0, 0.0), GoalPose(5.0, 3.0, xy_tolerance_m=0.15), steps=200)
+    assert goal_reached(run.states[-1], GoalPose(5.0, 3.0, xy_tolerance_m=0.15))
+    assert max(c.v_mps for c in run.commands) > 0.95
+    assert len(run.commands) * 0.05 < 6.0  # 4 m: ramp up, cruise at 1 m/s, brake
+
+
+def test_a_90_degree_turn_does_not_overshoot():
+    goal = GoalPose(3.0, 4.5, xy_tolerance_m=0.15)
+    run = _drive(RobotState(3.0, 3.0, 0.0), goal, steps=200)
+    yaws = np.array([s.yaw_rad for s in run.states])
+    assert goal_reached(run.states[-1], goal)
+    assert yaws.max() < math.pi / 2 + 0.25  # the turn brakes onto the heading
+    turning = [c for c in run.commands if c.reason is Reason.ROTATE_TO_HEADING]
+    assert 0 < len(turning) * 0.05 < 2.5  # 1.5 rad/s, 2 rad/s² (braking at 1.5)
+
+
+def test_corner_goal_is_reached_and_left_by_a_three_point_escape():
+    # Waypoints 0.57 m from two walls: the 0.58 m circumscribed radius cannot turn there.
+    run_in = _drive(RobotState(0.57, 4.0, math.pi / 2), GoalPose(0.57, 5.43, 0.15), steps=200)
+    assert goal_reached(run_in.states[-1], GoalPose(0.57, 5.43, 0.15))
+    leave = GoalPose(1.12, 5.43, xy_tolerance_m=0.15)
+    run_out = _drive(run_in.states[-1], leave, steps=400, prev=(0.57, 5.43))
+    assert goal_reached(run_out.states[-1], leave)
+    assert any(c.reason is Reason.BACK_OFF_TO_TURN for c in run_out.commands)
+    assert min(run_in.min_clearance_m, run_out.min_clearance_m) > 0.0
+
+
+def test_blocked_final_turn_succeeds_with_its_reason():
+    runner = GoalRunner("dwa", forward_only=False)
+    state = RobotState(3.0, 0.5, 0.0)  # wall 0.5 m to the right: the rectangle cannot turn
+    goal = m.Goal(stamp=0.0, goal_id="g", x_m=3.0, y_m=0.5, yaw_rad=math.pi / 2,
+                  tolerance_m=0.1, yaw_tolerance_rad=0.1)
+    runner.offer(goal, 0.0, state)
+    _, status = runner.step(0.05, state, to_base(ROOM, state))
+    assert status is not None and status.state == "succeeded"
+    assert status.reason == Reason.YAW_BLOCKED.value
+
+
+def test_slow_short_goal_is_not_stuck_while_it_gets_closer():
+    checker = ProgressChecker(ProgressConfig())
+    checker.reset(stamp_s=0.0, x_m=0.0, y_m=0.0, goal_distance_m=0.1)
+    stuck_at = None
+    for k in range(1, 600):  # 2 cm/s toward a goal 0.1 m away, stopping 1 cm short at 4.5 s
+        x = min(0.02 * 0.05 * k, 0.09)
+        if checker.is_stuck(stamp_s=0.05 * k, x_m=x, y_m=0.0, goal_distance_m=0.1 - x):
+            stuck_at = 0.05 * k
+            break
+    # Movement alone (0.09 m < 0.5 m) would fire at 10 s; getting closer counts as progress
+    # until the robot stops, so it fires 10 s after that.
+    assert stuck_at is not None and 14.0 < stuck_at < 15.0
+
+
+def test_forward_only_runner_never_reverses_even_in_recovery():
+    runner = GoalRunner("pure_pursuit", forward_only=True)
+    # Nose 0.1 m from the east wall, goal straight through it: no progress, so recoveries run.
+    state = RobotState(5.5, 3.0, 0.0)
+    runner.offer(m.Goal(stamp=0.0, goal_id="g", x_m=6.5, y_m=3.0, timeout_s=200.0), 0.0, state)
+    commands, final = [], None
+    for k in range(1, 1200):
+        command, status = runner.step(0.05 * k, state, to_base(ROOM, state))
+        commands.append(command)
+        if status is not None:
+            final = status
+            break
+        state = move(state, command)
+    assert final is not None and final.state == "aborted"
+    assert "rotate, wait" in final.reason
+    assert min(c.v_mps for c in commands) >= 0.0
