@@ -80,6 +80,8 @@ class SimLoop:
         self._apply_command()
         self._wait_for_controller()
         tick = self.sim.tick()
+        for event in tick.events:
+            log.info("scenario at t=%.2f s: %s", tick.stamp, event)
         self.pubs["clock"].put(m.Clock(stamp=tick.stamp, real_time_factor=self.rtf,
                                        paused=self.paused))
         for name in sorted(tick.messages):

@@ -13,7 +13,9 @@ Scenario file (YAML)::
         within_m: 1.5                 # fires as soon as the robot is within 1.5 m
     # cylinders: {id: c1, shape: cylinder, x: .., y: .., radius: 0.3, height: 1.0}
 
-An event fires once, in file order among those due in the same tick. Pure: no bus, no clock.
+An event fires once, in file order among those due in the same tick; an ``add`` the simulator has
+to refuse (the robot stands on the spot) is re-armed and retried every tick. Pure: no bus, no
+clock.
 """
 
 from __future__ import annotations
@@ -43,6 +45,15 @@ class Scenario:
     def __post_init__(self) -> None:
         self._fired = [False] * len(self.events)
         self._armed = [False] * len(self.events)
+        self._retries = [0] * len(self.events)
+
+    def rearm(self, event: Event) -> int:
+        """Let a refused event fire again at the next chance; returns how often it was re-armed
+        before (0 the first time, so a caller can report a refusal once)."""
+        i = self.events.index(event)
+        self._fired[i] = False
+        self._retries[i] += 1
+        return self._retries[i] - 1
 
     def due(self, t_s: float, robot_xy: tuple[float, float],
             positions: dict[str, tuple[float, float]]) -> list[Event]:

@@ -45,6 +45,7 @@ class CommandError(ValueError):
 class Tick:
     stamp: float
     messages: dict[str, m.Message]  # registry key name -> message
+    events: tuple[str, ...] = ()  # scenario events that fired in this tick, for the log
 
 
 class Simulator:
@@ -131,7 +132,7 @@ class Simulator:
 
     def tick(self) -> Tick:
         """Advance 1 / odom_hz sim seconds; return the messages due now."""
-        self._run_scenario()
+        events = self._run_scenario()
         for _ in range(self.physics_per_tick):
             ds, dyaw = self.physics.step()
             self.odom = integrate_wheels(self.odom, ds_m=ds, dyaw_rad=dyaw, dt_s=self.physics.dt_s,
@@ -142,19 +143,27 @@ class Simulator:
         messages = self._state_messages()
         if _revolutions(self.sim_t, self.cfg.lidar_hz) > _revolutions(before_s, self.cfg.lidar_hz):
             messages["lidar"] = self.scan()
-        return Tick(self.sim_t, messages)
+        return Tick(self.sim_t, messages, events)
 
-    def _run_scenario(self) -> None:
+    def _run_scenario(self) -> tuple[str, ...]:
         if self.scenario is None:
-            return
+            return ()
+        fired = []
         x, y, _ = self.physics.pose()
         positions = {k: (self.physics.bodies[b].x_m, self.physics.bodies[b].y_m)
                      for k, b in self.extra.items()}
         for ev in self.scenario.due(self.sim_t, (x, y), positions):
-            if ev.add is not None:
-                self.add_obstacle(ev.obstacle_id, ev.add)
-            elif ev.obstacle_id in self.extra:
-                self.remove_obstacle(ev.obstacle_id)
+            try:
+                if ev.add is not None:
+                    self.add_obstacle(ev.obstacle_id, ev.add)
+                else:
+                    self.remove_obstacle(ev.obstacle_id)
+                fired.append(f"{'added' if ev.add else 'removed'} {ev.obstacle_id}")
+            except ObstacleError as exc:
+                if ev.add is None or self.scenario.rearm(ev) == 0:
+                    fired.append(f"could not {'add' if ev.add else 'remove'} {ev.obstacle_id}: "
+                                 f"{exc}{' (retrying every tick)' if ev.add else ''}")
+        return tuple(fired)
 
     def _state_messages(self) -> dict[str, m.Message]:
         t, o = self.sim_t, self.odom

@@ -117,3 +117,17 @@ def test_bad_commands_are_refused_and_the_last_good_one_stays(v, w):
     assert sim.physics.cmd == (0.3, 0.0)
     run_ticks = [sim.tick() for _ in range(50)]
     assert run_ticks[-1].messages["ground_truth"].x_m > 1.1
+
+
+def test_scenario_add_refused_under_the_robot_is_retried_once_it_left(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("events:\n"
+                    "  - at_s: 0.5\n"
+                    "    add: {id: here, shape: box, x: 1.5, y: 1.0, size: [0.4, 0.4, 0.4]}\n")
+    sim = Simulator(load_world("indoor_square"), SimConfig(lidar_channels=16),
+                    load_scenario(path))
+    ticks = run(sim, 0.0, 0.0, 1.0)
+    assert "here" not in sim.extra
+    assert sum(len(t.events) for t in ticks) == 1 and "retrying" in ticks[25].events[0]
+    run(sim, 1.0, 0.0, 3.0)  # drives over the spot and on; the box appears behind it
+    assert "here" in sim.extra
