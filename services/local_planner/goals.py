@@ -6,7 +6,9 @@ returns the command plus any status to publish. A goal re-sent with an id alread
 final status again (the executive re-sends until it hears back); a goal with a new id preempts.
 A goal whose position is reached but whose final in-place turn is blocked by the rectangle
 succeeds with the reason ``Reason.YAW_BLOCKED`` (the executive's goals are position-only except
-reverse excursions). A forward-only planner recovers with rotate and wait only (never v < 0).
+reverse excursions). A forward-only planner recovers with rotate and wait only (never v < 0),
+and aims at the goal (and the previous waypoint) moved out of the no-turn band along walls
+(``turn_room``): it has no other way out of a corner.
 Between goals (the executive sends the next one a tick later) the robot brakes at the
 acceleration limit, checked by the collision monitor, instead of stopping dead.
 
@@ -18,7 +20,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -33,10 +35,12 @@ from services.local_planner.motion import (
     RobotState,
     goal_reached,
     limited_command,
+    to_base_frame,
 )
 from services.local_planner.progress import GuardAction, ProgressConfig, ProgressGuard
 from services.local_planner.pure_pursuit import PurePursuitConfig, pure_pursuit_control
 from services.local_planner.safety import SafetyConfig, limit_command
+from services.local_planner.turn_room import TurnRoomConfig, with_turn_room
 
 PlannerFn = Callable[[RobotState, GoalPose, np.ndarray, "tuple[float, float] | None"], Command]
 FINISHED_MEMORY = 64
@@ -70,6 +74,7 @@ class GoalRunner:
         behaviours = ("rotate", "wait") if forward_only else ProgressConfig.behaviours
         self.guard = ProgressGuard(ProgressConfig(behaviours=behaviours))
         self.kinematics = Kinematics()
+        self.turn_room = TurnRoomConfig()
         self.safety = SafetyConfig()
         self.active: ActiveGoal | None = None
         self.finished: OrderedDict[str, m.GoalStatus] = OrderedDict()
@@ -128,11 +133,12 @@ class GoalRunner:
         )
         if decision.action is GuardAction.GIVE_UP:
             return stop, self._finish(stamp_s, m.GoalState.ABORTED, decision.reason)
+        target, prev = self._aim(state, goal, obstacles)
+        if target is not goal.pose and goal_reached(state, target):
+            return stop, self._finish(stamp_s, m.GoalState.SUCCEEDED, "reached (turn room)")
         try:
             command = (
-                decision.command
-                if decision.command
-                else self.plan(state, goal.pose, obstacles, goal.prev)
+                decision.command if decision.command else self.plan(state, target, obstacles, prev)
             )
         except InvalidInputError as exc:
             return stop, self._finish(stamp_s, m.GoalState.ABORTED, f"invalid input: {exc}")
@@ -143,6 +149,26 @@ class GoalRunner:
         if self.forward_only:
             command = Command(max(command.v_mps, 0.0), command.w_radps, command.reason)
         return limit_command(command, obstacles, cfg=self.safety).command, None
+
+    def _aim(
+        self, state: RobotState, goal: ActiveGoal, obstacles: np.ndarray
+    ) -> tuple[GoalPose, tuple[float, float] | None]:
+        """The goal and previous waypoint the planner drives to: as sent, or for a forward-only
+        planner moved to where the rectangle can still turn (obstacles are base-frame points)."""
+        if not self.forward_only or obstacles.ndim != 2 or obstacles.shape[-1] != 2:
+            return goal.pose, goal.prev
+        points = obstacles[np.isfinite(obstacles).all(axis=1)]
+        x_m, y_m = self._shifted(state, goal.pose.x_m, goal.pose.y_m, points)
+        prev = goal.prev and self._shifted(state, goal.prev[0], goal.prev[1], points)
+        return replace(goal.pose, x_m=x_m, y_m=y_m), prev
+
+    def _shifted(
+        self, state: RobotState, x_m: float, y_m: float, points: np.ndarray
+    ) -> tuple[float, float]:
+        base_x, base_y = to_base_frame(state, x_m, y_m)
+        new_x, new_y = with_turn_room(base_x, base_y, points, cfg=self.turn_room)
+        c, s = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
+        return state.x_m + c * new_x - s * new_y, state.y_m + s * new_x + c * new_y
 
     def _brake(self, state: RobotState, obstacles: np.ndarray) -> Command:
         """No goal: slow down at the acceleration limit (zero command once nearly still)."""

@@ -11,8 +11,15 @@ from local_planner_sim import move, room_points, simulate, to_base
 from common import messages as m
 from services.local_planner.dwa import DwaConfig, dwa_control
 from services.local_planner.goals import GoalRunner
-from services.local_planner.motion import GoalPose, Reason, RobotState, goal_reached
+from services.local_planner.motion import (
+    GoalPose,
+    Reason,
+    RobotState,
+    goal_reached,
+    to_base_frame,
+)
 from services.local_planner.progress import ProgressChecker, ProgressConfig
+from services.local_planner.turn_room import TurnRoomConfig, with_turn_room
 
 CFG = DwaConfig()
 ROOM = room_points()
@@ -98,3 +105,32 @@ def test_forward_only_runner_never_reverses_even_in_recovery():
     assert final is not None and final.state == "aborted"
     assert "rotate, wait" in final.reason
     assert min(c.v_mps for c in commands) >= 0.0
+
+
+def test_corner_waypoint_moves_out_of_the_no_turn_band():
+    cfg = TurnRoomConfig()
+    state = RobotState(3.0, 3.0, 0.0)
+    points = to_base(ROOM, state)
+    corner_x, corner_y = to_base_frame(state, 5.43, 0.57)
+    x, y = with_turn_room(corner_x, corner_y, points, cfg=cfg)
+    distances = np.hypot(points[:, 0] - x, points[:, 1] - y)
+    assert distances.min() >= cfg.required_m - 1e-3  # the rectangle can turn there
+    assert math.hypot(x - corner_x, y - corner_y) < 0.1  # …and it is only a few centimetres
+    centre_x, centre_y = to_base_frame(state, 3.5, 3.0)
+    assert with_turn_room(centre_x, centre_y, points, cfg=cfg) == (centre_x, centre_y)
+
+
+def test_forward_only_runner_leaves_a_corner_waypoint():
+    runner = GoalRunner("pure_pursuit", forward_only=True)
+    state, finals = RobotState(3.0, 0.57, 0.0), []  # a lane hugging the wall
+    for index, (x, y) in enumerate([(5.43, 0.57), (5.43, 2.0)]):
+        runner.offer(m.Goal(stamp=0.0, goal_id=f"g{index}", x_m=x, y_m=y, tolerance_m=0.15,
+                            timeout_s=60.0), 0.0, state)
+        for k in range(1, 600):
+            command, status = runner.step(0.05 * k, state, to_base(ROOM, state))
+            assert command.v_mps >= 0.0
+            if status is not None:
+                finals.append(status.state)
+                break
+            state = move(state, command)
+    assert finals == ["succeeded", "succeeded"]
