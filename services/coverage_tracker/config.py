@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+
+from common.config import option
 
 
 @dataclass(frozen=True)
 class TrackerConfig:
-    progress_hz: float = field(default=2.0, metadata={"help": "progress rate [Hz, sim]"})
-    map_hz: float = field(default=1.0, metadata={"help": "covered-mask rate [Hz, sim]"})
-    max_jump_m: float = field(default=1.0, metadata={
-        "help": "a pose farther than this from the previous one is not swept across"})
-    map_timeout_s: float = field(default=30.0, metadata={
-        "help": "give up waiting for covnav/map after this many wall seconds"})
-    state_path: str = field(default="out/coverage_state_{robot}.npz", metadata={
-        "help": "where the covered cells are saved (restored on start); '' = not persisted"})
-    save_interval_s: float = field(default=5.0, metadata={
-        "help": "save the state at least this often [sim s]; also on exit"})
+    progress_hz: float = option(2.0, "progress rate [Hz, sim]")
+    map_hz: float = option(1.0, "covered-mask rate [Hz, sim]")
+    max_jump_m: float = option(1.0, "a pose farther than this from the previous one is not swept across")
+    map_timeout_s: float = option(30.0, "give up waiting for covnav/map after this many wall seconds")
+    state_path: str = option("out/coverage_state_{robot}.npz",
+                             "where the covered cells are saved (restored on start); '' = not persisted")
+    save_interval_s: float = option(5.0, "save the state at least this often [sim s]; also on exit")

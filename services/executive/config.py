@@ -2,27 +2,25 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-
-def _opt(default, help_text: str):
-    return field(default=default, metadata={"help": help_text})
+from common.config import option
 
 
 @dataclass(frozen=True)
 class ExecutiveConfig:
-    tick_hz: float = _opt(10.0, "behaviour-tree tick rate [Hz, sim]")
-    state_hz: float = _opt(2.0, "executive state publication rate [Hz, sim]")
-    goal_tolerance_m: float = _opt(0.15, "waypoint position tolerance [m]")
-    pass_through_tolerance_m: float = _opt(0.35, "tolerance of a waypoint the path runs straight "
+    tick_hz: float = option(10.0, "behaviour-tree tick rate [Hz, sim]")
+    state_hz: float = option(2.0, "executive state publication rate [Hz, sim]")
+    goal_tolerance_m: float = option(0.15, "waypoint position tolerance [m]")
+    pass_through_tolerance_m: float = option(0.35, "tolerance of a waypoint the path runs straight "
                                            "through (no stop needed there) [m]")
-    pass_through_turn_rad: float = _opt(0.35, "heading change below which a waypoint is passed through")
-    excursion_tolerance_m: float = _opt(0.08, "tolerance of wall-reach excursion waypoints [m]")
-    goal_timeout_s: float = _opt(60.0, "per-waypoint timeout [sim s]")
-    goal_resend_s: float = _opt(1.0, "re-send the current goal when unanswered this long [sim s]")
-    plan_timeout_s: float = _opt(120.0, "coverage planner query timeout [wall s]")
-    max_plans_per_section: int = _opt(4, "replans of one section before it is given up")
-    planner_retries: int = _opt(2, "planner failures tolerated per section")
-    wall_reach: bool = _opt(False, "ask the planner for wall-reach excursions (needs reversing; "
+    pass_through_turn_rad: float = option(0.35, "heading change below which a waypoint is passed through")
+    excursion_tolerance_m: float = option(0.08, "tolerance of wall-reach excursion waypoints [m]")
+    goal_timeout_s: float = option(60.0, "per-waypoint timeout [sim s]")
+    goal_resend_s: float = option(1.0, "re-send the current goal when unanswered this long [sim s]")
+    plan_timeout_s: float = option(120.0, "coverage planner query timeout [wall s]")
+    max_plans_per_section: int = option(4, "replans of one section before it is given up")
+    planner_retries: int = option(2, "planner failures tolerated per section")
+    wall_reach: bool = option(False, "ask the planner for wall-reach excursions (needs reversing; "
                             "+0.2-0.4 coverage points in indoor_square, many short reverse moves)")
-    map_timeout_s: float = _opt(30.0, "give up waiting for covnav/map after this many wall s")
+    map_timeout_s: float = option(30.0, "give up waiting for covnav/map after this many wall s")
