@@ -3,10 +3,16 @@
 Reads:  covnav/map (once, at start), covnav/<robot>/sim/odom (Odometry),
         covnav/<robot>/perception/scan (LaserScan), and covnav/<robot>/sim/ground_truth only with
         ``--init-from-ground-truth`` (the first message becomes the initial pose).
-Writes: covnav/<robot>/localizer/pose (PoseEstimate, source "amcl") once per scan, stamped with
-        the scan's stamp; covnav/<robot>/localizer/map_from_odom (MapFromOdom) with it.
+Writes: covnav/<robot>/localizer/pose (PoseEstimate, source "amcl"): by default at every
+        odometry sample (map_from_odom ∘ odom, stamped with the odometry's stamp, 50 Hz in the
+        sim) so that consumers paced by the pose run at that rate; with
+        ``--no-pose-at-odom-rate`` once per scan with the scan's stamp (10 Hz);
+        covnav/<robot>/localizer/map_from_odom (MapFromOdom) once per scan, scan stamp.
 Serves: covnav/<robot>/localizer/command (LocalizerCommand → Reply): ``set_pose`` re-initialises
-        at a pose with a covariance, ``global_localise`` spreads the belief over the free space.
+        at a pose with a covariance, ``global_localise`` spreads the belief over the free space
+        (from a shell: ``python -m services.localizer.command global_localise``; at start:
+        ``--start-global``). Kidnap recovery without a command: random-particle injection
+        (AmclConfig.use_recovery, α_slow / α_fast) when the scan stops matching the belief.
 
 Per scan: the odometry at the scan's stamp (interpolated in a short history), the scan's returns
 as base-frame points, ``ParticleFilter.update`` (it filters only after the robot moved enough),
@@ -69,22 +75,26 @@ def make_amcl_loop(node: Node, cfg: LocalizerConfig):
 
     def step(timeout_s: float) -> bool:
         commands.poll(handle, invalid)
-        _feed_odometry(loc, odom, node)
+        fed = _feed_odometry(loc, odom, node, timeout_s if cfg.pose_at_odom_rate else 0.0)
         if truth is not None and loc.awaiting_initial_pose and (gt := truth.peek()) is not None:
             _set_pose_or_count(loc, node, np.array([gt.x_m, gt.y_m, gt.yaw_rad]), "ground_truth")
-        scan = scans.take_new(timeout_s)
-        if scan is None:
-            return False
-        _feed_odometry(loc, odom, node)
-        try:
-            out = loc.on_scan(scan)
-        except AmclInputError as exc:
-            node.drops.reject("scan", str(exc))
-            return False
-        pose_pub.put(out.pose)
-        if out.correction is not None:
-            correction_pub.put(out.correction)
-        return True
+        scan = scans.take_new(0.0 if cfg.pose_at_odom_rate else timeout_s)
+        if scan is not None:
+            _feed_odometry(loc, odom, node, 0.0)
+            try:
+                out: Outputs | None = loc.on_scan(scan)
+            except AmclInputError as exc:
+                node.drops.reject("scan", str(exc))
+                out = None
+            if out is not None and out.correction is not None:
+                correction_pub.put(out.correction)
+            if out is not None and not cfg.pose_at_odom_rate:
+                pose_pub.put(out.pose)
+                return True
+        pose = loc.pose_at_latest_odom() if cfg.pose_at_odom_rate and fed else None
+        if pose is not None:
+            pose_pub.put(pose)
+        return pose is not None
 
     return step
 
@@ -109,12 +119,19 @@ def _set_pose_or_count(loc: AmclLocalizer, node: Node, pose: np.ndarray, where: 
         loc.hold_off_initial_pose()
 
 
-def _feed_odometry(loc: AmclLocalizer, odom: Fifo[m.Odometry], node: Node) -> None:
-    for msg in odom.drain():
+def _feed_odometry(loc: AmclLocalizer, odom: Fifo[m.Odometry], node: Node,
+                   timeout_s: float) -> int:
+    """Hand every waiting odometry sample to the localizer (waiting up to ``timeout_s`` for
+    the first); returns how many were accepted."""
+    first = odom.get(timeout_s)
+    accepted = 0
+    for msg in ([first] if first is not None else []) + odom.drain():
         try:
             loc.add_odometry(msg)
+            accepted += 1
         except AmclInputError as exc:
             node.drops.reject("odom", str(exc))
+    return accepted
 
 
 @dataclass(frozen=True)
@@ -173,6 +190,15 @@ class AmclLocalizer:
     def add_odometry(self, msg: m.Odometry) -> None:
         """StampError when the sample does not move forward in time."""
         self._odom.add(msg.stamp, (msg.x_m, msg.y_m, msg.yaw_rad))
+
+    def pose_at_latest_odom(self) -> m.PoseEstimate | None:
+        """map_from_odom ∘ the newest odometry sample, stamped with it; None without a belief."""
+        map_from_odom, estimate = self._pf.map_from_odom, self._pf.estimate
+        latest = self._odom.latest
+        if not self._has_belief or map_from_odom is None or estimate is None or latest is None:
+            return None
+        stamp, odom = latest
+        return _pose_msg(stamp, compose(map_from_odom, odom), estimate.covariance, valid=True)
 
     def on_scan(self, scan: m.LaserScan) -> Outputs:
         """Filter one scan; AmclInputError (filter unchanged) for unusable scans or stamps."""

@@ -37,6 +37,8 @@ class LocalizerConfig:
     seed: int = _opt(0, "amcl: seed of the particle filter's random generator")
     max_odom_gap_s: float = _opt(0.1, "amcl: reject a scan with no odometry this close [sim s]")
     odom_history_s: float = _opt(2.0, "amcl: odometry kept to match scan stamps [sim s]")
+    pose_at_odom_rate: bool = _opt(True, "amcl: publish the pose at every odometry sample "
+                                         "(map_from_odom ∘ odom), not only once per scan")
     # amcl_<name> overrides AmclConfig.<name> (whose defaults are Nav2's). Tuned here to the
     # simulator's skid-steer odometry (1 % noise, 1 % yaw slip): Nav2's alphas of 0.2 spread the
     # particles by ~9 cm per 0.2 rad of on-the-spot turning (α4), and coverage turns a lot.

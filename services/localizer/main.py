@@ -30,7 +30,7 @@ def make_loop(node: Node, cfg: LocalizerConfig):
 
 
 def make_ground_truth_loop(node: Node, cfg: LocalizerConfig):
-    truth = node.subscribe("ground_truth", Fifo(64))
+    truth = node.subscribe("ground_truth", Fifo[m.GroundTruth](64))
     pose_pub = node.publisher("pose")
     cov = np.diag([cfg.position_std_m**2, cfg.position_std_m**2, cfg.yaw_std_rad**2])
 

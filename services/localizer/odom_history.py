@@ -28,6 +28,11 @@ class OdomHistory:
     def latest_stamp(self) -> float:
         return self._stamps[-1] if self._stamps else -math.inf
 
+    @property
+    def latest(self) -> tuple[float, np.ndarray] | None:
+        """(stamp, pose) of the newest sample."""
+        return (self._stamps[-1], self._poses[-1].copy()) if self._stamps else None
+
     def add(self, stamp: float, pose: tuple[float, float, float]) -> None:
         """Append one sample; StampError if it does not follow the latest one in time."""
         arr = np.asarray(pose, dtype=np.float64)

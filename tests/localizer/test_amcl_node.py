@@ -164,3 +164,14 @@ def test_dead_reckoning_follows_odometry_from_the_start_pose():
     assert (x, y, yaw) == pytest.approx((1.0, 3.0, math.pi / 2 + 0.1))
     with pytest.raises(StampError):
         reckoner.pose_in_map(odom_msg(0.1, (7.0, 5.0, 0.1)))
+
+
+def test_pose_at_the_latest_odometry_follows_between_scans(room):
+    loc = AmclLocalizer(room, LocalizerConfig(method="amcl"))
+    assert loc.pose_at_latest_odom() is None  # no belief yet
+    loc.set_pose(np.array([1.0, 1.0, 0.0]), loc.initial_covariance)
+    straight_drive(room, loc, t0_s=0.0, seconds=3.0)  # last scan at 2.9 s, odometry to 2.92 s
+    loc.add_odometry(odom_msg(3.5, (1.75, 0.0, 0.0)))  # truth (2.75, 1.0), no scan since
+    pose = loc.pose_at_latest_odom()
+    assert pose is not None and pose.stamp == 3.5 and pose.valid
+    assert (pose.x_m, pose.y_m) == pytest.approx((2.75, 1.0), abs=0.06)
