@@ -75,9 +75,9 @@ def plan(n: int) -> m.CoveragePlanReply:
 NO_PLAN = m.CoveragePlanReply(stamp=0.0, code="NO_COVERABLE_AREA", poses=np.zeros((0, 3)))
 
 
-def run(ports: FakePorts, mission: Mission, cfg: ExecutiveConfig = ExecutiveConfig(),
+def run(ports: FakePorts, mission: Mission, cfg: ExecutiveConfig | None = None,
         ticks: int = 500) -> Status:
-    root = create_root(cfg, mission, ports)
+    root = create_root(cfg or ExecutiveConfig(), mission, ports)
     for _ in range(ticks):
         ports.t += 0.1
         root.tick_once()
