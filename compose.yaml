@@ -34,7 +34,8 @@ services:
     command: ["covnav", "run", "localizer"]
     x-covnav-io:
       in: [ground_truth, odom, scan, map]
-      out: [pose]
+      out: [pose, map_from_odom]
+      serves: [localizer_cmd]
   cpp_planner:
     <<: *covnav
     command: ["covnav", "run", "cpp_planner"]
