@@ -6,6 +6,8 @@ For every map (ROS YAML, PNG/PGM/JPG, HouseExpo JSON; see ``maps.py``) that pass
 Maps with the same file stem are loaded once (the first path given wins), so
 ``--maps json_original json_reconstructed`` prefers the original HouseExpo JSONs.
 
+Before planning, ipa's map correction (``map_correction.py``; ``--map-correction N``, default 2,
+0 = off) opens the free space and keeps its largest component; metrics count that free space.
 The start pose of every map is the admissible centre cell (``problem.centre_free``) nearest the
 centroid of the free space (the free cell nearest it if no centre is admissible). The compute time
 ``time_s`` is the wall time of ``plan(problem)`` on a freshly built problem, so the robot-radius
@@ -49,6 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from services.cpp_planner import figures, maps
+from services.cpp_planner.map_correction import MapCorrectionParams, correct_free_space
 from services.cpp_planner.metrics import PlanMetrics, plan_metrics, swept_disc_mask
 from services.cpp_planner.problem import (
     Algorithm,
@@ -108,6 +111,7 @@ class BenchConfig:
     n_figure_maps: int = 3
     exclude: tuple[str, ...] = ()
     is_scale: bool = False
+    map_correction: int = MapCorrectionParams.closing_neighborhood_size  # ipa's; 0 = off
 
 
 def scale_defaults(cfg: BenchConfig, *, repo_root: Path) -> BenchConfig:
@@ -188,6 +192,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="draw figures for the first N maps")
     p.add_argument("--exclude", action="append", default=list(d.exclude), metavar="GLOB",
                    help="skip map files whose name matches (repeatable)")
+    p.add_argument("--map-correction", type=int, default=d.map_correction, metavar="N",
+                   help="ipa's map correction: open the free space with N 3×3 iterations and "
+                        f"keep its largest component (default {d.map_correction}; 0 = off)")
     p.add_argument("--scale", action="store_true", dest="is_scale",
                    help="ipa building maps, 0.05 m/px, compute time vs free area")
     return p
@@ -211,6 +218,8 @@ def config_from_args(argv: list[str]) -> BenchConfig:
         raise ValueError("resolution, radii and timeout must be positive numbers")
     if cfg.max_px < 1 or cfg.jobs < 0 or (cfg.limit is not None and cfg.limit < 1):
         raise ValueError("--max-px and --limit must be ≥ 1, --jobs ≥ 0")
+    if cfg.map_correction < 0:
+        raise ValueError("--map-correction must be ≥ 0")
     return cfg
 
 
@@ -305,6 +314,8 @@ def bench_map(path: Path, *, cfg: BenchConfig, algorithms: dict[str, Algorithm],
     except maps.MapLoadError as exc:
         return [{"map": path.stem, "source": str(path), "algorithm": "*",
                  "status": "MAP_LOAD_ERROR", "message": str(exc)}]
+    grid = replace(grid, free=correct_free_space(
+        grid.free, closing_neighborhood_size=cfg.map_correction))
     start_rc = start_cell(grid.free, robot_radius_px=cfg.robot_radius_m / grid.resolution_m)
     base = {"map": grid.name, "source": str(path), "height_px": grid.free.shape[0],
             "width_px": grid.free.shape[1], "resolution_m": grid.resolution_m,
@@ -459,7 +470,9 @@ def summary_markdown(cfg: BenchConfig, rows: list[dict], *, algorithms: list[str
         f"times), {n_maps} maps, robot radius {cfg.robot_radius_m} m, coverage radius "
         f"{cfg.coverage_radius_m} m, resolution {cfg.resolution_m} m/px for images and "
         f"HouseExpo JSON, maps ≤ {cfg.max_px} px. Start: the admissible centre cell nearest the "
-        "free-space centroid. Command:", "", f"    {command}", "",
+        "free-space centroid. Map correction (``map_correction.py``): ipa's 3×3 opening of the "
+        f"free space, {cfg.map_correction} iterations, then its largest component (0 = off). "
+        "Command:", "", f"    {command}", "",
     ]
     lines += [f"- not run: {m}" for m in skipped] + ([""] if skipped else [])
     lines += _table_5_2(stats, rows, algorithms=algorithms)

@@ -269,7 +269,9 @@ def _grid_graph(mask: np.ndarray, *, step_px: float = 1.0) -> tuple[csr_matrix, 
 class GridPaths:
     """Shortest 8-connected paths and path lengths on a bool traversable mask (pixels).
 
-    Reachability is exact (8-connected components at full resolution). Lengths are the straight
+    Reachability is exact: 4-connected components at full resolution, which are the graph's
+    components (a diagonal step needs both orthogonal pixels free, so two pixels that touch only
+    at a corner are not joined; 8-connected labels would call them connected). Lengths are the straight
     distance when the segment is free (tested for pairs up to ``sight_px`` apart), else the length
     of a Dijkstra path on the mask downsampled by ``coarse_factor`` (ipa: 0.25), never less than
     the straight distance. The coarse cells are free if any pixel is: the mask must not hold
@@ -284,7 +286,7 @@ class GridPaths:
         self.mask = np.asarray(traversable, bool)
         self.coarse_factor = int(coarse_factor)
         self.sight_px = float(sight_px)  # ``distances`` tests straight links only up to this
-        _, labels = cv2.connectedComponents(self.mask.astype(np.uint8), connectivity=8)
+        _, labels = cv2.connectedComponents(self.mask.astype(np.uint8), connectivity=4)
         self.labels = np.where(self.mask, labels, -1)
 
     @cached_property
@@ -499,31 +501,51 @@ def snap_into(mask: np.ndarray, rc: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return zero_rc[label - 1], dist[pts[:, 0], pts[:, 1]].astype(float)
 
 
+def start_piece(centre_free: np.ndarray, start_rc: np.ndarray) -> np.ndarray:
+    """bool (H, W): the piece of ``centre_free`` holding ``start_rc`` (a pixel of it).
+
+    4-connected, as ``GridPaths``: its paths never cut a corner.
+    """
+    _, labels = cv2.connectedComponents(centre_free.astype(np.uint8), connectivity=4)
+    return centre_free & (labels == labels[int(start_rc[0]), int(start_rc[1])])
+
+
+def _distance_to_mask(mask: np.ndarray) -> np.ndarray:
+    """Euclidean distance (px) of every pixel to the nearest True pixel of ``mask``."""
+    return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+
+
 @dataclass(frozen=True)
 class GridSetup:
     """What every grid planner derives from a problem before it places its points."""
 
-    coverable: np.ndarray  # bool (H, W): ``coverable_target`` of the problem
+    coverable: np.ndarray  # bool (H, W): ``coverable_target`` cells the start's piece reaches
     start_rc: np.ndarray  # int (2,): the ``centre_free`` pixel nearest the start
-    paths: GridPaths  # on ``centre_free``
-    rotation: RotatedGrid  # ``centre_free`` rotated to the room's main direction
+    paths: GridPaths  # on the start's piece of ``centre_free``
+    rotation: RotatedGrid  # that piece rotated to the room's main direction
     reach_px: float  # coverage radius in pixels
 
     @classmethod
     def of(cls, problem: CoverageProblem) -> GridSetup:
-        coverable = checked_target(problem)
+        """Plan only within the start's connected piece of ``centre_free``: the rest is
+        unreachable, and points placed there could not be joined to the walk."""
         start = start_pixel(problem)
+        piece = start_piece(problem.centre_free, start)
+        reach_px = problem.coverage_radius_m / problem.resolution_m
+        coverable = checked_target(problem) & (_distance_to_mask(piece) <= reach_px)
+        if not coverable.any():
+            raise StartUnreachable("no coverable target cell can be reached from the start")
         angle = main_direction_rad(problem.free, resolution_m=problem.resolution_m)
         return cls(
             coverable=coverable,
             start_rc=start,
-            paths=GridPaths(problem.centre_free, sight_px=4 * problem.grid_spacing_px),
-            rotation=RotatedGrid.of(problem.centre_free, angle),
-            reach_px=problem.coverage_radius_m / problem.resolution_m,
+            paths=GridPaths(piece, sight_px=4 * problem.grid_spacing_px),
+            rotation=RotatedGrid.of(piece, angle),
+            reach_px=reach_px,
         )
 
     def to_original(self, rotated_rc: np.ndarray) -> np.ndarray:
-        """Rotated-frame points → (N, 2) int pixels of ``centre_free`` (snapped into it)."""
+        """Rotated-frame points → (N, 2) int pixels of the start's piece (snapped into it)."""
         snapped, _ = snap_into(self.paths.mask, self.rotation.to_original(rotated_rc))
         return snapped
 
@@ -550,7 +572,7 @@ class GridSetup:
         ``coverable``. The tolerance keeps the wall band from needing one point per pixel: the
         path between neighbouring points sweeps the last pixels.
         """
-        reachable = self.coverable & self.start_region()
+        reachable = self.coverable
         chosen = np.asarray(points_rc, float).reshape(-1, 2)
         extra = [np.zeros((0, 2), int)]
         for k in range(rounds):
@@ -570,12 +592,8 @@ class GridSetup:
         return cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
 
     def start_region(self) -> np.ndarray:
-        """Cells a footprint can touch from the start's component of ``centre_free``."""
-        component = self.paths.labels == self.paths.label_of(self.start_rc)[0]
-        dist = cv2.distanceTransform(
-            (~component).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE
-        )
-        return dist <= self.reach_px
+        """Cells a footprint can touch from the start's piece of ``centre_free``."""
+        return _distance_to_mask(self.paths.mask) <= self.reach_px
 
     def nearest_to_start(self, points_rc: np.ndarray) -> int:
         """Index of the point nearest the start along grid paths (StartUnreachable if none)."""

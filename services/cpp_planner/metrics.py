@@ -101,7 +101,7 @@ def connected_coverable(problem: CoverageProblem) -> np.ndarray:
     centre_free = problem.centre_free
     if not centre_free.any():
         return np.zeros_like(centre_free)
-    _, labels = cv2.connectedComponents(centre_free.astype(np.uint8), connectivity=8)
+    _, labels = cv2.connectedComponents(centre_free.astype(np.uint8), connectivity=4)
     cells = np.argwhere(centre_free)
     start = cells[int(np.argmin(np.sum((cells - np.asarray(problem.start_rc)) ** 2, axis=1)))]
     component = labels == labels[start[0], start[1]]

@@ -2,6 +2,7 @@
 
     covnav plan --map MAP [--region MASK] --algorithm NAME [--robot-radius 0.3]
                 [--coverage-radius 0.3] [--start X Y] [--resolution 0.015] [--json] [--png OUT]
+                [--map-correction 2]
 
 MAP is a ROS map YAML, a PNG/PGM/JPG (at ``--resolution``, origin 0,0) or a HouseExpo JSON
 (``maps.py``). MASK is an image of the map's size whose pixels > 127 are the region to cover
@@ -28,6 +29,7 @@ import numpy as np
 
 from services.cpp_planner import figures, maps
 from services.cpp_planner.bench import resolve_algorithms, start_cell
+from services.cpp_planner.map_correction import MapCorrectionParams, correct_free_space
 from services.cpp_planner.metrics import plan_metrics, swept_disc_mask
 from services.cpp_planner.problem import CoverageProblem, PlanningError, UnknownAlgorithm
 
@@ -47,6 +49,7 @@ class PlanConfig:
     resolution_m: float = 0.015
     is_json: bool = False
     png_path: str | None = None
+    map_correction: int = MapCorrectionParams.closing_neighborhood_size  # ipa's; 0 = off
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -99,6 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="m/px for plain images and HouseExpo JSON")
     p.add_argument("--json", action="store_true", dest="is_json")
     p.add_argument("--png", default=d.png_path, dest="png_path", help="write a figure here")
+    p.add_argument("--map-correction", type=int, default=d.map_correction, metavar="N",
+                   help="ipa's map correction: open the free space with N 3×3 iterations and "
+                        f"keep one component (default {d.map_correction}; 0 = off)")
     return p
 
 
@@ -110,15 +116,23 @@ def config_from_args(argv: list[str]) -> PlanConfig:
 
 
 def build_problem(cfg: PlanConfig, grid: maps.MapGrid) -> CoverageProblem:
-    """The coverage problem on ``grid``: region ∩ free as target, start from the map frame."""
-    target = grid.free & _region_mask(cfg.region_path, grid.free.shape) if cfg.region_path \
-        else grid.free
-    if cfg.start_xy_m is None:
-        start_rc = start_cell(grid.free, robot_radius_px=cfg.robot_radius_m / grid.resolution_m)
-    else:
+    """The coverage problem on ``grid``: region ∩ free as target, start from the map frame.
+
+    The free space is first corrected (``map_correction.py``): the component kept is the one
+    holding ``--start`` if given, else the largest.
+    """
+    keep_rc = None
+    if cfg.start_xy_m is not None:
         row, col = grid.spec.world_to_cell(*cfg.start_xy_m)
-        start_rc = (float(row), float(col))
-    return CoverageProblem(free=grid.free, target=target, resolution_m=grid.resolution_m,
+        keep_rc = (float(row), float(col))
+    free = correct_free_space(grid.free, closing_neighborhood_size=cfg.map_correction,
+                              keep_rc=keep_rc)
+    target = free & _region_mask(cfg.region_path, free.shape) if cfg.region_path else free
+    if keep_rc is None:
+        start_rc = start_cell(free, robot_radius_px=cfg.robot_radius_m / grid.resolution_m)
+    else:
+        start_rc = keep_rc
+    return CoverageProblem(free=free, target=target, resolution_m=grid.resolution_m,
                            robot_radius_m=cfg.robot_radius_m,
                            coverage_radius_m=cfg.coverage_radius_m, start_rc=start_rc)
 

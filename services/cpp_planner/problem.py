@@ -19,6 +19,11 @@ from functools import cached_property
 import cv2
 import numpy as np
 
+from services.cpp_planner.map_correction import correct_free_space
+
+MAP_CORRECTION_PARAM = "map_correction_closing_neighborhood_size"  # request param, ipa's name
+MAX_MAP_CORRECTION = 50
+
 
 class PlanningError(Exception):
     """Base of the typed failures; ``code`` travels in the reply."""
@@ -57,6 +62,29 @@ class CoverageProblem:
     coverage_radius_m: float  # largest circle inside the footprint: what one pose surely covers
     start_rc: tuple[float, float]  # (row, col) of the robot now
     params: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        """Apply ipa's map correction when ``params`` asks for it (the key is then removed).
+
+        ``params[MAP_CORRECTION_PARAM]`` = iterations (ipa's default 2; 0 or absent = off):
+        ``free`` and ``target`` become the corrected free space (``map_correction.py``), keeping
+        the component that holds the start.
+        """
+        if MAP_CORRECTION_PARAM not in self.params:
+            return
+        params = dict(self.params)
+        raw = params.pop(MAP_CORRECTION_PARAM)
+        try:
+            iterations = int(raw)
+        except (TypeError, ValueError) as exc:
+            raise InvalidRequest(f"{MAP_CORRECTION_PARAM}={raw!r} is not an int") from exc
+        if not 0 <= iterations <= MAX_MAP_CORRECTION:
+            raise InvalidRequest(f"{MAP_CORRECTION_PARAM} must be in [0, {MAX_MAP_CORRECTION}]")
+        free = correct_free_space(self.free, closing_neighborhood_size=iterations,
+                                  keep_rc=self.start_rc)
+        object.__setattr__(self, "free", free)  # frozen: set once, before any use
+        object.__setattr__(self, "target", np.asarray(self.target, bool) & free)
+        object.__setattr__(self, "params", params)
 
     @cached_property
     def centre_free(self) -> np.ndarray:

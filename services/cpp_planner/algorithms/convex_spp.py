@@ -81,7 +81,7 @@ def _candidates(problem, setup: GridSetup, params: ConvexSppParams, *, tolerance
 def _targets(setup: GridSetup, params: ConvexSppParams) -> np.ndarray:
     """(T, 2) coverable pixels reachable from the start, sampled on a square lattice."""
     step = max(1, int(params.target_step_px or setup.reach_px / 2))
-    region = setup.coverable & setup.start_region()
+    region = setup.coverable
     sampled = np.zeros_like(region)
     sampled[::step, ::step] = region[::step, ::step]
     return np.argwhere(sampled)
