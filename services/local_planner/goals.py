@@ -9,8 +9,7 @@ succeeds with the reason ``Reason.YAW_BLOCKED`` (the executive's goals are posit
 reverse excursions). A forward-only planner recovers with rotate and wait only (never v < 0),
 and aims at the goal (and the previous waypoint) moved out of the no-turn band along walls
 (``turn_room``): it has no other way out of a corner.
-Between goals (the executive sends the next one a tick later) the robot brakes at the
-acceleration limit, checked by the collision monitor, instead of stopping dead.
+Between goals the command is zero (the executive sends the next goal a tick later).
 
 Pure: no bus. Times are sim seconds from the input stamps.
 """
@@ -30,11 +29,9 @@ from services.local_planner.motion import (
     Command,
     GoalPose,
     InvalidInputError,
-    Kinematics,
     Reason,
     RobotState,
     goal_reached,
-    limited_command,
     to_base_frame,
 )
 from services.local_planner.progress import GuardAction, ProgressConfig, ProgressGuard
@@ -73,7 +70,6 @@ class GoalRunner:
         self.forward_only = forward_only
         behaviours = ("rotate", "wait") if forward_only else ProgressConfig.behaviours
         self.guard = ProgressGuard(ProgressConfig(behaviours=behaviours))
-        self.kinematics = Kinematics()
         self.turn_room = TurnRoomConfig()
         self.safety = SafetyConfig()
         self.active: ActiveGoal | None = None
@@ -171,14 +167,10 @@ class GoalRunner:
         return state.x_m + c * new_x - s * new_y, state.y_m + s * new_x + c * new_y
 
     def _brake(self, state: RobotState, obstacles: np.ndarray) -> Command:
-        """No goal: slow down at the acceleration limit (zero command once nearly still)."""
-        if abs(state.v_mps) < 0.05 and abs(state.w_radps) < 0.1:
-            return Command(0.0, 0.0, Reason.GOAL_REACHED)
-        command = limited_command(state, 0.0, 0.0, reason=Reason.GOAL_REACHED, kin=self.kinematics)
-        try:
-            return limit_command(command, obstacles, cfg=self.safety).command
-        except InvalidInputError:
-            return Command(0.0, 0.0, Reason.GOAL_REACHED)
+        """No goal (or it just ended): stop; the base brakes at its own limit, harder than the
+        planner's, so that a run of waypoints reached back to back does not coast on."""
+        del state, obstacles
+        return Command(0.0, 0.0, Reason.GOAL_REACHED)
 
     def heartbeat(self, stamp_s: float) -> m.GoalStatus | None:
         return self._status(stamp_s, m.GoalState.ACTIVE, "") if self.active else None

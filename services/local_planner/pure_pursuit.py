@@ -3,7 +3,7 @@
 Macenski, Singh, Martín, Ginés, "Regulated Pure Pursuit for Robot Path Tracking", Autonomous
 Robots 2023 (Nav2 ``nav2_regulated_pure_pursuit_controller``; its defaults: lookahead = v · 1.5 s
 clamped to [0.3, 0.9] m, rotate to heading above 0.785 rad, curvature regulation below a 0.9 m
-radius with a 0.25 m/s floor, approach scaling over the last 0.6 m, collision check of the
+radius with a 0.25 m/s floor, collision check of the
 commanded arc over 1 s). It has the constraints of the thesis' RL planner: the linear velocity is
 never negative and the goal yaw is ignored.
 
@@ -56,8 +56,8 @@ class PurePursuitConfig:
     rotate_to_heading_w_radps: float = 1.5
     regulated_min_radius_m: float = 0.9
     min_regulated_v_mps: float = 0.25
-    approach_distance_m: float = 0.6
-    min_approach_v_mps: float = 0.05
+    approach_decel_mps2: float = 0.8  # approach speed √(v_arrive² + 2·a·(distance − tolerance))
+    arrival_speed_mps: float = 0.15  # (instead of RPP's linear scaling over the last 0.6 m)
     slow_near_obstacle_m: float = 0.3  # clearance below which speed scales down linearly
     collision_horizon_s: float = 1.0
     collision_dt_s: float = 0.05
@@ -91,7 +91,7 @@ def pure_pursuit_control(
     rotation = _rotate_to_heading(state, carrot_x, carrot_y, points, cfg)
     if rotation is not None:
         return _forward_only(rotation)
-    v, w = _regulated_velocity(carrot_x, carrot_y, distance_m, points, cfg)
+    v, w = _regulated_velocity(carrot_x, carrot_y, distance_m - goal.xy_tolerance_m, points, cfg)
     command = _forward_only(
         limited_command(state, v, w, reason=Reason.TRACKING, kin=cfg.kinematics)
     )
@@ -135,7 +135,8 @@ def _rotate_to_heading(
     state: RobotState, carrot_x: float, carrot_y: float, points: np.ndarray, cfg: PurePursuitConfig
 ) -> Command | None:
     """Spin in place toward the carrot when the heading error is large and the turn is free;
-    when the turn is blocked, a forward escape arc that makes room for it (None if none)."""
+    when the turn is blocked, a forward escape arc that makes room for it, else stop: creeping
+    on along the pursuit arc only wedges the rectangle deeper into the corner."""
     bearing_rad = math.atan2(carrot_y, carrot_x)
     turning_in_place = (
         abs(state.v_mps) < 0.05
@@ -148,7 +149,10 @@ def _rotate_to_heading(
     if not rotation_is_free(
         points, 0.0, bearing_rad, footprint=cfg.footprint, margin_m=cfg.rotate_margin_m
     ):
-        return escape_to_turn(state, carrot_x, carrot_y, points, cfg=cfg.escape)
+        escape = escape_to_turn(state, carrot_x, carrot_y, points, cfg=cfg.escape)
+        if escape is not None:
+            return escape
+        return limited_command(state, 0.0, 0.0, reason=Reason.BLOCKED, kin=cfg.kinematics)
     w = rotation_rate_radps(
         bearing_rad, kin=cfg.kinematics, max_w_radps=cfg.rotate_to_heading_w_radps,
         decel_radps2=cfg.rotate_decel_radps2,
@@ -172,8 +176,8 @@ def _regulated_velocity(
     )
     if clearance_m < cfg.slow_near_obstacle_m:
         v = max(cfg.min_regulated_v_mps, v * max(clearance_m, 0.0) / cfg.slow_near_obstacle_m)
-    if distance_m < cfg.approach_distance_m:
-        v = min(v, max(cfg.min_approach_v_mps, v * distance_m / cfg.approach_distance_m))
+    to_go_m = max(distance_m, 0.0)
+    v = min(v, math.sqrt(cfg.arrival_speed_mps**2 + 2.0 * cfg.approach_decel_mps2 * to_go_m))
     w = v * curvature
     max_w = cfg.kinematics.max_w_radps
     if abs(w) > max_w:

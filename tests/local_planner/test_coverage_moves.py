@@ -70,9 +70,12 @@ def test_blocked_final_turn_succeeds_with_its_reason():
     goal = m.Goal(stamp=0.0, goal_id="g", x_m=3.0, y_m=0.5, yaw_rad=math.pi / 2,
                   tolerance_m=0.1, yaw_tolerance_rad=0.1)
     runner.offer(goal, 0.0, state)
+    assert runner.heartbeat(0.01).state == "active"
     _, status = runner.step(0.05, state, to_base(ROOM, state))
     assert status is not None and status.state == "succeeded"
     assert status.reason == Reason.YAW_BLOCKED.value
+    assert runner.heartbeat(0.1) is None
+    assert runner.offer(goal, 0.2, state) == status  # a re-sent finished goal: same answer
 
 
 def test_slow_short_goal_is_not_stuck_while_it_gets_closer():
