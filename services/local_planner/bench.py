@@ -4,8 +4,8 @@ Scene: a 6 m × 6 m room (walls as points every ``--spacing`` m, like a voxel-do
 with a 0.6 m box in the middle; robot poses drawn with a seeded generator over the free space,
 velocities inside the limits, goals 1–3 m ahead within ±0.6 rad (so DWA takes its sampling
 branch, the expensive one). Prints the median and 90th-percentile time per cycle in ms for the
-DWA at default sampling (20 × 20 samples, 1.5 s / 0.1 s), the pure-pursuit planner and the
-safety check.
+DWA at default sampling (``DwaConfig``: v × ω target grid plus the current velocity and
+ω = 0, 1.5 s rollouts at 0.1 s), the pure-pursuit planner and the safety check.
 """
 
 from __future__ import annotations
@@ -44,7 +44,8 @@ def main() -> None:
         reason = dwa_control(state, goal, points, prev_waypoint=None, cfg=dwa_cfg).reason.value
         reasons[reason] = reasons.get(reason, 0) + 1
 
-    _report("dwa_control (20x20, 1.5 s)", cases, dwa)
+    grid = f"{dwa_cfg.v_samples}x{dwa_cfg.w_samples}+, {dwa_cfg.sim_time_s} s"
+    _report(f"dwa_control ({grid})", cases, dwa)
     print(f"  dwa branches: {dict(sorted(reasons.items()))}")
     _report(
         "pure_pursuit_control",

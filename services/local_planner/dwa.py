@@ -57,8 +57,8 @@ class DwaConfig:
 
     kinematics: Kinematics = Kinematics()
     footprint: Footprint = Footprint()
-    v_samples: int = 15
-    w_samples: int = 21  # the current (v, ω) and ω = 0 are always added
+    v_samples: int = 11
+    w_samples: int = 15  # the current (v, ω) and ω = 0 are always added
     window_time_s: float = 1.0  # targets reachable within this time at the acceleration limits
     sim_time_s: float = 1.5
     sim_dt_s: float = 0.1
