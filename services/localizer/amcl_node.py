@@ -57,9 +57,9 @@ def make_amcl_loop(node: Node, cfg: LocalizerConfig):
     """Declare the amcl method's inputs and outputs; return the service's ``step``."""
     known = fetch_map(node)
     loc = AmclLocalizer(known.occupancy, cfg)
-    odom = node.subscribe("odom", Fifo(512))
-    scans = node.subscribe("scan", Latest())
-    truth = node.subscribe("ground_truth", Latest()) if cfg.init_from_ground_truth else None
+    odom = node.subscribe("odom", Fifo[m.Odometry](512))
+    scans = node.subscribe("scan", Latest[m.LaserScan]())
+    truth = node.subscribe("ground_truth", Latest[m.GroundTruth]()) if cfg.init_from_ground_truth else None
     commands = node.queryable("localizer_cmd")
     pose_pub, correction_pub = node.publisher("pose"), node.publisher("map_from_odom")
     _start(loc, cfg, node)

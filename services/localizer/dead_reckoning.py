@@ -24,7 +24,7 @@ SOURCE = "odometry"
 
 
 def make_odometry_loop(node: Node, cfg: LocalizerConfig):
-    odom = node.subscribe("odom", Fifo(512))
+    odom = node.subscribe("odom", Fifo[m.Odometry](512))
     pose_pub = node.publisher("pose")
     reckoner = DeadReckoning(np.array([cfg.initial_x_m, cfg.initial_y_m, cfg.initial_yaw_rad]))
     cov = np.diag([cfg.initial_std_xy_m**2, cfg.initial_std_xy_m**2, cfg.initial_std_yaw_rad**2])

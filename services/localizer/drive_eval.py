@@ -64,10 +64,10 @@ def lawnmower(lanes_y_m: list[float], *, x0_m: float, x1_m: float) -> list[tuple
 def drive(node: Node, route: list[tuple[float, float]], *, speed_mps: float, turn_radps: float,
           timeout_s: float) -> LocalizationErrors:
     """Follow ``route`` on ground truth; score every pose published meanwhile."""
-    truth = node.subscribe("ground_truth", Latest())
-    all_truth = node.subscribe("ground_truth", Fifo(100_000))
-    poses = node.subscribe("pose", Fifo(100_000))
-    odom = node.subscribe("odom", Fifo(100_000))
+    truth = node.subscribe("ground_truth", Latest[m.GroundTruth]())
+    all_truth = node.subscribe("ground_truth", Fifo[m.GroundTruth](100_000))
+    poses = node.subscribe("pose", Fifo[m.PoseEstimate](100_000))
+    odom = node.subscribe("odom", Fifo[m.Odometry](100_000))
     cmd = node.publisher("cmd_vel")
     errors = LocalizationErrors()
     target, t_start = 0, None
