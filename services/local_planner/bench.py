@@ -95,7 +95,7 @@ def _cases(
     world: np.ndarray, *, cycles: int, rng: np.random.Generator
 ) -> list[tuple[RobotState, GoalPose, np.ndarray]]:
     """Random collision-free robot states with a goal ahead, and the cloud in their base frame."""
-    cases = []
+    cases: list[tuple[RobotState, GoalPose, np.ndarray]] = []
     while len(cases) < cycles:
         x, y, yaw = rng.uniform(0.6, 5.4), rng.uniform(0.6, 5.4), rng.uniform(-math.pi, math.pi)
         c, s = math.cos(yaw), math.sin(yaw)

@@ -19,7 +19,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 from common import messages as m
-from common.bus import Fifo, Latest, Node, bus_from_env
+from common.bus import Fifo, Latest, Node, Publisher, bus_from_env
 from common.launcher import Stack, load_compose
 
 SERVICES = ("sim", "perception", "localizer", "local_planner")
@@ -98,23 +98,25 @@ def main() -> int:
 
 def _run_goals(node: Node, timeout_s: float) -> None:
     pub = node.publisher("goal")
-    status = node.subscribe("goal_status", Fifo(1000))
-    truth = node.subscribe("ground_truth", Latest())
-    clock = node.subscribe("clock", Latest())
-    cmds = node.subscribe("cmd_vel", Fifo(10_000))
-    while "local_planner" not in node.alive_services() or truth.peek() is None:
+    status = node.subscribe("goal_status", Fifo[m.GoalStatus](1000))
+    truth = node.subscribe("ground_truth", Latest[m.GroundTruth]())
+    clock = node.subscribe("clock", Latest[m.Clock]())
+    cmds = node.subscribe("cmd_vel", Fifo[m.CmdVel](10_000))
+    while "local_planner" not in node.alive_services() or truth.peek() is None or clock.peek() is None:
         time.sleep(0.5)
     time.sleep(2.0)
     prev: tuple[float, float] | None = None
-    totals = {"sim_s": 0.0, "wall_s": 0.0, "succeeded": 0}
+    totals = {"sim_s": 0.0, "wall_s": 0.0, "succeeded": 0.0}
+    gt = truth.peek()
     for index, (x_m, y_m, tolerance_m, reverse) in enumerate(GOALS):
         goal = m.Goal(
-            stamp=clock.peek().stamp, goal_id=f"b{index}", x_m=x_m, y_m=y_m,
+            stamp=_now(clock), goal_id=f"b{index}", x_m=x_m, y_m=y_m,
             tolerance_m=tolerance_m, timeout_s=timeout_s, reverse=reverse,
             prev_x_m=prev[0] if prev else math.nan, prev_y_m=prev[1] if prev else math.nan,
         )
         sim_s, wall_s, final, timing = _run_one(node, pub, goal, status, clock, cmds)
         gt = truth.peek()
+        assert gt is not None  # waited for above
         start = prev or (1.0, 1.0)
         print(
             f"{goal.goal_id} ({start[0]:.2f},{start[1]:.2f})->({x_m:.2f},{y_m:.2f}) "
@@ -130,15 +132,22 @@ def _run_goals(node: Node, timeout_s: float) -> None:
         totals["succeeded"] += int(final is not None and final.state == "succeeded")
         prev = (gt.x_m, gt.y_m)
     print(
-        f"total: {totals['succeeded']}/{len(GOALS)} succeeded, sim {totals['sim_s']:.1f} s, "
-        f"wall {totals['wall_s']:.1f} s, collisions {truth.peek().collisions}",
+        f"total: {totals['succeeded']:.0f}/{len(GOALS)} succeeded, sim {totals['sim_s']:.1f} s, "
+        f"wall {totals['wall_s']:.1f} s, collisions {gt.collisions if gt else '?'}",
         flush=True,
     )
 
 
-def _run_one(node, pub, goal, status, clock, cmds):
+def _run_one(
+    node: Node,
+    pub: Publisher,
+    goal: m.Goal,
+    status: Fifo[m.GoalStatus],
+    clock: Latest[m.Clock],
+    cmds: Fifo[m.CmdVel],
+) -> tuple[float, float, m.GoalStatus | None, GoalTiming]:
     """Send ``goal`` every second until a terminal status; returns timings and the status."""
-    sim_t0, wall_t0 = clock.peek().stamp, time.monotonic()
+    sim_t0, wall_t0 = _now(clock), time.monotonic()
     cmds.drain()
     timing, final, next_send = GoalTiming(), None, 0.0
     while final is None and time.monotonic() - wall_t0 < goal.timeout_s * 3:
@@ -150,7 +159,12 @@ def _run_one(node, pub, goal, status, clock, cmds):
             final = reply
         for cmd in cmds.drain():
             timing.add(cmd)
-    return clock.peek().stamp - sim_t0, time.monotonic() - wall_t0, final, timing
+    return _now(clock) - sim_t0, time.monotonic() - wall_t0, final, timing
+
+
+def _now(clock: Latest[m.Clock]) -> float:
+    sample = clock.peek()
+    return sample.stamp if sample is not None else math.nan
 
 
 if __name__ == "__main__":

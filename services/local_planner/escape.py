@@ -127,8 +127,10 @@ def _turns_are_free(
     end_poses: np.ndarray, goal_x_m: float, goal_y_m: float, points: np.ndarray, cfg: EscapeConfig
 ) -> np.ndarray:
     """For end poses (C, 3) in the base frame: is the in-place turn toward the goal free there?"""
-    to_goal_rad = wrap_angle_rad(
-        np.arctan2(goal_y_m - end_poses[:, 1], goal_x_m - end_poses[:, 0]) - end_poses[:, 2]
+    to_goal_rad = np.asarray(
+        wrap_angle_rad(
+            np.arctan2(goal_y_m - end_poses[:, 1], goal_x_m - end_poses[:, 0]) - end_poses[:, 2]
+        )
     )
     sweep_m = float(np.abs(to_goal_rad).max()) * cfg.footprint.circumscribed_radius_m
     steps = max(1, math.ceil(sweep_m / cfg.corner_step_m))

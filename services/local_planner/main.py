@@ -54,8 +54,9 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
             if runner.active and not clock["stale_warned"]:
                 log.warning("pose or obstacle cloud stale/invalid: holding still")
                 clock["stale_warned"] = True
-            last_cmd["cmd"] = m.CmdVel(stamp=pose.stamp)
-            cmd_pub.put(last_cmd["cmd"])
+            hold = m.CmdVel(stamp=pose.stamp)
+            last_cmd["cmd"] = hold
+            cmd_pub.put(hold)
             return True
         clock["stale_warned"] = False
         started_s = time.perf_counter()
@@ -66,8 +67,9 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
             command.v_mps, command.w_radps, command.reason.value, len(obstacles.points),
             (time.perf_counter() - started_s) * 1e3,
         )
-        last_cmd["cmd"] = m.CmdVel(stamp=pose.stamp, v_mps=command.v_mps, w_radps=command.w_radps)
-        cmd_pub.put(last_cmd["cmd"])
+        sent = m.CmdVel(stamp=pose.stamp, v_mps=command.v_mps, w_radps=command.w_radps)
+        last_cmd["cmd"] = sent
+        cmd_pub.put(sent)
         if status is not None:
             log.info("goal %s %s: %s", status.goal_id, status.state, status.reason)
             status_pub.put(status)
