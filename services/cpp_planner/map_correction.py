@@ -45,8 +45,8 @@ def correct_free_space(
     if closing_neighborhood_size == 0:
         return free.copy()
     kernel = np.ones((3, 3), np.uint8)
-    opened = cv2.erode(free.astype(np.uint8), kernel, iterations=closing_neighborhood_size)
-    opened = cv2.dilate(opened, kernel, iterations=closing_neighborhood_size) > 0
+    eroded = cv2.erode(free.astype(np.uint8), kernel, iterations=closing_neighborhood_size)
+    opened = np.asarray(cv2.dilate(eroded, kernel, iterations=closing_neighborhood_size) > 0)
     opened &= free  # an opening is a subset of its input; this guards the image border
     return _one_component(opened, keep_rc=keep_rc)
 
