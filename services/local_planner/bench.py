@@ -24,12 +24,12 @@ from services.local_planner.pure_pursuit import PurePursuitConfig, pure_pursuit_
 from services.local_planner.safety import SafetyConfig, limit_command
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cycles", type=int, default=300)
     parser.add_argument("--spacing", type=float, default=0.05, help="cloud point spacing (m)")
     parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     world = _scene_points(args.spacing)
     cases = _cases(world, cycles=args.cycles, rng=np.random.default_rng(args.seed))
     mean_points = np.mean([len(points) for _, _, points in cases])

@@ -30,10 +30,10 @@ from services.perception.voxel import voxel_downsample
 SIZES = ((16, 512), (32, 512), (64, 1024))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=50)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     mount, cfg = SensorMount(), PerceptionConfig()
     print(f"median ms over {args.repeats} runs; {cfg}")
     for n_rings, n_columns in SIZES:
