@@ -7,47 +7,45 @@ The particle filter's own parameters (particles, alphas, sensor model) keep thei
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
+from common.config import option
 from services.localizer.amcl import AmclConfig
 
 METHODS = ("ground_truth", "amcl", "odometry")
 
 
-def _opt(default, help_text: str):
-    return field(default=default, metadata={"help": help_text})
-
 
 @dataclass(frozen=True)
 class LocalizerConfig:
-    method: str = _opt("ground_truth", "ground_truth: republish the sim's true pose (baseline); "
+    method: str = option("ground_truth", "ground_truth: republish the sim's true pose (baseline); "
                                        "amcl: particle filter on odom + perception/scan + map; "
                                        "odometry: dead reckoning from the initial pose")
-    position_std_m: float = _opt(0.01, "ground_truth: std-dev reported in the covariance [m]")
-    yaw_std_rad: float = _opt(0.01, "ground_truth: std-dev reported in the covariance [rad]")
+    position_std_m: float = option(0.01, "ground_truth: std-dev reported in the covariance [m]")
+    yaw_std_rad: float = option(0.01, "ground_truth: std-dev reported in the covariance [rad]")
     # amcl / odometry: where the belief starts (indoor_square's start pose; the sim world yaml's `start`)
-    initial_x_m: float = _opt(1.0, "amcl: initial pose x, map frame [m]")
-    initial_y_m: float = _opt(1.0, "amcl: initial pose y, map frame [m]")
-    initial_yaw_rad: float = _opt(0.0, "amcl: initial pose yaw, map frame [rad]")
-    initial_std_xy_m: float = _opt(0.2, "amcl: initial pose std-dev in x and y [m]")
-    initial_std_yaw_rad: float = _opt(0.1, "amcl: initial pose std-dev in yaw [rad]")
-    init_from_ground_truth: bool = _opt(False, "amcl: take the initial pose from the first "
+    initial_x_m: float = option(1.0, "amcl: initial pose x, map frame [m]")
+    initial_y_m: float = option(1.0, "amcl: initial pose y, map frame [m]")
+    initial_yaw_rad: float = option(0.0, "amcl: initial pose yaw, map frame [rad]")
+    initial_std_xy_m: float = option(0.2, "amcl: initial pose std-dev in x and y [m]")
+    initial_std_yaw_rad: float = option(0.1, "amcl: initial pose std-dev in yaw [rad]")
+    init_from_ground_truth: bool = option(False, "amcl: take the initial pose from the first "
                                                "sim/ground_truth message instead (evaluation)")
-    start_global: bool = _opt(False, "amcl: start with global localisation (no initial pose)")
-    seed: int = _opt(0, "amcl: seed of the particle filter's random generator")
-    max_odom_gap_s: float = _opt(0.1, "amcl: reject a scan with no odometry this close [sim s]")
-    odom_history_s: float = _opt(2.0, "amcl: odometry kept to match scan stamps [sim s]")
-    pose_at_odom_rate: bool = _opt(True, "amcl: publish the pose at every odometry sample "
+    start_global: bool = option(False, "amcl: start with global localisation (no initial pose)")
+    seed: int = option(0, "amcl: seed of the particle filter's random generator")
+    max_odom_gap_s: float = option(0.1, "amcl: reject a scan with no odometry this close [sim s]")
+    odom_history_s: float = option(2.0, "amcl: odometry kept to match scan stamps [sim s]")
+    pose_at_odom_rate: bool = option(True, "amcl: publish the pose at every odometry sample "
                                          "(map_from_odom ∘ odom), not only once per scan")
     # amcl_<name> overrides AmclConfig.<name> (whose defaults are Nav2's). Tuned here to the
     # simulator's skid-steer odometry (1 % noise, 1 % yaw slip): Nav2's alphas of 0.2 spread the
     # particles by ~9 cm per 0.2 rad of on-the-spot turning (α4), and coverage turns a lot.
-    amcl_alpha1: float = _opt(0.05, "amcl: rotation noise from rotation (Nav2 0.2)")
-    amcl_alpha2: float = _opt(0.05, "amcl: rotation noise from translation (Nav2 0.2)")
-    amcl_alpha3: float = _opt(0.05, "amcl: translation noise from translation (Nav2 0.2)")
-    amcl_alpha4: float = _opt(0.01, "amcl: translation noise from rotation (Nav2 0.2)")
-    amcl_sigma_hit_m: float = _opt(0.1, "amcl: likelihood-field std-dev [m] (Nav2 0.2)")
-    amcl_max_beams: int = _opt(60, "amcl: beams used per update (Nav2 60)")
+    amcl_alpha1: float = option(0.05, "amcl: rotation noise from rotation (Nav2 0.2)")
+    amcl_alpha2: float = option(0.05, "amcl: rotation noise from translation (Nav2 0.2)")
+    amcl_alpha3: float = option(0.05, "amcl: translation noise from translation (Nav2 0.2)")
+    amcl_alpha4: float = option(0.01, "amcl: translation noise from rotation (Nav2 0.2)")
+    amcl_sigma_hit_m: float = option(0.1, "amcl: likelihood-field std-dev [m] (Nav2 0.2)")
+    amcl_max_beams: int = option(60, "amcl: beams used per update (Nav2 60)")
 
     def amcl(self) -> AmclConfig:
         """The particle filter's parameters: AmclConfig defaults with the amcl_* overrides."""

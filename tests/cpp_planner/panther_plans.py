@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from services.cpp_planner.geometry import start_pixel
@@ -9,6 +11,21 @@ from services.cpp_planner.metrics import plan_metrics
 from services.cpp_planner.problem import CoverageProblem
 
 RES_M = 0.05
+HOUSEEXPO = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "houseexpo"
+HOUSEEXPO_ID = "1f99717550c31ae321ca2313edceedcc"  # 6.3 m × 4.7 m, 2 rooms
+
+
+def room(kind: str) -> np.ndarray:
+    """6 m × 6 m free square at 0.05 m/px with a 1-px wall border; 'L' and 'pillar' variants."""
+    n = int(6 / RES_M) + 2
+    free = np.zeros((n, n), bool)
+    free[1:-1, 1:-1] = True
+    if kind == "L":
+        free[1 : n // 2, n // 2 : -1] = False
+    elif kind == "pillar":
+        c = n // 2
+        free[c - 8 : c + 8, c - 8 : c + 8] = False
+    return free
 
 
 def problem(free, *, target=None, start_rc=(100.0, 20.0), **params) -> CoverageProblem:

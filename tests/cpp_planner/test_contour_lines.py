@@ -2,33 +2,15 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from panther_plans import RES_M, assert_valid_plan, problem
+from panther_plans import HOUSEEXPO, HOUSEEXPO_ID, RES_M, assert_valid_plan, problem, room
 
 from services.cpp_planner.algorithms import contour_lines as cl
 from services.cpp_planner.geometry import start_pixel
 from services.cpp_planner.maps import load_map
 from services.cpp_planner.metrics import plan_metrics
 from services.cpp_planner.problem import InvalidRequest, NoCoverableArea
-
-HOUSEEXPO = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "houseexpo"
-HOUSEEXPO_ID = "1f99717550c31ae321ca2313edceedcc"  # 6.3 m × 4.7 m, 2 rooms
-
-
-def room(kind: str) -> np.ndarray:
-    """6 m × 6 m free square at 0.05 m/px with a 1-px wall border; 'L' and 'pillar' variants."""
-    n = int(6 / RES_M) + 2
-    free = np.zeros((n, n), bool)
-    free[1:-1, 1:-1] = True
-    if kind == "L":
-        free[1 : n // 2, n // 2 : -1] = False
-    elif kind == "pillar":
-        c = n // 2
-        free[c - 8 : c + 8, c - 8 : c + 8] = False
-    return free
 
 
 @pytest.mark.parametrize("kind", ["plain", "L", "pillar"])
