@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from services.local_planner.dwa import dwa_control
 from services.local_planner.footprint import Footprint, pose_clearances_m
-from services.local_planner.motion import Command, RobotState
+from services.local_planner.motion import Command, Reason, RobotState
 
 CONTROL_PERIOD_S = 0.05
 
@@ -105,3 +106,16 @@ def simulate(
         run.states.append(state)
         run.min_clearance_m = min(run.min_clearance_m, true_clearance_m(dense, state, footprint))
     return run
+
+
+def drive_dwa(start: RobotState, goal, world: np.ndarray, *, steps: int, cfg,
+              prev: tuple[float, float] | None = None):
+    """Run the DWA toward ``goal`` until it reports the goal reached and the robot has stopped."""
+    def planner(state, points):
+        return dwa_control(state, goal, points, prev_waypoint=prev, cfg=cfg)
+
+    def done(state, command):
+        finished = command.reason in (Reason.GOAL_REACHED, Reason.YAW_BLOCKED)
+        return finished and abs(state.v_mps) < 0.05
+
+    return simulate(planner, start, world, steps=steps, footprint=cfg.footprint, stop=done)

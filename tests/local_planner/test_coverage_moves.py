@@ -6,10 +6,10 @@ a forward-only runner that never commands v < 0, not even in recovery."""
 import math
 
 import numpy as np
-from local_planner_sim import move, room_points, simulate, to_base
+from local_planner_sim import drive_dwa, move, room_points, to_base
 
 from common import messages as m
-from services.local_planner.dwa import DwaConfig, dwa_control
+from services.local_planner.dwa import DwaConfig
 from services.local_planner.goals import GoalRunner
 from services.local_planner.motion import (
     GoalPose,
@@ -26,14 +26,7 @@ ROOM = room_points()
 
 
 def _drive(start, goal, *, steps, prev=None):
-    def planner(state, points):
-        return dwa_control(state, goal, points, prev_waypoint=prev, cfg=CFG)
-
-    def done(state, command):
-        finished = command.reason in (Reason.GOAL_REACHED, Reason.YAW_BLOCKED)
-        return finished and abs(state.v_mps) < 0.05
-
-    return simulate(planner, start, ROOM, steps=steps, footprint=CFG.footprint, stop=done)
+    return drive_dwa(start, goal, ROOM, steps=steps, cfg=CFG, prev=prev)
 
 
 def test_straight_run_reaches_full_speed():

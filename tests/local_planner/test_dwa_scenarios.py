@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from local_planner_sim import box_points, room_points, simulate
+from local_planner_sim import box_points, drive_dwa, room_points
 
 from services.local_planner.dwa import DwaConfig, dwa_control
 from services.local_planner.motion import (
@@ -20,14 +20,7 @@ ROOM = room_points()
 
 
 def _drive(start, goal, world, *, steps, prev=None):
-    def planner(state, points):
-        return dwa_control(state, goal, points, prev_waypoint=prev, cfg=CFG)
-
-    def done(state, command):
-        finished = command.reason in (Reason.GOAL_REACHED, Reason.YAW_BLOCKED)
-        return finished and abs(state.v_mps) < 0.05
-
-    return simulate(planner, start, world, steps=steps, footprint=CFG.footprint, stop=done)
+    return drive_dwa(start, goal, world, steps=steps, cfg=CFG, prev=prev)
 
 
 def test_reaches_a_goal_in_free_space_within_limits():
