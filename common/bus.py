@@ -27,7 +27,6 @@ from common import messages as m
 from common.keys import ALIVE_TEMPLATE, Key, key
 
 T = TypeVar("T")
-M = TypeVar("M", bound=m.Message)
 S = TypeVar("S", bound="Latest[Any] | Fifo[Any]")
 
 log = logging.getLogger("covnav.bus")

@@ -83,8 +83,9 @@ class RerunLogger:
         rr.log(f"{path}/w_radps", rr.Scalars(msg.w_radps))
 
     def _scan(self, path: str, msg: m.LaserScan) -> None:
-        rr.log(path, rr.Points2D(msg.points(), radii=0.02, colors=(255, 80, 80)))
-        self._in_world(path, msg.points(), (255, 80, 80))
+        points = msg.points()
+        rr.log(path, rr.Points2D(points, radii=0.02, colors=(255, 80, 80)))
+        self._in_world(path, points, (255, 80, 80))
 
     def _cloud(self, path: str, msg: m.Cloud2D) -> None:
         rr.log(path, rr.Points2D(msg.points, radii=0.02, colors=(255, 160, 0)))

@@ -7,6 +7,7 @@ cell when it lies in an obstacle or too close to one, and the reply says so.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass
@@ -106,11 +107,7 @@ def _snap_start(problem: CoverageProblem, spec: GridSpec):
         raise StartUnreachable("no cell is far enough from obstacles for the robot to stand")
     nearest = cells[np.argmin(((cells - (r, c)) ** 2).sum(axis=1))]
     shift_m = float(np.hypot(*(nearest - (r, c)))) * spec.resolution_m
-    snapped = CoverageProblem(free=problem.free, target=problem.target,
-                              resolution_m=problem.resolution_m,
-                              robot_radius_m=problem.robot_radius_m,
-                              coverage_radius_m=problem.coverage_radius_m,
-                              start_rc=(float(nearest[0]), float(nearest[1])), params=problem.params)
+    snapped = dataclasses.replace(problem, start_rc=(float(nearest[0]), float(nearest[1])))
     return snapped, spec, f"start snapped {shift_m:.2f} m to the nearest admissible cell"
 
 
