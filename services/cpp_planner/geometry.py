@@ -220,26 +220,36 @@ def lines_free(
     """
     a, b = np.asarray(a_rc, float).reshape(-1, 2), np.asarray(b_rc, float).reshape(-1, 2)
     h, w = mask.shape
-    on_grid = np.all((np.rint(a) >= 0) & (np.rint(a) < (h, w)), axis=1)
-    on_grid &= np.all((np.rint(b) >= 0) & (np.rint(b) < (h, w)), axis=1)
+    ra, rb = np.rint(a), np.rint(b)
+    on_grid = ((ra[:, 0] >= 0) & (ra[:, 0] < h) & (ra[:, 1] >= 0) & (ra[:, 1] < w)
+               & (rb[:, 0] >= 0) & (rb[:, 0] < h) & (rb[:, 1] >= 0) & (rb[:, 1] < w))
     result = np.zeros(len(a), bool)
     todo = np.flatnonzero(on_grid)
-    steps = np.ceil(np.abs(b[todo] - a[todo]).max(axis=1, initial=0) / step_px).astype(int) + 1
-    order = np.argsort(steps)  # similar lengths share a chunk, so little sampling is wasted
-    for chunk in np.array_split(order, max(1, int(steps.sum()) // 1_000_000 + 1)):
+    if len(todo) == 0:
+        return result
+    step = b[todo] - a[todo]
+    steps = np.ceil(np.abs(step).max(axis=1) / step_px).astype(int) + 1
+    flat_mask = np.ascontiguousarray(mask).reshape(-1)
+    if int(steps.max()) * len(todo) <= 1_000_000:
+        chunks = [np.arange(len(todo))]
+    else:  # similar lengths share a chunk, so little sampling is wasted
+        order = np.argsort(steps)
+        chunks = np.array_split(order, max(1, int(steps.sum()) // 1_000_000 + 1))
+    for chunk in chunks:
         if len(chunk) == 0:
             continue
         idx = todo[chunk]
         # each segment's own samples k / (n − 1), whatever else shares the chunk
         t = np.minimum(np.arange(int(steps[chunk].max()))[None, :] / np.maximum(
             steps[chunk, None] - 1, 1), 1.0)
-        pts = a[idx, None] + t[..., None] * (b[idx] - a[idx])[:, None] + 0.5
-        result[idx] = np.all(mask[pts[..., 0].astype(int), pts[..., 1].astype(int)], axis=1)
+        rows = (a[idx, 0, None] + t * step[chunk, 0, None] + 0.5).astype(np.intp)
+        cols = (a[idx, 1, None] + t * step[chunk, 1, None] + 0.5).astype(np.intp)
+        result[idx] = flat_mask[rows * w + cols].all(axis=1)
     return result
 
 
 def _grid_graph(mask: np.ndarray, *, step_px: float = 1.0) -> tuple[csr_matrix, np.ndarray]:
-    """8-connected undirected graph over True pixels: (graph, node index image with −1 = none).
+    """8-connected symmetric graph over True pixels: (graph, node index image with −1 = none).
 
     Diagonal steps are kept only where both pixels beside them are True, so that every step is a
     free straight segment for ``lines_free``.
@@ -260,8 +270,12 @@ def _grid_graph(mask: np.ndarray, *, step_px: float = 1.0) -> tuple[csr_matrix, 
         tails.append(dst[both])
         weights.append(np.full(int(both.sum()), step_px * math.hypot(dr, dc)))
     n = int(mask.sum())
+    # both directions stored: Dijkstra then runs with directed=True, which spares scipy the
+    # transpose it makes of an undirected graph at every call
+    head, tail, weight = np.concatenate(heads), np.concatenate(tails), np.concatenate(weights)
     graph = csr_matrix(
-        (np.concatenate(weights), (np.concatenate(heads), np.concatenate(tails))), shape=(n, n)
+        (np.concatenate([weight, weight]), (np.concatenate([head, tail]),
+                                            np.concatenate([tail, head]))), shape=(n, n)
     )
     return graph, index
 
@@ -317,7 +331,7 @@ class GridPaths:
         dst = np.asarray(targets_rc, float).reshape(-1, 2)
         src_nodes, dst_nodes = self._coarse_nodes(src), self._coarse_nodes(dst)
         unique_src, inverse = np.unique(src_nodes, return_inverse=True)
-        coarse = dijkstra(self._coarse[0], directed=False, indices=unique_src)
+        coarse = dijkstra(self._coarse[0], directed=True, indices=unique_src)
         coarse = coarse[inverse][:, dst_nodes]
         straight = np.linalg.norm(src[:, None] - dst[None], axis=2)
         result = np.maximum(coarse, straight)
@@ -340,37 +354,77 @@ class GridPaths:
             return None
         if straight_line_free(self.mask, a, b):
             return np.stack([a, b])
+        pixels = None
         corridor = self._corridor(a, b)
-        pixels = _dijkstra_pixels(corridor, a, b) if corridor is not None else None
+        if corridor is not None:
+            crop, offset = corridor
+            pixels = _dijkstra_pixels(crop, a - offset, b - offset)
+            pixels = None if pixels is None else pixels + offset
         if pixels is None:
             pixels = _dijkstra_pixels(self.labels == la, a, b)
         return None if pixels is None else _string_pull(self.mask, pixels)
 
-    def _corridor(self, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
-        """Mask pixels within one coarse cell of the coarse shortest path a→b."""
+    @cached_property
+    def _coarse_flat(self) -> np.ndarray:
+        """Flat coarse-cell index of each coarse graph node."""
+        return np.flatnonzero(self._coarse[1] >= 0)
+
+    def _corridor(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Mask pixels within one coarse cell of the coarse shortest path a→b, cropped to their
+        bounding box: (crop, (row, col) offset of the crop)."""
         graph, index = self._coarse
-        na, nb = self._coarse_nodes(np.stack([a, b]))
-        _, pred = dijkstra(graph, directed=False, indices=int(na), return_predecessors=True)
-        if pred[nb] < 0 and na != nb:
-            return None
-        node, cells = int(nb), np.zeros(index.shape, np.uint8)
-        flat = np.flatnonzero(index >= 0)
-        while node >= 0:
-            cells.flat[flat[node]] = 1
-            node = int(pred[node])
-        cells = np.asarray(cv2.dilate(cells, np.ones((3, 3), np.uint8)), np.uint8)
+        na, nb = (int(n) for n in self._coarse_nodes(np.stack([a, b])))
         k = self.coarse_factor
-        up = np.kron(cells, np.ones((k, k), np.uint8))[: self.mask.shape[0], : self.mask.shape[1]]
-        return self.mask & (up > 0)
+        # a search bounded by a generous detour first: it explores a disc, not the whole map
+        limit = 3.0 * float(np.hypot(*(b - a))) + 8.0 * k
+        _, pred = dijkstra(graph, directed=True, indices=na, return_predecessors=True, limit=limit)
+        if pred[nb] < 0 and na != nb:
+            _, pred = dijkstra(graph, directed=True, indices=na, return_predecessors=True)
+            if pred[nb] < 0:
+                return None
+        node, chain = nb, []
+        while node >= 0:
+            chain.append(node)
+            node = int(pred[node])
+        rows, cols = np.divmod(self._coarse_flat[chain], index.shape[1])
+        r0, c0 = max(int(rows.min()) - 1, 0), max(int(cols.min()) - 1, 0)
+        r1, c1 = min(int(rows.max()) + 2, index.shape[0]), min(int(cols.max()) + 2, index.shape[1])
+        cells = np.zeros((r1 - r0, c1 - c0), np.uint8)
+        cells[rows - r0, cols - c0] = 1
+        cells = np.asarray(cv2.dilate(cells, np.ones((3, 3), np.uint8),
+                                      borderType=cv2.BORDER_CONSTANT, borderValue=0), np.uint8)
+        crop = self.mask[r0 * k : r1 * k, c0 * k : c1 * k]
+        up = cells.repeat(k, axis=0).repeat(k, axis=1)[: crop.shape[0], : crop.shape[1]]
+        return crop & (up > 0), np.array([r0 * k, c0 * k])
+
+
+def _bounding_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(r0, r1, c0, c1), half-open, of the True pixels; None when there is none."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if len(rows) == 0:
+        return None
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
 
 
 def _dijkstra_pixels(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
-    """Shortest 8-connected pixel chain a→b inside ``mask`` (both ends must be in it)."""
-    graph, index = _grid_graph(mask)
+    """Shortest 8-connected pixel chain a→b inside ``mask`` (both ends must be in it).
+
+    The graph is built on the bounding box of ``mask`` only (a corridor is a small part of it).
+    """
+    box = _bounding_box(mask)
+    if box is None:
+        return None
+    r0, r1, c0, c1 = box
+    a, b = np.asarray(a) - (r0, c0), np.asarray(b) - (r0, c0)
+    crop = mask[r0:r1, c0:c1]
+    if not (0 <= a[0] < crop.shape[0] and 0 <= a[1] < crop.shape[1]
+            and 0 <= b[0] < crop.shape[0] and 0 <= b[1] < crop.shape[1]):
+        return None
+    graph, index = _grid_graph(crop)
     ia, ib = int(index[a[0], a[1]]), int(index[b[0], b[1]])
     if ia < 0 or ib < 0:
         return None
-    _, pred = dijkstra(graph, directed=False, indices=ia, return_predecessors=True)
+    _, pred = dijkstra(graph, directed=True, indices=ia, return_predecessors=True)
     if ib != ia and pred[ib] < 0:
         return None
     flat = np.flatnonzero(index >= 0)
@@ -378,19 +432,35 @@ def _dijkstra_pixels(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarr
     while node >= 0:
         chain.append(flat[node])
         node = int(pred[node])
-    rows, cols = np.unravel_index(np.array(chain[::-1]), mask.shape)
-    return np.stack([rows, cols], axis=1)
+    rows, cols = np.unravel_index(np.array(chain[::-1]), crop.shape)
+    return np.stack([rows + r0, cols + c0], axis=1)
 
 
-def _string_pull(mask: np.ndarray, pixels: np.ndarray) -> np.ndarray:
-    """Keep the fewest pixels of a chain such that every link is a free straight segment."""
-    kept, i = [0], 0
-    while i < len(pixels) - 1:
-        ahead = pixels[i + 1 :]
-        free = lines_free(mask, np.repeat(pixels[i : i + 1], len(ahead), axis=0), ahead)
-        j = i + 1 + (int(np.flatnonzero(free).max()) if free.any() else 0)
-        kept.append(j)
-        i = j
+def _string_pull(mask: np.ndarray, pixels: np.ndarray, *, probes: int = 16) -> np.ndarray:
+    """Keep few pixels of a chain such that every link is a free straight segment.
+
+    From each kept pixel the next one is the last of the leading run of chain pixels it sees: a
+    search over up to ``probes`` evenly spaced candidates per round (the first blocked probe
+    bounds the run), so each kept pixel costs a few short ``lines_free`` calls, not one per
+    pixel ahead. On a shortest pixel chain what a pixel sees ahead is nearly always one run.
+    """
+    kept, i, n = [0], 0, len(pixels)
+    while i < n - 1:
+        lo, hi = i + 1, n  # chain[i] sees chain[lo] (a neighbour); chain[hi] unknown/blocked
+        while hi - lo > 1:
+            cand = np.unique(np.linspace(lo + 1, hi - 1, min(probes, hi - lo - 1)).astype(int))
+            free = lines_free(mask, np.repeat(pixels[i : i + 1], len(cand), axis=0), pixels[cand])
+            blocked = np.flatnonzero(~free)
+            if len(blocked) == 0:
+                lo = int(cand[-1])
+                if hi == n:
+                    break  # sees the far end of the chain
+            else:
+                first = int(blocked[0])
+                hi = int(cand[first])
+                lo = int(cand[first - 1]) if first > 0 else lo
+        kept.append(lo)
+        i = lo
     return pixels[kept]
 
 
@@ -491,14 +561,30 @@ def start_pixel(problem: CoverageProblem) -> np.ndarray:
 
 def snap_into(mask: np.ndarray, rc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Nearest True pixel of ``mask`` for each point: ((N, 2) int pixels, (N,) distance px)."""
-    pts = np.rint(np.asarray(rc, float).reshape(-1, 2)).astype(int)
-    pts = np.clip(pts, 0, np.array(mask.shape) - 1)
-    dist, labels = cv2.distanceTransformWithLabels(
-        (~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE, labelType=cv2.DIST_LABEL_PIXEL
-    )
-    zero_rc = np.argwhere(mask)  # the zero pixels of the transform, in the raster order of labels
-    label = labels[pts[:, 0], pts[:, 1]]
-    return zero_rc[label - 1], dist[pts[:, 0], pts[:, 1]].astype(float)
+    return NearestPixel.of(mask).snap(rc)
+
+
+@dataclass(frozen=True)
+class NearestPixel:
+    """The nearest True pixel of a mask for every pixel (one labelled distance transform)."""
+
+    dist: np.ndarray  # float32 (H, W): distance to the nearest True pixel
+    labels: np.ndarray  # int32 (H, W): 1-based index into ``zero_rc``
+    zero_rc: np.ndarray  # int (K, 2): the True pixels in the raster order of ``labels``
+
+    @classmethod
+    def of(cls, mask: np.ndarray) -> NearestPixel:
+        dist, labels = cv2.distanceTransformWithLabels(
+            (~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE,
+            labelType=cv2.DIST_LABEL_PIXEL,
+        )
+        return cls(dist, labels, np.argwhere(mask))
+
+    def snap(self, rc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pts = np.rint(np.asarray(rc, float).reshape(-1, 2)).astype(int)
+        pts = np.clip(pts, 0, np.array(self.dist.shape) - 1)
+        label = self.labels[pts[:, 0], pts[:, 1]]
+        return self.zero_rc[label - 1], self.dist[pts[:, 0], pts[:, 1]].astype(float)
 
 
 def start_piece(centre_free: np.ndarray, start_rc: np.ndarray) -> np.ndarray:
@@ -544,20 +630,30 @@ class GridSetup:
             reach_px=reach_px,
         )
 
+    @cached_property
+    def _nearest_piece_pixel(self) -> NearestPixel:
+        return NearestPixel.of(self.paths.mask)
+
+    @cached_property
+    def _distance_to_coverable(self) -> np.ndarray:
+        not_target = (~self.coverable).astype(np.uint8)
+        return cv2.distanceTransform(not_target, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+
+    def snap(self, rc: np.ndarray) -> np.ndarray:
+        """(N, 2) int: the nearest pixel of the start's piece of ``centre_free``."""
+        return self._nearest_piece_pixel.snap(rc)[0]
+
     def to_original(self, rotated_rc: np.ndarray) -> np.ndarray:
         """Rotated-frame points → (N, 2) int pixels of the start's piece (snapped into it)."""
-        snapped, _ = snap_into(self.paths.mask, self.rotation.to_original(rotated_rc))
-        return snapped
+        return self.snap(self.rotation.to_original(rotated_rc))
 
     def useful(self, points_rc: np.ndarray) -> np.ndarray:
         """(N,) bool: the point reaches a coverable cell and can be driven to from the start."""
         pts = np.asarray(points_rc, float).reshape(-1, 2)
         if len(pts) == 0:
             return np.zeros(0, bool)
-        not_target = (~self.coverable).astype(np.uint8)
-        to_target = cv2.distanceTransform(not_target, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
         px = np.rint(pts).astype(int)
-        near = to_target[px[:, 0], px[:, 1]] <= self.reach_px
+        near = self._distance_to_coverable[px[:, 0], px[:, 1]] <= self.reach_px
         same = self.paths.label_of(pts) == self.paths.label_of(self.start_rc)[0]
         return near & same
 
@@ -578,10 +674,12 @@ class GridSetup:
         for k in range(rounds):
             far = self._distance_to(np.concatenate([chosen, *extra])) > self.reach_px + tolerance_px
             missed = reachable & far
+            if not missed.any():
+                break  # every later round would find nothing either
             step = 1 if k == rounds - 1 else max(1, int(self.reach_px / 2**k))
             samples = np.argwhere(missed[::step, ::step]) * step
             if len(samples):
-                extra.append(np.unique(snap_into(self.paths.mask, samples)[0], axis=0))
+                extra.append(np.unique(self.snap(samples), axis=0))
         return np.concatenate(extra)
 
     def _distance_to(self, points_rc: np.ndarray) -> np.ndarray:
