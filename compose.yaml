@@ -45,8 +45,8 @@ services:
     <<: *covnav
     command: ["covnav", "run", "local_planner"]
     x-covnav-io:
-      in: [pose, cloud2d, odom, goal]
-      out: [cmd_vel, goal_status]
+      in: [pose, cloud2d, odom, goal, area]
+      out: [cmd_vel, goal_status, virtual_scan]
   coverage_tracker:
     <<: *covnav
     command: ["covnav", "run", "coverage_tracker"]
@@ -59,7 +59,7 @@ services:
     command: ["covnav", "run", "executive"]
     x-covnav-io:
       in: [map, clock, pose, goal_status, coverage_cmd, coverage_plan]
-      out: [goal, plan, executive_state]
+      out: [goal, plan, executive_state, area]
       serves: [mission]
   recorder:
     <<: *covnav

@@ -65,6 +65,8 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--speed", default="max", help="real-time factor (number) or 'max'")
     demo.add_argument("--local-planner", default="dwa", choices=["dwa", "pure_pursuit"])
     demo.add_argument("--localizer", default="ground_truth", help="localizer method")
+    demo.add_argument("--no-virtual-boundary", dest="virtual_boundary", action="store_false",
+                      help="let the robot leave the area of interest (default: its edge is a wall)")
     demo.add_argument("--record", metavar="FILE.rrd", help="record every stream to this file")
     demo.add_argument("--json", action="store_true", help="last stdout line: one JSON summary")
     demo.add_argument("--timeout", type=float, default=900.0, help="wall-clock limit [s]")
@@ -118,7 +120,8 @@ def _demo(args: argparse.Namespace) -> int:
     opts = DemoOptions(world=args.world, algorithm=args.algorithm, sections=args.sections,
                        speed=args.speed, local_planner=args.local_planner, localizer=args.localizer,
                        record=args.record, timeout_s=args.timeout, compose=args.file,
-                       seed=args.seed, quiet=not args.verbose)
+                       seed=args.seed, quiet=not args.verbose,
+                       virtual_boundary=args.virtual_boundary)
     try:
         summary = run_demo(opts)
     except (RuntimeError, ValueError) as exc:

@@ -45,6 +45,7 @@ class DemoOptions:
     compose: str = "compose.yaml"
     seed: int = 0
     quiet: bool = True
+    virtual_boundary: bool = True
 
 
 @dataclass
@@ -89,6 +90,7 @@ def stack_env(opts: DemoOptions) -> dict[str, str]:
         "COVNAV_SIM_SEED": str(opts.seed),
         "COVNAV_LOCAL_PLANNER_PLANNER": opts.local_planner,
         "COVNAV_LOCALIZER_METHOD": opts.localizer,
+        "COVNAV_EXECUTIVE_VIRTUAL_BOUNDARY": "true" if opts.virtual_boundary else "false",
         "COVNAV_RECORDER_RRD": opts.record or "",
         "COVNAV_ZENOH_GROUP": group,
         "COVNAV_COVERAGE_TRACKER_STATE_PATH": f"out/demo/{group.split(':')[1]}/coverage_state.npz",
@@ -195,6 +197,7 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
         "local_planner": opts.local_planner,
         "localizer": opts.localizer,
         "sections": opts.sections,
+        "virtual_boundary": opts.virtual_boundary,
         "mission_state": final.mission_state if final else "unknown",
         "coverage": round(covered_fraction(ev.track.covered, region), 4),
         "coverage_reachable": round(covered_fraction(ev.track.covered, reachable), 4),

@@ -51,6 +51,8 @@ _KEYS = (
         True, reply=m.CoveragePlanReply, doc="coverage path planning"),
     Key("goal", "covnav/{robot}/local_planner/goal", m.Goal, "pub", 0, True,
         doc="waypoint goal (re-sent until acknowledged)"),
+    Key("virtual_scan", "covnav/{robot}/local_planner/virtual_scan", m.LaserScan, "pub", 2, False,
+        doc="the area's boundary ray-cast as a scan, base frame (what the planner avoids)"),
     Key("goal_status", "covnav/{robot}/local_planner/status", m.GoalStatus, "pub", 2, True,
         doc="goal state, re-published while active"),
     Key("progress", "covnav/{robot}/coverage/progress", m.CoverageProgress, "pub", 2, True,
@@ -63,6 +65,8 @@ _KEYS = (
         doc="the coverage plan being executed"),
     Key("executive_state", "covnav/{robot}/executive/state", m.ExecutiveState, "pub", 2, True,
         doc="mission state and BT snapshot"),
+    Key("area", "covnav/{robot}/executive/area", m.AreaOfInterest, "pub", 0.5, True,
+        doc="area of interest of the running mission (virtual boundary)"),
     Key("mission", "covnav/{robot}/executive/mission", m.MissionCommand, "queryable", 0, True,
         reply=m.ExecutiveState, doc="start / pause / resume / cancel / status"),
 )

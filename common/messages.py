@@ -371,6 +371,28 @@ class MissionCommand(Message):
 
 
 @dataclass(frozen=True, kw_only=True)
+class AreaOfInterest(Message):
+    """The running mission's area of interest (PNG mask, 255 = inside) on the grid it gives.
+
+    ``virtual_boundary``: the robot must stay inside it (the local planner treats its edge as a
+    wall); False = the area only says what to cover.
+    """
+
+    mission_id: str = ""
+    region_png: bytes = b""
+    resolution_m: float = 0.05
+    origin_x_m: float = 0.0
+    origin_y_m: float = 0.0
+    virtual_boundary: bool = True
+    finite_fields: ClassVar[tuple[str, ...]] = ("resolution_m", "origin_x_m", "origin_y_m")
+
+    def validate(self) -> None:
+        super().validate()
+        if self.resolution_m <= 0:
+            raise MessageError(f"AreaOfInterest.resolution_m must be > 0 ({self.resolution_m})")
+
+
+@dataclass(frozen=True, kw_only=True)
 class ExecutiveState(Message):
     mission_id: str = ""
     mission_state: str = "idle"  # idle | running | paused | succeeded | failed | canceled

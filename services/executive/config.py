@@ -23,4 +23,7 @@ class ExecutiveConfig:
     planner_retries: int = option(2, "planner failures tolerated per section")
     wall_reach: bool = option(False, "ask the planner for wall-reach excursions (needs reversing; "
                             "+0.2-0.4 coverage points in indoor_square, many short reverse moves)")
+    virtual_boundary: bool = option(True, "keep the robot inside the area of interest: plan within it "
+                                  "and have the local planner treat its edge as a wall (thesis "
+                                  "future work); off = the area only says what to cover")
     map_timeout_s: float = option(30.0, "give up waiting for covnav/map after this many wall s")

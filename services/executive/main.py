@@ -5,7 +5,8 @@ Reads:  covnav/map (query, once), covnav/<robot>/sim/clock, covnav/<robot>/local
         covnav/<robot>/local_planner/status; queries covnav/<robot>/coverage/command and
         covnav/<robot>/planner/coverage
 Writes: covnav/<robot>/local_planner/goal, covnav/<robot>/executive/plan,
-        covnav/<robot>/executive/state (mission state + tree snapshot)
+        covnav/<robot>/executive/state (mission state + tree snapshot),
+        covnav/<robot>/executive/area (the mission's area of interest, at the state rate)
 Serves: covnav/<robot>/executive/mission (start | pause | resume | cancel | status)
 The tree ticks at ``tick_hz`` of sim time, paced by the clock.
 """
@@ -57,6 +58,8 @@ class ExecutiveLoop:
         if clock.stamp >= self.next_state:
             self.next_state = clock.stamp + 1.0 / self.cfg.state_hz
             self.state_pub.put(self._state_msg())
+            if self.state in ("running", "paused"):
+                self.ports.publish_area()  # late joiners (a swapped-in local planner) get it too
         return True
 
     def _tick(self) -> None:
@@ -114,6 +117,7 @@ class ExecutiveLoop:
         if not isinstance(reset, m.CoverageStatus) or reset.code != "OK":
             return self._state_msg(f"coverage tracker refused the reset: {reset}")
         self.ports.mission = req
+        self.ports.set_area(req.mission_id, region)
         self.mission = Mission(req.mission_id, req.algorithm, max(1, req.sections), region)
         self.root = create_root(self.cfg, self.mission, self.ports)
         self.state = "running"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from concurrent.futures import Future
+from dataclasses import replace
 
 import numpy as np
 
@@ -22,9 +23,28 @@ class BusPorts:
         self.statuses = node.subscribe("goal_status", Fifo[m.GoalStatus](1024))
         self.goal_pub = node.publisher("goal")
         self.plan_pub = node.publisher("plan")
+        self.area_pub = node.publisher("area")
         self.latest_status: dict[str, m.GoalStatus] = {}
         self.free_png = encode_png(known.occupancy.free)
+        self.area: m.AreaOfInterest | None = None
         self.mission: m.MissionCommand | None = None
+
+    def set_area(self, mission_id: str, region: np.ndarray | None) -> None:
+        """The mission's area (None: the map's). With the virtual boundary on, the planner's free
+        space is the free space inside the area, as the local planner will enforce it."""
+        area = self.known.region if region is None else region
+        free = self.known.occupancy.free
+        self.free_png = encode_png(free & area if self.cfg.virtual_boundary else free)
+        spec = self.known.spec
+        self.area = m.AreaOfInterest(
+            stamp=self.now(), mission_id=mission_id, region_png=encode_png(area),
+            resolution_m=spec.resolution_m, origin_x_m=spec.origin_x_m, origin_y_m=spec.origin_y_m,
+            virtual_boundary=self.cfg.virtual_boundary)
+        self.publish_area()
+
+    def publish_area(self) -> None:
+        if self.area is not None:
+            self.area_pub.put(replace(self.area, stamp=self.now()))
 
     def refresh(self) -> None:
         """Drain the status FIFO into the per-goal table (called once per tick)."""

@@ -31,6 +31,24 @@ class LocalPlannerConfig:
         metadata={"help": "stop when the pose or the obstacle cloud is older than this [sim s]"},
     )
 
+    virtual_boundary: bool = field(
+        default=True,
+        metadata={
+            "help": "keep the robot inside the mission's area of interest: its edge, ray-cast from "
+            "the pose, is merged into the obstacle cloud (the executive's area message can turn it "
+            "off per mission)"
+        },
+    )
+    virtual_beams: int = field(default=360, metadata={"help": "rays of the virtual boundary scan"})
+    virtual_range_m: float = field(
+        default=5.0, metadata={"help": "range of the virtual boundary scan [m]"}
+    )
+    virtual_scan_hz: float = field(
+        default=2.0, metadata={"help": "publication rate of the virtual scan, for the viewer [Hz, sim]"}
+    )
+
     def __post_init__(self) -> None:
         if self.planner not in ("dwa", "pure_pursuit"):
             raise ValueError(f"unknown planner {self.planner!r} (dwa | pure_pursuit)")
+        if self.virtual_beams < 8 or self.virtual_range_m <= 0:
+            raise ValueError("virtual_beams must be >= 8 and virtual_range_m > 0")

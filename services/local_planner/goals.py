@@ -107,6 +107,16 @@ class GoalRunner:
             )
         return self._status(stamp_s, m.GoalState.ACTIVE, "accepted")
 
+    def reject(self, goal: m.Goal, stamp_s: float, reason: str) -> m.GoalStatus:
+        """Refuse a goal without touching the active one: ABORTED with ``reason``, remembered so
+        that a re-sent copy gets the same answer."""
+        if goal.goal_id in self.finished:
+            return self.finished[goal.goal_id]
+        status = m.GoalStatus(stamp=stamp_s, goal_id=goal.goal_id, state=m.GoalState.ABORTED.value,
+                              reason=reason, planner=self.planner_name)
+        self._remember(status)
+        return status
+
     def step(
         self, stamp_s: float, state: RobotState, obstacles: np.ndarray
     ) -> tuple[Command, m.GoalStatus | None]:

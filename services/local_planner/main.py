@@ -1,9 +1,13 @@
 """local_planner: drives to one waypoint goal at a time, avoiding what the map does not show.
 
 Reads:  covnav/<robot>/localizer/pose (PoseEstimate), covnav/<robot>/perception/cloud2d (Cloud2D),
-        covnav/<robot>/sim/odom (Odometry: measured velocity), covnav/<robot>/local_planner/goal
-Writes: covnav/<robot>/cmd_vel (CmdVel, 20 Hz sim), covnav/<robot>/local_planner/status
+        covnav/<robot>/sim/odom (Odometry: measured velocity), covnav/<robot>/local_planner/goal,
+        covnav/<robot>/executive/area (AreaOfInterest: the virtual boundary)
+Writes: covnav/<robot>/cmd_vel (CmdVel, 20 Hz sim), covnav/<robot>/local_planner/status,
+        covnav/<robot>/local_planner/virtual_scan (LaserScan, for the viewer)
 Paced by the pose stream; stops (zero command) when the pose or the cloud is stale or invalid.
+With the virtual boundary on, the area's edge is avoided like a wall and goals outside the area
+are refused (ABORTED); see ``virtual_boundary``.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from common.service import run
 from services.local_planner.config import LocalPlannerConfig
 from services.local_planner.goals import GoalRunner
 from services.local_planner.motion import RobotState
+from services.local_planner.virtual_boundary import AreaBoundary, VirtualBoundaryConfig, VirtualScan
 
 log = logging.getLogger("covnav.local_planner")
 
@@ -29,9 +34,16 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
     cloud = node.subscribe("cloud2d", Latest[m.Cloud2D]())
     odom = node.subscribe("odom", Latest[m.Odometry]())
     goals = node.subscribe("goal", Fifo[m.Goal](64))
+    areas = node.subscribe("area", Latest[m.AreaOfInterest]())
     cmd_pub, status_pub = node.publisher("cmd_vel"), node.publisher("goal_status")
+    vscan_pub = node.publisher("virtual_scan")
+    boundary = AreaBoundary(
+        VirtualBoundaryConfig(beams=cfg.virtual_beams, max_range_m=cfg.virtual_range_m),
+        enabled=cfg.virtual_boundary,
+    )
     runner = GoalRunner(cfg.planner, forward_only=cfg.planner == "pure_pursuit")
-    clock = {"next_control": -np.inf, "next_status": -np.inf, "stale_warned": False}
+    clock = {"next_control": -np.inf, "next_status": -np.inf, "next_vscan": -np.inf,
+             "stale_warned": False, "outside_warned": False}
     last_cmd: dict[str, m.CmdVel | None] = {"cmd": None}
 
     def step(timeout_s: float) -> bool:
@@ -40,8 +52,23 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
             return False
         clock["next_control"] = pose.stamp + 1.0 / cfg.control_hz
         state = _robot_state(pose, odom.peek(), last_cmd["cmd"], cfg)
+        area = areas.take_new()
+        if area is not None:
+            was = boundary.enabled
+            error = boundary.update(area)
+            if error:
+                node.drops.reject("area", error)
+            elif boundary.enabled != was:
+                log.info("virtual boundary %s (mission %s)", "on" if boundary.enabled else "off",
+                         boundary.mission_id)
         for goal in goals.drain():
-            status = runner.offer(goal, pose.stamp, state)
+            status: m.GoalStatus | None
+            if not goal.cancel and not boundary.admits(goal.x_m, goal.y_m):
+                status = runner.reject(goal, pose.stamp, "goal outside the area of interest "
+                                       "(virtual boundary on)")
+                node.drops.reject("goal", f"goal {goal.goal_id} outside the area of interest")
+            else:
+                status = runner.offer(goal, pose.stamp, state)
             if status is not None:
                 status_pub.put(status)
         obstacles = cloud.peek()
@@ -60,11 +87,13 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
             return True
         clock["stale_warned"] = False
         started_s = time.perf_counter()
-        command, status = runner.step(pose.stamp, state, obstacles.points)
+        points, vscan = boundary.apply(pose.x_m, pose.y_m, pose.yaw_rad, obstacles.points)
+        _note_virtual_scan(vscan, pose.stamp, clock, vscan_pub, cfg)
+        command, status = runner.step(pose.stamp, state, points)
         log.debug(
             "t %.2f pose (%.2f %.2f %.2f) vel (%.2f %.2f) cmd (%.2f %.2f) %s %d pts %.1f ms",
             pose.stamp, state.x_m, state.y_m, state.yaw_rad, state.v_mps, state.w_radps,
-            command.v_mps, command.w_radps, command.reason.value, len(obstacles.points),
+            command.v_mps, command.w_radps, command.reason.value, len(points),
             (time.perf_counter() - started_s) * 1e3,
         )
         sent = m.CmdVel(stamp=pose.stamp, v_mps=command.v_mps, w_radps=command.w_radps)
@@ -81,6 +110,22 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
         return True
 
     return step
+
+
+def _note_virtual_scan(scan: VirtualScan | None, stamp_s: float, clock: dict, pub,
+                       cfg: LocalPlannerConfig) -> None:
+    """Publish the virtual scan at ``virtual_scan_hz``; warn once per excursion out of the area."""
+    if scan is None:
+        return
+    if scan.outside and not clock["outside_warned"]:
+        log.warning("robot centre outside the area of interest: virtual boundary suspended")
+    clock["outside_warned"] = scan.outside
+    if stamp_s < clock["next_vscan"]:
+        return
+    clock["next_vscan"] = stamp_s + 1.0 / cfg.virtual_scan_hz
+    step = float(scan.angles_rad[1] - scan.angles_rad[0])
+    pub.put(m.LaserScan(stamp=stamp_s, ranges=scan.ranges_m, angle_min_rad=float(scan.angles_rad[0]),
+                        angle_increment_rad=step, range_max_m=cfg.virtual_range_m))
 
 
 def _robot_state(

@@ -20,6 +20,7 @@ EXPECTED_ENTITIES = {
     "localizer": "world/covnav/r1/localizer/pose",
     "cpp_planner / executive": "world/covnav/r1/executive/plan",
     "local_planner": "covnav/r1/cmd_vel/v_mps",
+    "virtual boundary": "covnav/r1/local_planner/virtual_scan",
     "coverage_tracker": "map/covered",
     "coverage progress": "covnav/r1/coverage/progress/fraction",
     "executive": "covnav/r1/executive/state/tree",
@@ -36,11 +37,12 @@ def test_demo_covers_indoor_square_without_collisions_and_records_every_stream(t
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     for field in ("world", "algorithm", "local_planner", "localizer", "coverage", "sim_time_s",
                   "wall_time_s", "path_length_m", "collisions", "waypoints_total",
-                  "waypoints_reached", "rrd"):
+                  "waypoints_reached", "rrd", "virtual_boundary", "outside_region_fraction"):
         assert field in summary, field
     assert summary["mission_state"] == "succeeded"
     assert summary["coverage"] >= 0.90, summary
     assert summary["collisions"] == 0, summary
+    assert summary["virtual_boundary"] is True and summary["outside_region_fraction"] == 0.0
     assert summary["waypoints_reached"] > 0.8 * summary["waypoints_total"]
     assert summary["rrd"] == str(rrd) and rrd.stat().st_size > 0
     rerun = shutil.which("rerun", path=str(Path(sys.executable).parent)) or "rerun"
