@@ -30,7 +30,6 @@ from services.localizer.amcl import AmclConfig, ParticleFilter
 DT_S = 0.1
 LANES_Y_M = (1.0, 1.8, 2.6, 3.4, 4.2)
 KIDNAP_TIMES_S = (20.0, 30.0, 40.0, 50.0)
-DRIVE_LANES_Y_M = (1.0, 2.0, 3.0, 4.0, 5.0)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -44,8 +43,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--methods", default="amcl,odometry", help="localizer methods for --drive")
     parser.add_argument("--mission-methods", default="amcl,ground_truth",
                         help="localizer methods for --mission (ground_truth: the coverage reference)")
-    parser.add_argument("--world", default="indoor_square")
+    parser.add_argument("--world", default="indoor_square",
+                        help="live stack: world(s), comma-separated (indoor_square, outdoor_open)")
     parser.add_argument("--timeout", type=float, default=900.0, help="wall seconds per mission")
+    parser.add_argument("--sections", type=int, default=1, help="mission: coverage sections")
+    parser.add_argument("--drive-timeout", type=float, default=900.0, help="sim seconds per drive")
+    parser.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
+                        help="live stack: extra service env override (repeatable)")
     parser.add_argument("--out", default="", help="also write the results here (markdown)")
     args = parser.parse_args(argv)
     if args.drive or args.mission:
@@ -62,27 +66,55 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def live_report(args: argparse.Namespace, argv: list[str] | None) -> None:
-    """--drive / --mission: run the stack per method, print markdown tables, optionally save."""
+    """--drive / --mission: run the stack per world and method, print markdown, optionally save
+    (``--out``: the file keeps one section per world; this run replaces its worlds' sections)."""
     from services.localizer import mission_bench as mb
 
     methods = [m for m in args.methods.split(",") if m]
     mission_methods = [m for m in args.mission_methods.split(",") if m]
+    extra_env = dict(kv.split("=", 1) for kv in args.env)
     command = "covnav bench localizer " + " ".join(argv if argv is not None else sys.argv[1:])
-    sections = [f"# Localizer on the live stack ({args.world})", "", f"Command: `{command}`", ""]
-    if args.drive:
-        rows = [mb.run_drive(m, world=args.world, speed="max", lanes_y_m=list(DRIVE_LANES_Y_M),
-                             x_range_m=(1.0, 5.0), timeout_s=600.0, seed=args.seed)
-                for m in methods]  # fmt: skip
-        sections += ["## Lawnmower drive, steered on ground truth", "", mb.table(rows, mb.DRIVE_COLUMNS), ""]
-    if args.mission:
-        rows = [mb.run_mission(m, world=args.world, timeout_s=args.timeout, seed=args.seed)
-                for m in mission_methods]
-        sections += ["## Coverage mission (covnav demo)", "", mb.table(rows, mb.MISSION_COLUMNS), ""]
-    text = "\n".join(sections)
-    print(text)
+    texts = {}
+    for world in [w for w in args.world.split(",") if w]:
+        if world not in mb.WORLDS:
+            raise SystemExit(f"bench localizer: no drive route for world {world!r} "
+                             f"(known: {', '.join(mb.WORLDS)})")
+        sections = [f"{WORLD_HEADER}{world})", "", f"Command: `{command}`", ""]
+        if args.drive:
+            rows = [mb.run_drive(m, world=world, speed="max", timeout_s=args.drive_timeout,
+                                 seed=args.seed, extra_env=extra_env) for m in methods]
+            sections += ["## Lawnmower drive, steered on ground truth", "",
+                         mb.table(rows, mb.DRIVE_COLUMNS), ""]
+        if args.mission:
+            rows = [mb.run_mission(m, world=world, timeout_s=args.timeout, seed=args.seed,
+                                   sections=args.sections, extra_env=extra_env)
+                    for m in mission_methods]
+            sections += [f"## Coverage mission (covnav demo, {args.sections} section(s), "
+                         f"timeout {args.timeout:.0f} s wall)", "",
+                         mb.table(rows, mb.MISSION_COLUMNS), ""]
+        texts[world] = "\n".join(sections)
+        print(texts[world], flush=True)
     if args.out:
-        with open(args.out, "w") as f:
-            f.write(text)
+        write_sections(args.out, texts)
+
+
+WORLD_HEADER = "# Localizer on the live stack ("
+
+
+def write_sections(path: str, texts: dict[str, str]) -> None:
+    """Replace (or append) the per-world sections of ``path``; keep everything else."""
+    try:
+        with open(path) as f:
+            old = f.read()
+    except FileNotFoundError:
+        old = ""
+    parts = old.split(WORLD_HEADER)
+    head, kept = parts[0], {}
+    for part in parts[1:]:
+        kept[part.split(")", 1)[0]] = WORLD_HEADER + part
+    kept.update({w: t.rstrip("\n") + "\n\n" for w, t in texts.items()})
+    with open(path, "w") as f:
+        f.write(head + "".join(kept.values()))
 
 
 def time_update_ms(occ, *, n_particles: int, n_beams: int, repeats: int) -> float:

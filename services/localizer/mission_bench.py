@@ -4,52 +4,143 @@ Two measurements, each run once per localizer method (amcl, odometry = the drift
 - ``drive``: sim + perception + localizer only, the robot steered on ground truth along a
   lawnmower route (``drive_eval``): mean / p95 / max position error, mean yaw error, lost share
   (error > 0.5 m), and the open-loop odometry drift over the same run.
-- ``mission``: a full coverage mission (``covnav demo --localizer <method>``): the demo's
-  ``loc_err_*`` fields and its ground-truth coverage, with the ground_truth localizer as the
-  coverage reference.
+- ``mission``: a coverage mission (``covnav demo --localizer <method>``): the demo's coverage
+  and its ``loc_err_*`` fields, and, from a listener beside the demo in the same Zenoh group,
+  the full error statistics (max, lost share) and the odometry-only drift of the same mission.
+  The ground_truth localizer is the coverage reference.
+Per world (``WORLDS``): the lawnmower route (clear of the world's obstacles) and the start pose,
+which the amcl / odometry localizers are given as their initial pose (env overrides
+``COVNAV_LOCALIZER_INITIAL_*``; the localizer's own defaults are indoor_square's start).
 Each stack runs in its own Zenoh multicast group, so other stacks on the host are not seen.
 Results go to stdout and, with ``--out``, to a markdown file.
 """
 
 from __future__ import annotations
 
+import os
 import sys
+import threading
 import time
+from dataclasses import dataclass
+from unittest import mock
 
-from common.bus import Node, bus_from_env
+from common import messages as m
+from common.bus import Fifo, Node, bus_from_env
 from common.demo import DemoOptions, private_group, run_demo
 from common.launcher import Stack, load_compose
+from common.loc_eval import LocalizationErrors
 from services.localizer.drive_eval import drive, lawnmower
+from services.sim.world import load_world
 
 DRIVE_SERVICES = ("sim", "perception", "localizer")
 SERVICES_UP_TIMEOUT_S = 60.0
+LISTEN_PERIOD_S = 0.5
 
 
-def run_drive(method: str, *, world: str, speed: str, lanes_y_m: list[float],
-              x_range_m: tuple[float, float], timeout_s: float, seed: int) -> dict:
+@dataclass(frozen=True)
+class DriveRoute:
+    lanes_y_m: tuple[float, ...]
+    x_range_m: tuple[float, float]
+
+
+# Lawnmower routes steered on ground truth (no obstacle avoidance): lanes and the turns between
+# them keep >= 0.9 m from every obstacle of the world.
+WORLDS: dict[str, DriveRoute] = {
+    "indoor_square": DriveRoute((1.0, 2.0, 3.0, 4.0, 5.0), (1.0, 5.0)),
+    # outdoor_open: two lanes south of the fountain, one between it and the tree at (10, 31),
+    # two along the area's north edge; x over the whole 22 m of the area of interest.
+    "outdoor_open": DriveRoute((21.0, 22.0, 29.8, 32.5, 33.5), (7.0, 27.0)),
+}
+
+
+def start_env(world: str) -> dict[str, str]:
+    """The world's start pose as the localizer's initial pose (env overrides)."""
+    x, y, yaw = load_world(world).start
+    return {"COVNAV_LOCALIZER_INITIAL_X_M": repr(float(x)),
+            "COVNAV_LOCALIZER_INITIAL_Y_M": repr(float(y)),
+            "COVNAV_LOCALIZER_INITIAL_YAW_RAD": repr(float(yaw))}
+
+
+def run_drive(method: str, *, world: str, speed: str, timeout_s: float, seed: int,
+              extra_env: dict[str, str] | None = None) -> dict:
     """One lawnmower drive with ``method`` as the localizer; the LocalizationErrors summary."""
+    route = WORLDS[world]
     group = private_group()
     env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": world, "COVNAV_SIM_SPEED": speed,
-           "COVNAV_SIM_SEED": str(seed), "COVNAV_LOCALIZER_METHOD": method}
+           "COVNAV_SIM_SEED": str(seed), "COVNAV_LOCALIZER_METHOD": method,
+           **start_env(world), **(extra_env or {})}
     specs = [s for s in load_compose("compose.yaml") if s.name in DRIVE_SERVICES]
     stack = Stack(specs, env=env, quiet=True, log_stream=sys.stderr)
+    wall_t0 = time.monotonic()
     stack.start()
     try:
         with Node("localizer_bench", bus_from_env(group=group)) as node:
-            _wait_for(node, DRIVE_SERVICES)
-            route = lawnmower(lanes_y_m, x0_m=x_range_m[0], x1_m=x_range_m[1])
-            errors = drive(node, route, speed_mps=0.6, turn_radps=1.0, timeout_s=timeout_s)
+            wait_for(node, DRIVE_SERVICES)
+            waypoints = lawnmower(list(route.lanes_y_m), x0_m=route.x_range_m[0],
+                                  x1_m=route.x_range_m[1])
+            errors = drive(node, waypoints, speed_mps=0.6, turn_radps=1.0, timeout_s=timeout_s)
     finally:
         stack.stop()
-    return {"localizer": method, **errors.summary()}
+    return {"localizer": method, **errors.summary(),
+            "wall_time_s": round(time.monotonic() - wall_t0, 1)}
 
 
-def run_mission(method: str, *, world: str, timeout_s: float, seed: int) -> dict:
-    """One ``covnav demo`` mission with ``method`` as the localizer; its JSON summary."""
-    return run_demo(DemoOptions(world=world, localizer=method, timeout_s=timeout_s, seed=seed))
+def run_mission(method: str, *, world: str, timeout_s: float, seed: int, sections: int = 1,
+                extra_env: dict[str, str] | None = None) -> dict:
+    """One ``covnav demo`` mission with ``method`` as the localizer: its JSON summary, plus the
+    full error statistics and the odometry-only drift (``odom_err_*``) of the same mission."""
+    group = private_group()
+    env = {**start_env(world), **(extra_env or {})}
+    listener = _Listener(group)
+    with mock.patch.dict(os.environ, env), \
+            mock.patch("common.demo.private_group", return_value=group):
+        listener.start()
+        try:
+            summary = run_demo(DemoOptions(world=world, localizer=method, timeout_s=timeout_s,
+                                           seed=seed, sections=sections))
+        finally:
+            errors = listener.stop()
+    full = errors.summary()
+    extra = {k: full[k] for k in ("loc_err_max_m", "loc_lost_fraction", "odom_err_mean_m",
+                                  "odom_err_max_m", "odom_yaw_err_mean_deg")}
+    return {**summary, **extra}
 
 
-def _wait_for(node: Node, names: tuple[str, ...]) -> None:
+class _Listener:
+    """Records ground truth, poses and odometry of one stack's group in a thread."""
+
+    def __init__(self, group: str) -> None:
+        self.group = group
+        self.errors = LocalizationErrors()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> LocalizationErrors:
+        self._stop.set()
+        self._thread.join(timeout=10.0)
+        return self.errors
+
+    def _run(self) -> None:
+        with Node("localizer_bench_listener", bus_from_env(group=self.group)) as node:
+            truth = node.subscribe("ground_truth", Fifo[m.GroundTruth](100_000))
+            poses = node.subscribe("pose", Fifo[m.PoseEstimate](100_000))
+            odom = node.subscribe("odom", Fifo[m.Odometry](100_000))
+            while True:
+                stopping = self._stop.wait(LISTEN_PERIOD_S)
+                for gt in truth.drain():
+                    self.errors.add_truth(gt)
+                for pose in poses.drain():
+                    self.errors.add_pose(pose)
+                for o in odom.drain():
+                    self.errors.add_odom(o)
+                if stopping:
+                    return
+
+
+def wait_for(node: Node, names: tuple[str, ...]) -> None:
     deadline = time.monotonic() + SERVICES_UP_TIMEOUT_S
     while not set(names) <= node.alive_services():
         if time.monotonic() > deadline:
@@ -59,10 +150,12 @@ def _wait_for(node: Node, names: tuple[str, ...]) -> None:
 
 DRIVE_COLUMNS = ("localizer", "loc_err_mean_m", "loc_err_p95_m", "loc_err_max_m",
                  "loc_yaw_err_mean_deg", "loc_lost_fraction", "loc_poses_scored",
-                 "odom_err_mean_m", "odom_err_max_m", "odom_yaw_err_mean_deg")
+                 "odom_err_mean_m", "odom_err_max_m", "odom_yaw_err_mean_deg", "wall_time_s")
 MISSION_COLUMNS = ("localizer", "mission_state", "coverage", "coverage_reachable",
-                   "loc_err_mean_m", "loc_err_p95_m", "loc_yaw_err_mean_deg", "sim_time_s",
-                   "waypoints_reached", "waypoints_total", "collisions", "wall_time_s")
+                   "loc_err_mean_m", "loc_err_p95_m", "loc_err_max_m", "loc_yaw_err_mean_deg",
+                   "loc_lost_fraction", "odom_err_mean_m", "odom_err_max_m",
+                   "odom_yaw_err_mean_deg", "sim_time_s", "waypoints_reached",
+                   "waypoints_total", "collisions", "wall_time_s")
 
 
 def table(rows: list[dict], columns: tuple[str, ...]) -> str:

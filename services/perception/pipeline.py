@@ -9,6 +9,13 @@ Stages, each switchable in ``PerceptionConfig``:
   5. statistical outlier filter on the scan points (``outliers.statistical_inlier_mask``);
   6. 2D cloud from the surviving scan points, voxel-downsampled (``voxel.voxel_downsample``).
 
+Two ranges: the 2D cloud (the local planner's obstacles) stops at ``max_range_m``; the published
+scan (the localizer's input) reaches ``scan_max_range_m``, because outdoors the landmarks within
+5 m are too few to localise on (outdoor_open: none at all from its start pose). The crop keeps
+points up to the larger of the two; the outlier filter judges the points within ``max_range_m``
+and those beyond it separately, so the cloud is exactly what a 5 m crop alone would give.
+With ``scan_max_range_m <= max_range_m`` the scan is cropped at ``max_range_m`` as well.
+
 Input: float32 (N, 3) points in the SENSOR frame. Output arrays are float32, in the BASE frame.
 Bad input raises ``PerceptionInputError``; the caller drops the cloud and counts it.
 """
@@ -48,7 +55,8 @@ class PerceptionConfig:
     z_min_m: float = 0.10  # ground returns below this (base frame, ground at z = 0)
     z_max_m: float = 1.00  # above the robot's height + margin: not an obstacle
     use_radial_crop: bool = True
-    max_range_m: float = 5.0  # thesis Fig. 5.4c
+    max_range_m: float = 5.0  # thesis Fig. 5.4c: the 2D cloud's range (local planner)
+    scan_max_range_m: float = 20.0  # ours: the scan's range (localizer); see the module doc
     scan_angle_increment_rad: float = 2.0 * math.pi / 720
     use_outlier_filter: bool = True
     outlier_k: int = 8
@@ -63,8 +71,15 @@ class PerceptionConfig:
             raise ValueError("PerceptionConfig: box_min_m must be below box_max_m on every axis")
         if not (self.max_range_m > 0 and self.voxel_leaf_m > 0 and self.outlier_k >= 1):
             raise ValueError("PerceptionConfig: max_range_m, voxel_leaf_m, outlier_k must be > 0")
+        if not self.scan_max_range_m > 0:
+            raise ValueError("PerceptionConfig: scan_max_range_m must be > 0")
         if not 0 < self.scan_angle_increment_rad <= math.pi:
             raise ValueError("PerceptionConfig: scan_angle_increment_rad must be in (0, π]")
+
+    @property
+    def scan_range_m(self) -> float:
+        """Range of the published scan: the larger of the two crops."""
+        return max(self.max_range_m, self.scan_max_range_m)
 
     @property
     def n_scan_bins(self) -> int:
@@ -105,12 +120,14 @@ def process(
     scan = points_to_scan(points_base[keep, :2], n_bins=cfg.n_scan_bins)
     hit = np.isfinite(scan.ranges_m)
     ranges = scan.ranges_m.copy()
+    near = hit & (ranges <= cfg.max_range_m) if cfg.use_radial_crop else hit
     if cfg.use_outlier_filter:
-        inlier = statistical_inlier_mask(
-            scan.winners_xy_m[hit], k=cfg.outlier_k, std_mul=cfg.outlier_std_mul
-        )
-        ranges[np.flatnonzero(hit)[~inlier]] = np.inf
-    kept_xy = scan.winners_xy_m[np.isfinite(ranges)]
+        for group in (near, hit & ~near):
+            inlier = statistical_inlier_mask(
+                scan.winners_xy_m[group], k=cfg.outlier_k, std_mul=cfg.outlier_std_mul
+            )
+            ranges[np.flatnonzero(group)[~inlier]] = np.inf
+    kept_xy = scan.winners_xy_m[np.isfinite(ranges) & near]
     cloud = voxel_downsample(kept_xy, leaf_m=cfg.voxel_leaf_m) if cfg.use_voxel_filter else kept_xy
     finite, after_box, after_z, after_range = crop_counts
     counts = StageCounts(
@@ -119,7 +136,7 @@ def process(
         after_outliers=int(np.isfinite(ranges).sum()), cloud=int(cloud.shape[0]),
     )  # fmt: skip
     return PerceptionResult(
-        ranges, scan.angle_min_rad, scan.angle_increment_rad, cfg.max_range_m, cloud, counts
+        ranges, scan.angle_min_rad, scan.angle_increment_rad, cfg.scan_range_m, cloud, counts
     )
 
 
@@ -143,6 +160,6 @@ def _crop_mask(points_base: np.ndarray, *, cfg: PerceptionConfig) -> tuple[np.nd
         keep &= z_band_mask(points_base, z_min_m=cfg.z_min_m, z_max_m=cfg.z_max_m)
     counts.append(int(keep.sum()))
     if cfg.use_radial_crop:
-        keep &= radial_mask(points_base, max_range_m=cfg.max_range_m)
+        keep &= radial_mask(points_base, max_range_m=cfg.scan_range_m)
     counts.append(int(keep.sum()))
     return keep, counts

@@ -82,9 +82,20 @@ def test_radial_crop_drops_walls_beyond_max_range():
     )
     np.testing.assert_array_equal(radial_mask(base, max_range_m=5.0), [True, False, True, False])
     wide = Scene(half_x_m=6.0, half_y_m=3.0, furniture=())
-    result = process(_cloud(wide), sensor_in_base=MOUNT, cfg=PerceptionConfig())
+    result = process(_cloud(wide), sensor_in_base=MOUNT,
+                     cfg=PerceptionConfig(scan_max_range_m=5.0))
     assert math.isinf(_range_at(result, 0.0))  # the wall 6 m ahead is cropped
     assert _range_at(result, math.pi / 2) == pytest.approx(3.0, abs=0.02)
+
+
+def test_scan_reaches_its_own_range_while_the_cloud_stops_at_max_range():
+    wide = Scene(half_x_m=6.0, half_y_m=3.0, furniture=())
+    short = process(_cloud(wide), sensor_in_base=MOUNT, cfg=PerceptionConfig(scan_max_range_m=5.0))
+    long = process(_cloud(wide), sensor_in_base=MOUNT, cfg=PerceptionConfig())  # scan to 20 m
+    assert long.range_max_m == 20.0 and short.range_max_m == 5.0
+    assert _range_at(long, 0.0) == pytest.approx(6.0, abs=0.03)  # the far wall, base frame
+    np.testing.assert_array_equal(long.cloud2d_m, short.cloud2d_m)  # the cloud is unchanged
+    assert np.hypot(*long.cloud2d_m.T).max() <= 5.0
 
 
 def test_scan_keeps_the_closest_point_of_each_bin():

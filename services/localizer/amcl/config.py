@@ -33,7 +33,7 @@ class AmclConfig:
     z_rand: float = 0.5
     sigma_hit_m: float = 0.2
     laser_likelihood_max_dist_m: float = 2.0
-    laser_max_range_m: float = 5.0  # ours: the perception's radial crop (Nav2: the laser's own)
+    laser_max_range_m: float = 20.0  # ours: the perception scan's range (Nav2: the laser's own)
     max_beams: int = 60
     beam_combination: Literal["product", "cube_sum"] = "product"  # cube_sum = AMCL's Σ pz³
     min_scan_points: int = 5  # fewer: motion-only update
