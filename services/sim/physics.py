@@ -217,6 +217,22 @@ class Physics:
             self.collisions += 1
         self.in_contact = touching or (self.in_contact and not clear)
 
+    def teleport(self, x_m: float, y_m: float, yaw_rad: float) -> bool:
+        """Put the base at (x, y, yaw), keeping the wheels' velocities (the wheels do not notice,
+        so odometry does not either). Refused, with the body left where it was, when the body
+        would overlap an obstacle there; returns whether it moved."""
+        pos, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=self.client)
+        pb.resetBasePositionAndOrientation(self.robot, [x_m, y_m, 0.0],
+                                           pb.getQuaternionFromEuler([0, 0, yaw_rad]),
+                                           physicsClientId=self.client)
+        pb.performCollisionDetection(physicsClientId=self.client)
+        if any(d <= 0.0 for d in self._contact_distances()):
+            pb.resetBasePositionAndOrientation(self.robot, pos, orn, physicsClientId=self.client)
+            pb.performCollisionDetection(physicsClientId=self.client)
+            return False
+        self.in_contact = False
+        return True
+
     def pose(self) -> tuple[float, float, float]:
         pos, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=self.client)
         return pos[0], pos[1], pb.getEulerFromQuaternion(orn)[2]

@@ -3,8 +3,10 @@ at the chosen real-time factor (or not at all), publishes its messages, answers 
 requests, and pauses / single-steps on request.
 
 Sim control travels on the obstacles queryable (``ObstacleRequest.action``): ``add`` | ``remove``
-| ``clear`` for unmapped obstacles, and ``pause`` | ``resume`` | ``step`` (one tick, 1/odom_hz s)
-for time. While paused the clock is re-published with ``paused=True`` every ``PAUSED_PERIOD_S``.
+| ``clear`` for unmapped obstacles, ``pause`` | ``resume`` | ``step`` (one tick, 1/odom_hz s)
+for time, and ``teleport`` (the robot to x_m, y_m, yaw_rad at once: a kidnapping, unseen by
+odometry; refused with IN_OBSTACLE / INVALID_REQUEST where the body cannot be). While paused
+the clock is re-published with ``paused=True`` every ``PAUSED_PERIOD_S``.
 """
 
 from __future__ import annotations
@@ -162,8 +164,13 @@ class SimLoop:
             return "all unmapped obstacles removed"
         if req.action in ("pause", "resume", "step"):
             return self._time_control(req.action)
+        if req.action == "teleport":
+            self.sim.teleport(req.x_m, req.y_m, req.yaw_rad)
+            log.info("teleported the robot to (%.2f, %.2f, %.2f) at t=%.2f s", req.x_m, req.y_m,
+                     req.yaw_rad, self.sim.sim_t)
+            return f"teleported to ({req.x_m:.2f}, {req.y_m:.2f}, {req.yaw_rad:.2f})"
         raise ObstacleError("INVALID_REQUEST", f"unknown action {req.action!r} "
-                            "(add | remove | clear | pause | resume | step)")
+                            "(add | remove | clear | pause | resume | step | teleport)")
 
     def _time_control(self, action: str) -> str:
         if action == "step":

@@ -103,6 +103,20 @@ class Simulator:
         self.extra.clear()
         self._sync_scene()
 
+    def teleport(self, x_m: float, y_m: float, yaw_rad: float) -> None:
+        """Move the robot to (x, y, yaw) at once (a kidnapping: odometry does not see it).
+        ObstacleError, robot unmoved: a pose that is not finite, outside the world, or where the
+        body would overlap an obstacle (mapped or not)."""
+        if not all(math.isfinite(v) for v in (x_m, y_m, yaw_rad)):
+            raise ObstacleError("INVALID_REQUEST", "teleport pose must be finite")
+        xmin, ymin, xmax, ymax = self.world.bounds_m
+        if not (xmin <= x_m <= xmax and ymin <= y_m <= ymax):
+            raise ObstacleError("INVALID_REQUEST", f"teleport pose ({x_m:.2f}, {y_m:.2f}) is "
+                                f"outside the world {self.world.bounds_m}")
+        if not self.physics.teleport(x_m, y_m, yaw_rad):
+            raise ObstacleError("IN_OBSTACLE", f"teleport pose ({x_m:.2f}, {y_m:.2f}, "
+                                f"{yaw_rad:.2f}) would put the robot inside an obstacle")
+
     def _sync_scene(self) -> None:
         self.scene.set_obstacles(self.world.obstacles + tuple(self.physics.bodies.values()))
 
