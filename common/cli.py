@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import sys
 
 SERVICES = ("sim", "perception", "localizer", "cpp_planner", "local_planner", "coverage_tracker",
@@ -65,6 +66,9 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--speed", default="max", help="real-time factor (number) or 'max'")
     demo.add_argument("--local-planner", default="dwa", choices=["dwa", "pure_pursuit"])
     demo.add_argument("--localizer", default="ground_truth", help="localizer method")
+    demo.add_argument("--region", type=_region_arg, default=(), metavar="X,Y X,Y ...",
+                      help="area of interest in map metres: polygon vertices, or two opposite "
+                      "corners of a box (default: the world's area)")
     demo.add_argument("--no-virtual-boundary", dest="virtual_boundary", action="store_false",
                       help="let the robot leave the area of interest (default: its edge is a wall)")
     demo.add_argument("--record", metavar="FILE.rrd", help="record every stream to this file")
@@ -115,13 +119,29 @@ def _up(args: argparse.Namespace) -> int:
         return 2
 
 
+def _region_arg(text: str) -> tuple[tuple[float, float], ...]:
+    """``"x,y x,y ..."`` → polygon vertices; two vertices are the opposite corners of a box."""
+    try:
+        points = [tuple(float(v) for v in pair.split(",")) for pair in text.replace(";", " ").split()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not numbers: {text!r} (expected X,Y X,Y ...)") from None
+    if any(len(p) != 2 or not all(math.isfinite(v) for v in p) for p in points):
+        raise argparse.ArgumentTypeError(f"each vertex is X,Y with finite numbers: {text!r}")
+    if len(points) == 2:
+        (x0, y0), (x1, y1) = points
+        points = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    if len(points) < 3:
+        raise argparse.ArgumentTypeError(f"a region needs two box corners or >= 3 vertices: {text!r}")
+    return tuple((p[0], p[1]) for p in points)
+
+
 def _demo(args: argparse.Namespace) -> int:
     from common.demo import DemoOptions, print_summary, run_demo
     opts = DemoOptions(world=args.world, algorithm=args.algorithm, sections=args.sections,
                        speed=args.speed, local_planner=args.local_planner, localizer=args.localizer,
                        record=args.record, timeout_s=args.timeout, compose=args.file,
                        seed=args.seed, quiet=not args.verbose,
-                       virtual_boundary=args.virtual_boundary)
+                       virtual_boundary=args.virtual_boundary, region=args.region)
     try:
         summary = run_demo(opts)
     except (RuntimeError, ValueError) as exc:

@@ -22,6 +22,7 @@ import numpy as np
 from common import messages as m
 from common.bus import Fifo, Latest, Node, RequestError, bus_from_env
 from common.footprint import reachable_band_mask
+from common.grid import encode_png, polygon_mask
 from common.launcher import Stack, load_compose
 from common.loc_eval import LocalizationErrors
 from common.mapclient import KnownMap, fetch_map
@@ -46,6 +47,7 @@ class DemoOptions:
     seed: int = 0
     quiet: bool = True
     virtual_boundary: bool = True
+    region: tuple[tuple[float, float], ...] = ()  # area-of-interest polygon; () = the world's
 
 
 @dataclass
@@ -126,6 +128,13 @@ def run_demo(opts: DemoOptions) -> dict:
 def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> dict:
     _wait_for_services(node, [s.name for s in stack.specs])
     known = fetch_map(node, timeout_s=30.0)
+    region_png = b""
+    if opts.region:
+        area = polygon_mask(known.spec, opts.region)
+        if not (area & known.occupancy.free).any():
+            raise ValueError(f"--region {opts.region} holds no free cell of the map {known.spec}")
+        known = KnownMap(known.occupancy, area)
+        region_png = encode_png(area)
     evaluator = Evaluator(known, poses=node.subscribe("pose", Fifo[m.PoseEstimate](100_000)))
     truth = node.subscribe("ground_truth", Fifo[m.GroundTruth](100_000))
     clock = node.subscribe("clock", Latest[m.Clock]())
@@ -134,7 +143,7 @@ def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> dic
     mission_id = f"demo-{uuid.uuid4().hex[:8]}"
     reply = node.request("mission", m.MissionCommand(
         stamp=0.0, command="start", mission_id=mission_id, algorithm=opts.algorithm,
-        sections=opts.sections), timeout_s=10.0)
+        sections=opts.sections, region_png=region_png), timeout_s=10.0)
     assert isinstance(reply, m.ExecutiveState)
     if reply.mission_state != "running":
         raise RuntimeError(f"executive refused the mission: {reply.mission_state} {reply.message}")
@@ -166,8 +175,9 @@ def _follow(node, stack, opts, wall_t0, mission_id, truth, evaluator, state, pro
             last_print = now
             p = progress.peek()
             print(f"demo: t={st.stamp:7.1f}s sim  {st.mission_state}  section "
-                  f"{st.section + 1}/{st.sections_total}  waypoint {st.waypoint_index}/"
-                  f"{st.waypoints_total}  coverage {p.fraction if p else 0:.3f}",
+                  f"{st.section + 1}/{st.sections_total}  plan {st.plans}  waypoints "
+                  f"{st.waypoints_reached}/{st.waypoints_total} reached  "
+                  f"coverage {p.fraction if p else 0:.3f}",
                   file=sys.stderr, flush=True)
         if set(stack.unexpected) & {"sim", "executive"}:
             raise RuntimeError(f"services died: {stack.unexpected}")
@@ -189,7 +199,9 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
              progress: m.CoverageProgress | None, clock: m.Clock | None) -> dict:
     free = known.occupancy.free
     region = known.region & free
-    reachable = reachable_band_mask(free, known.spec, PANTHER) & region
+    # With the virtual boundary on, the area's edge is a wall for the robot too.
+    passable = region if opts.virtual_boundary else free
+    reachable = reachable_band_mask(passable, known.spec, PANTHER) & region
     sim_time = clock.stamp if clock else 0.0
     return {
         "world": opts.world,
@@ -213,6 +225,7 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
         **{k: v for k, v in ev.loc.summary().items()
            if k in ("loc_err_mean_m", "loc_err_p95_m", "loc_yaw_err_mean_deg")},
         "region_m2": round(float(region.sum()) * known.spec.cell_area_m2, 2),
+        "region": [list(p) for p in opts.region] or None,
         "rrd": opts.record,
     }
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 import yaml
 
 FREE_PX = 254
@@ -129,6 +130,17 @@ def save_map_yaml(occ: OccupancyMap, path: str | Path) -> Path:
     }
     path.write_text(yaml.safe_dump(meta, sort_keys=False))
     return path
+
+
+def polygon_mask(spec: GridSpec, vertices: npt.ArrayLike) -> np.ndarray:
+    """bool (H, W): the cells whose centres fall inside the map-frame polygon ``vertices`` (N, 2)."""
+    poly = np.asarray(vertices, dtype=float)
+    if poly.ndim != 2 or poly.shape[0] < 3 or poly.shape[1] != 2 or not np.isfinite(poly).all():
+        raise ValueError(f"a polygon needs >= 3 finite (x, y) vertices, got {poly.tolist()}")
+    mask = np.zeros((spec.height, spec.width), np.uint8)
+    rows, cols = spec.world_to_cell(poly[:, 0], poly[:, 1])
+    cv2.fillPoly(mask, [np.round(np.stack([cols, rows], axis=1)).astype(np.int32)], 1)
+    return mask > 0
 
 
 def encode_png(mask_or_image: np.ndarray) -> bytes:

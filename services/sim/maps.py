@@ -16,7 +16,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from common.grid import FREE_PX, OCCUPIED_PX, UNKNOWN_PX, GridSpec, OccupancyMap
+from common.grid import FREE_PX, OCCUPIED_PX, UNKNOWN_PX, GridSpec, OccupancyMap, polygon_mask
 from services.sim.world import Obstacle, World
 
 
@@ -78,10 +78,7 @@ def build_region(world: World, occ: OccupancyMap) -> np.ndarray:
     """bool (H, W) area of interest (the polygon, or all free space when the world has none)."""
     if not world.region:
         return occ.free.copy()
-    mask = np.zeros(occ.image.shape, np.uint8)
-    rows, cols = occ.spec.world_to_cell(*np.array(world.region).T)
-    cv2.fillPoly(mask, [np.round(np.stack([cols, rows], axis=1)).astype(np.int32)], 1)
-    return mask > 0
+    return polygon_mask(occ.spec, world.region)
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
