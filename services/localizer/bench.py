@@ -48,11 +48,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--timeout", type=float, default=900.0, help="wall seconds per mission")
     parser.add_argument("--sections", type=int, default=1, help="mission: coverage sections")
     parser.add_argument("--drive-timeout", type=float, default=900.0, help="sim seconds per drive")
+    parser.add_argument("--kidnap", action="store_true",
+                        help="live stack: teleport the driving robot, time amcl's recovery")
+    parser.add_argument("--kidnap-period", type=float, default=30.0, help="sim s between kidnaps")
+    parser.add_argument("--kidnap-distance", type=float, default=3.0, help="teleport distance [m]")
     parser.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                         help="live stack: extra service env override (repeatable)")
     parser.add_argument("--out", default="", help="also write the results here (markdown)")
     args = parser.parse_args(argv)
-    if args.drive or args.mission:
+    if args.drive or args.mission or args.kidnap:
         live_report(args, argv)
         return
     occ = syn.room_map()
@@ -63,6 +67,7 @@ def main(argv: list[str] | None = None) -> None:
                                 turn_rate_radps=0.8, dt_s=DT_S)  # fmt: skip
     report_accuracy(occ, truth, seed=args.seed)
     report_kidnapping(occ, truth, seed=args.seed)
+    report_global(occ, truth, seed=args.seed)
 
 
 def live_report(args: argparse.Namespace, argv: list[str] | None) -> None:
@@ -92,6 +97,8 @@ def live_report(args: argparse.Namespace, argv: list[str] | None) -> None:
             sections += [f"## Coverage mission (covnav demo, {args.sections} section(s), "
                          f"timeout {args.timeout:.0f} s wall)", "",
                          mb.table(rows, mb.MISSION_COLUMNS), ""]
+        if args.kidnap:
+            sections += kidnap_section(world, args, extra_env)
         texts[world] = "\n".join(sections)
         print(texts[world], flush=True)
     if args.out:
@@ -99,6 +106,29 @@ def live_report(args: argparse.Namespace, argv: list[str] | None) -> None:
 
 
 WORLD_HEADER = "# Localizer on the live stack ("
+RECOVER_WITHIN_S = 10.0
+
+
+def kidnap_section(world: str, args: argparse.Namespace, extra_env: dict[str, str]) -> list[str]:
+    from services.localizer import kidnap_bench as kb
+    from services.localizer import mission_bench as mb
+
+    runs = kb.run_kidnap(world=world, seed=args.seed, period_s=args.kidnap_period,
+                         distance_m=args.kidnap_distance, timeout_s=args.drive_timeout,
+                         extra_env=extra_env)
+    rows = [k.row() for k in runs]
+    held = [k.held_below_s for k in runs]
+    ok = [h for h in held if h is not None and h <= RECOVER_WITHIN_S]
+    med = f"{np.median(ok):.1f} s" if ok else "-"
+    summary = (f"recovered (< 0.2 m, held 2 s) within {RECOVER_WITHIN_S:.0f} s sim: "
+               f"**{len(ok)}/{len(runs)}**; median time to recover {med}, max "
+               f"{max(ok) if ok else '-'} s; not recovered within their window: "
+               f"{sum(h is None for h in held)}")
+    columns = ("t_s", "jump_m", "turn_deg", "err_before_m", "first_below_s", "held_below_s",
+               "window_s")
+    return [f"## Kidnapped robot (sim teleport every {args.kidnap_period:.0f} s sim, "
+            f"{args.kidnap_distance:.1f} m back along the lane, recovery on)", "",
+            mb.table(rows, columns), "", summary, ""]
 
 
 def write_sections(path: str, texts: dict[str, str]) -> None:
@@ -169,6 +199,43 @@ def report_kidnapping(occ, truth: np.ndarray, *, seed: int) -> None:
         when = "never" if recovered is None else f"{recovered * DT_S:.1f} s"
         print(f"kidnapped {dist[land_j]:.2f} m at t = {kidnap_s:.0f} s: below 0.2 m (held 2 s) "
               f"after {when} of {errors.size * DT_S:.0f} s; final {errors[-1]:.2f} m")  # fmt: skip
+
+
+GLOBAL_STARTS_S = tuple(float(t) for t in range(0, 45, 3))  # 15 trials
+GLOBAL_RUN_S = 15.0
+
+
+def report_global(occ, truth: np.ndarray, *, seed: int) -> None:
+    """Global localisation from each of GLOBAL_STARTS_S along the drive, plain (AMCL: uniform
+    particles) and with scored candidates; success = below 0.2 m for the last 2 s of the run."""
+    variants = {"uniform (AMCL)": AmclConfig(),
+                "scored candidates": AmclConfig(global_candidates=100_000,
+                                                injection_candidates=100)}
+    for name, cfg in variants.items():
+        times = global_trials(occ, truth, cfg, seed=seed)
+        ok = [t for t in times if t is not None]
+        med = f"median {np.median(ok):.1f} s" if ok else ""
+        print(f"global localisation, {name}: {len(ok)}/{len(times)} converged within "
+              f"{GLOBAL_RUN_S:.0f} s {med}")
+
+
+def global_trials(occ, truth: np.ndarray, cfg: AmclConfig, *, seed: int) -> list[float | None]:
+    """Per start: sim seconds until the error stays below 0.2 m to the run's end (None: not)."""
+    out: list[float | None] = []
+    n = int(GLOBAL_RUN_S / DT_S)
+    for k, start_s in enumerate(GLOBAL_STARTS_S):
+        i0 = int(start_s / DT_S)
+        piece = truth[i0 : i0 + n]
+        rng = np.random.default_rng(seed + 100 + k)
+        odom = syn.simulate_odometry(piece, noise=syn.OdometryNoiseModel(), rng=rng)
+        pf = ParticleFilter(occ, cfg, np.random.default_rng(seed + 200 + k))
+        pf.global_localise()
+        res = syn.run_filter(pf, occ, piece, odom, dt_s=DT_S, n_beams=720, rng=rng)
+        err = res.position_error_m
+        bad = np.flatnonzero(~(err < 0.2))
+        held_from = 0 if bad.size == 0 else int(bad[-1]) + 1
+        out.append(held_from * DT_S if held_from <= err.size - 20 else None)
+    return out
 
 
 def _time_to_hold(errors_m: np.ndarray, *, below_m: float, hold_steps: int) -> int | None:

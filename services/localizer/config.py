@@ -46,6 +46,18 @@ class LocalizerConfig:
     amcl_alpha4: float = option(0.01, "amcl: translation noise from rotation (Nav2 0.2)")
     amcl_sigma_hit_m: float = option(0.1, "amcl: likelihood-field std-dev [m] (Nav2 0.2)")
     amcl_max_beams: int = option(60, "amcl: beams used per update (Nav2 60)")
+    # Measured on recorded outdoor_open drives (services/localizer/replay.py, kidnaps every 15 s):
+    # recovery 0/13 with Nav2-style uniform injection, 11/13 within 10 s with these.
+    amcl_update_min_d_m: float = option(0.15, "amcl: filter after this much travel [m] (Nav2 0.25)")
+    amcl_update_min_a_rad: float = option(0.1, "amcl: filter after this much turn [rad] (Nav2 0.2)")
+    amcl_recovery_alpha_slow: float = option(0.01, "amcl: long-term likelihood average rate "
+                                                   "(ROS1 suggestion 0.001)")
+    amcl_recovery_alpha_fast: float = option(0.3, "amcl: short-term likelihood average rate "
+                                                  "(ROS1 suggestion 0.1)")
+    amcl_injection_candidates: int = option(100, "amcl: scored uniform candidates per injected "
+                                                 "particle (0 = uniform injection as AMCL)")
+    amcl_global_candidates: int = option(100_000, "amcl: global localisation keeps the best "
+                                                  "max_particles of this many scored candidates")
 
     def amcl(self) -> AmclConfig:
         """The particle filter's parameters: AmclConfig defaults with the amcl_* overrides."""

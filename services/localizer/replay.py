@@ -26,6 +26,7 @@ import numpy as np
 from common import messages as m
 from common.loc_eval import LocalizationErrors
 from services.localizer.amcl import AmclConfig
+from services.localizer.amcl.pose2d import compose, invert
 from services.localizer.config import LocalizerConfig
 
 
@@ -91,27 +92,46 @@ class Recording:
 
 
 def replay(rec: Recording, cfg: LocalizerConfig, pf_cfg: AmclConfig | None = None, *,
-           scan_range_m: float | None = None) -> LocalizationErrors:
+           scan_range_m: float | None = None, window_s: tuple[float, float] | None = None,
+           kidnaps: tuple[tuple[float, float, float], ...] = ()) -> LocalizationErrors:
     """Feed the recording through the amcl localizer (initial pose from ``cfg``);
-    ``scan_range_m`` crops the scans again. Every pose at every odometry sample is scored."""
+    ``scan_range_m`` crops the scans again. Every pose at every odometry sample is scored.
+    ``kidnaps``: (stamp, distance_m, turn_rad) — from that stamp on, odometry is moved rigidly so
+    that it jumps ``distance_m`` back along its heading and turns by ``turn_rad``: the filter's
+    belief is carried that far off the truth with its likelihood averages intact, which is what
+    a teleport does to it (the robot moves, the wheels do not notice)."""
     from services.localizer.amcl import AmclInputError  # noqa: I001
     from services.localizer.amcl_node import AmclLocalizer
 
     loc = AmclLocalizer(_world_map(rec.world), cfg, pf_cfg)
-    loc.set_pose(np.array([cfg.initial_x_m, cfg.initial_y_m, cfg.initial_yaw_rad]),
-                 loc.initial_covariance)
+    if cfg.start_global:
+        loc.global_localise()
+    else:
+        loc.set_pose(np.array([cfg.initial_x_m, cfg.initial_y_m, cfg.initial_yaw_rad]),
+                     loc.initial_covariance)
     errors = LocalizationErrors()
     for t, x, y, yaw in rec.truth:
         errors.add_truth(m.GroundTruth(stamp=float(t), x_m=float(x), y_m=float(y),
                                        yaw_rad=float(yaw)))
-    odom_i = 0
+    odom_i, shift, pending = 0, np.zeros(3), sorted(kidnaps)
+    t0, t1 = window_s if window_s is not None else (-np.inf, np.inf)
+    while odom_i < len(rec.odom) and rec.odom[odom_i, 0] < t0 - 1.0:
+        odom_i += 1
     for scan in rec.scans:
+        if not t0 <= scan.stamp <= t1:
+            continue
         if scan_range_m is not None:
             scan = dataclasses.replace(
                 scan, ranges=np.where(scan.ranges < scan_range_m, scan.ranges, np.inf
                                       ).astype(np.float32), range_max_m=scan_range_m)
         while odom_i < len(rec.odom) and rec.odom[odom_i, 0] <= scan.stamp:
             t, x, y, yaw = rec.odom[odom_i]
+            if pending and t >= pending[0][0]:
+                _, back_m, turn = pending.pop(0)
+                now = compose(shift, np.array([x, y, yaw]))
+                jumped = compose(now, np.array([-back_m, 0.0, turn]))
+                shift = compose(jumped, compose(invert(now), shift))
+            x, y, yaw = compose(shift, np.array([x, y, yaw]))
             loc.add_odometry(m.Odometry(stamp=float(t), x_m=float(x), y_m=float(y),
                                         yaw_rad=float(yaw)))
             odom_i += 1
@@ -145,7 +165,12 @@ def main(argv: list[str] | None = None) -> int:
     rep.add_argument("path")
     rep.add_argument("--scan-range-m", type=float, default=5.0)
     rep.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
-                     help="LocalizerConfig option, e.g. amcl_max_beams=120 (repeatable)")
+                     help="LocalizerConfig option, e.g. amcl_max_beams=120, or pf.<AmclConfig "
+                          "field> (repeatable)")
+    rep.add_argument("--global-every", type=float, default=0.0,
+                     help="global localisation trials starting every S sim s, 20 s each")
+    rep.add_argument("--kidnap-every", type=float, default=0.0,
+                     help="sim s between kidnaps (odometry jumps 3 m back, turns 0/90/180/-90)")
     args = parser.parse_args(argv)
     if args.cmd == "record":
         record(args.world, args.path, scan_range_m=args.scan_range_m, seed=args.seed,
@@ -153,9 +178,78 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     recording = Recording.load(args.path)
     cfg, pf_cfg = config_for(recording.world, args.set)
-    summary = replay(recording, cfg, pf_cfg, scan_range_m=args.scan_range_m).summary()
-    print(json.dumps(summary))
+    if args.global_every > 0:
+        print(json.dumps(global_trials(recording, cfg, pf_cfg, every_s=args.global_every,
+                                       scan_range_m=args.scan_range_m)))
+        return 0
+    kidnaps = kidnap_schedule(recording, args.kidnap_every) if args.kidnap_every > 0 else ()
+    errors = replay(recording, cfg, pf_cfg, scan_range_m=args.scan_range_m, kidnaps=kidnaps)
+    if not kidnaps:
+        print(json.dumps(errors.summary()))
+        return 0
+    times = recovery_times(errors, [k[0] for k in kidnaps], below_m=0.2, hold_s=2.0)
+    within = [t for t in times if t is not None and t <= 10.0]
+    print(json.dumps({"kidnaps": len(times), "recovered_within_10s": len(within),
+                      "median_s": float(np.median(within)) if within else None,
+                      "times_s": [None if t is None else round(t, 2) for t in times]}))
     return 0
+
+
+GLOBAL_RUN_S = 20.0
+
+
+def global_trials(rec: Recording, cfg: LocalizerConfig, pf_cfg: AmclConfig, *, every_s: float,
+                  scan_range_m: float) -> dict:
+    """Global localisation started every ``every_s`` along the recording, GLOBAL_RUN_S each:
+    converged = below 0.2 m from some time on to the trial's end (held >= 2 s)."""
+    cfg = dataclasses.replace(cfg, start_global=True)
+    t_first, t_last = rec.scans[0].stamp, rec.scans[-1].stamp
+    times: list[float | None] = []
+    for t0 in np.arange(t_first + 1.0, t_last - GLOBAL_RUN_S, every_s):
+        errors = replay(rec, cfg, pf_cfg, scan_range_m=scan_range_m,
+                        window_s=(float(t0), float(t0) + GLOBAL_RUN_S))
+        poses = np.array(errors._poses).reshape(-1, 4)
+        pos, _ = errors.pose_errors()
+        stamps = poses[: pos.size, 0]
+        bad = np.flatnonzero(~(pos < 0.2))
+        held_from = stamps[bad[-1] + 1] if bad.size and bad[-1] + 1 < pos.size else \
+            (stamps[0] if pos.size and not bad.size else None)
+        ok = held_from is not None and stamps[-1] - held_from >= 2.0
+        times.append(round(float(held_from - t0), 2) if ok else None)
+    return {"trials": len(times), "converged": sum(t is not None for t in times),
+            "times_s": times}
+
+
+KIDNAP_TURNS_RAD = (0.0, np.pi / 2, np.pi, -np.pi / 2)
+
+
+def kidnap_schedule(rec: Recording, every_s: float) -> tuple[tuple[float, float, float], ...]:
+    """Kidnaps every ``every_s`` from the first scan on: 3 m back, turns cycling 0/90/180/-90°."""
+    t0, t1 = rec.scans[0].stamp, rec.scans[-1].stamp
+    stamps = np.arange(t0 + every_s, t1 - 5.0, every_s)
+    return tuple((float(t), 3.0, KIDNAP_TURNS_RAD[i % 4]) for i, t in enumerate(stamps))
+
+
+def recovery_times(errors: LocalizationErrors, kidnap_stamps: list[float], *, below_m: float,
+                   hold_s: float) -> list[float | None]:
+    """Sim seconds from each kidnap until the error is below ``below_m`` and stays there for
+    ``hold_s`` (before the next kidnap); None when it does not."""
+    poses = np.array(errors._poses).reshape(-1, 4)
+    pos, _ = errors.pose_errors()
+    stamps = poses[: pos.size, 0]
+    ends = kidnap_stamps[1:] + [float(stamps[-1])]
+    out: list[float | None] = []
+    for t_k, t_end in zip(kidnap_stamps, ends, strict=True):
+        sel = (stamps > t_k) & (stamps < t_end)
+        s, ok = stamps[sel], pos[sel] < below_m
+        found = None
+        for i in np.flatnonzero(ok):
+            window = (s >= s[i]) & (s <= s[i] + hold_s)
+            if s[-1] >= s[i] + hold_s and ok[window].all():
+                found = float(s[i] - t_k)
+                break
+        out.append(found)
+    return out
 
 
 def config_for(world: str, settings: list[str]) -> tuple[LocalizerConfig, AmclConfig]:

@@ -42,6 +42,18 @@ class AmclConfig:
     use_recovery: bool = True
     recovery_alpha_slow: float = 0.001
     recovery_alpha_fast: float = 0.1
+    # ours: where injected particles go. 0 = uniformly over the free space (AMCL / Nav2). N > 0 =
+    # drawn from N uniform candidates per injected particle, keeping the ones that explain the
+    # current scan best (``injection_beams`` beams) — a sensor-based proposal in the spirit of
+    # Thrun et al.'s Mixture-MCL (AIJ 2001) / Lenser & Veloso's sensor resetting (2000): in a
+    # large open map a uniform draw almost never lands near the true pose.
+    injection_candidates: int = 0
+    injection_beams: int = 30
+    injection_max_candidates: int = 100_000  # bound on the candidates scored per resampling
+    injection_sigma_hit_m: float = 0.0  # candidates' likelihood-field std-dev; 0: sigma_hit_m
+    # ours: global localisation. 0 = max_particles uniform particles weighed by the next scan
+    # (AMCL). N > 0 = the next scan picks the max_particles best of N uniform candidates.
+    global_candidates: int = 0
     # output: weighted mean of the particles within this radius of the heaviest one
     estimate_cluster_radius_m: float = 1.0
 
@@ -56,5 +68,8 @@ class AmclConfig:
             raise ValueError("AmclConfig: sigma, distances, KLD bins, max_beams must be > 0")
         if min(self.alpha1, self.alpha2, self.alpha3, self.alpha4, self.z_hit, self.z_rand) < 0:
             raise ValueError("AmclConfig: alphas and z weights must be >= 0")
+        if self.injection_candidates < 0 or self.injection_beams < 2 or self.global_candidates < 0 \
+                or self.injection_max_candidates < 1:
+            raise ValueError("AmclConfig: injection_candidates >= 0, injection_beams >= 2")
         if not 0 <= self.recovery_alpha_slow < self.recovery_alpha_fast <= 1:
             raise ValueError("AmclConfig: need 0 <= recovery_alpha_slow < recovery_alpha_fast <= 1")

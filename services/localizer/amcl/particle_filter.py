@@ -9,6 +9,8 @@ Fox 2003 (KLD-sampling), as in ROS/Nav2 ``amcl``. Per filter update:
   3. report the weighted estimate (``estimate``) and the map → odom correction;
   4. every ``resample_interval`` updates: low-variance resampling, random free-space particles
      with probability max(0, 1 − w_fast / w_slow), then KLD trimming to the needed count.
+     With ``injection_candidates`` > 0 the random particles are the best-scoring of that many
+     uniform candidates each, scored against the current scan (``_inject``).
 
 The average likelihood that drives recovery is the weighted mean over particles of the per-beam
 geometric-mean likelihood exp(log L / K), so it does not depend on the beam or particle count
@@ -40,6 +42,8 @@ from services.localizer.amcl.motion_model import OdometryNoise, sample_odometry_
 from services.localizer.amcl.pose2d import compose, invert, relative
 from services.localizer.amcl.resampling import low_variance_indices
 
+INJECTION_CHUNK = 8192
+
 
 class ParticleFilter:
     """``update(odom, scan points, stamp=...)`` → ``Estimate`` when an update was due, else None."""
@@ -51,6 +55,12 @@ class ParticleFilter:
             max_dist_m=cfg.laser_likelihood_max_dist_m, range_max_m=cfg.laser_max_range_m,
         )  # fmt: skip
         self._free = FreeSpaceSampler(occ_map)
+        self._injection_field = self._field
+        if cfg.injection_sigma_hit_m > 0 and cfg.injection_sigma_hit_m != cfg.sigma_hit_m:
+            self._injection_field = LikelihoodField.from_map(
+                occ_map, z_hit=cfg.z_hit, z_rand=cfg.z_rand, sigma_hit_m=cfg.injection_sigma_hit_m,
+                max_dist_m=cfg.laser_likelihood_max_dist_m, range_max_m=cfg.laser_max_range_m,
+            )  # fmt: skip
         self._noise = OdometryNoise(cfg.alpha1, cfg.alpha2, cfg.alpha3, cfg.alpha4)
         self._particles: np.ndarray | None = None  # (P, 3) map frame
         self._weights = np.zeros(0)
@@ -60,6 +70,8 @@ class ParticleFilter:
         self._updates_since_resample = 0
         self._estimate: Estimate | None = None
         self._map_from_odom: np.ndarray | None = None
+        self._beams = np.zeros((0, 2))  # the last update's beams, for scored injection
+        self._global_pending = False  # global_localise(): the next scan picks the candidates
 
     # --- state --------------------------------------------------------------------------------
 
@@ -96,10 +108,14 @@ class ParticleFilter:
         self._reset(draws)
 
     def global_localise(self) -> None:
-        """Particles spread uniformly over the map's free space; the next scan forces an update."""
+        """Particles spread uniformly over the map's free space; the next scan forces an update.
+        With ``global_candidates`` > 0 the next scan with enough points replaces them by the
+        ``max_particles`` best of that many uniform candidates before weighing them."""
         self._reset(self._free.sample(self._cfg.max_particles, rng=self._rng))
+        self._global_pending = self._cfg.global_candidates > 0
 
     def _reset(self, particles: np.ndarray) -> None:
+        self._global_pending = False
         self._particles = particles
         self._weights = np.full(particles.shape[0], 1.0 / particles.shape[0])
         self._odom_at_update = None
@@ -140,6 +156,12 @@ class ParticleFilter:
         """Sensor update, estimate, map → odom correction, and resampling when due."""
         assert self._particles is not None
         measured = beams.shape[0] >= self._cfg.min_scan_points
+        self._beams = beams
+        if measured and self._global_pending:
+            self._particles = self._best_candidates(
+                self._cfg.max_particles, max(self._cfg.global_candidates, self._cfg.max_particles))
+            self._weights = np.full(self._cfg.max_particles, 1.0 / self._cfg.max_particles)
+            self._global_pending = False
         if measured:
             self._weigh(beams)
         estimate = weighted_estimate(
@@ -170,6 +192,27 @@ class ParticleFilter:
         w = np.exp(log_w - log_w.max())
         self._weights = w / w.sum()
 
+    def _inject(self, n: int) -> np.ndarray:
+        """(n, 3) random particles: uniform over the free space, or (injection_candidates > 0)
+        the n best of n × injection_candidates uniform candidates under the current scan."""
+        cfg, rng = self._cfg, self._rng
+        if cfg.injection_candidates == 0 or n == 0:
+            return self._free.sample(n, rng=rng)
+        return self._best_candidates(
+            n, min(n * cfg.injection_candidates, max(cfg.injection_max_candidates, n)))
+
+    def _best_candidates(self, n: int, n_cand: int) -> np.ndarray:
+        """The n of n_cand uniform free-space poses that explain the last scan best."""
+        cfg = self._cfg
+        candidates = self._free.sample(n_cand, rng=self._rng)
+        beams = _select_beams(self._beams, max_beams=cfg.injection_beams)
+        log_l = np.empty(n_cand)
+        for a in range(0, n_cand, INJECTION_CHUNK):  # bounded (chunk × beams) temporaries
+            log_l[a : a + INJECTION_CHUNK] = self._injection_field.log_weights(
+                candidates[a : a + INJECTION_CHUNK], beams, combination=cfg.beam_combination)
+        best = np.argpartition(-log_l, n - 1)[:n] if n < n_cand else np.arange(n_cand)
+        return candidates[best]
+
     def _resample(self) -> None:
         cfg, rng = self._cfg, self._rng
         assert self._particles is not None
@@ -178,7 +221,7 @@ class ParticleFilter:
         p_random = max(0.0, 1.0 - self._w_fast / self._w_slow) if cfg.use_recovery else 0.0
         if p_random > 0.0:
             inject = rng.random(cfg.max_particles) < p_random
-            candidates[inject] = self._free.sample(int(inject.sum()), rng=rng)
+            candidates[inject] = self._inject(int(inject.sum()))
         n = kld_sample_count(
             candidates, bin_xy_m=cfg.kld_bin_xy_m, bin_yaw_rad=cfg.kld_bin_yaw_rad,
             err=cfg.kld_err, z=cfg.kld_z, n_min=cfg.min_particles,
