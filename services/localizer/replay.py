@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -212,10 +213,10 @@ def global_trials(rec: Recording, cfg: LocalizerConfig, pf_cfg: AmclConfig, *, e
         pos, _ = errors.pose_errors()
         stamps = poses[: pos.size, 0]
         bad = np.flatnonzero(~(pos < 0.2))
-        held_from = stamps[bad[-1] + 1] if bad.size and bad[-1] + 1 < pos.size else \
-            (stamps[0] if pos.size and not bad.size else None)
-        ok = held_from is not None and stamps[-1] - held_from >= 2.0
-        times.append(round(float(held_from - t0), 2) if ok else None)
+        first_good = int(bad[-1]) + 1 if bad.size else 0  # below 0.2 m from here to the end
+        held_from = float(stamps[first_good]) if first_good < pos.size else math.inf
+        ok = float(stamps[-1]) - held_from >= 2.0 if pos.size else False
+        times.append(round(held_from - float(t0), 2) if ok else None)
     return {"trials": len(times), "converged": sum(t is not None for t in times),
             "times_s": times}
 
