@@ -1,0 +1,100 @@
+"""A full coverage mission (every service a process) that survives what operators do to it: at 30 %
+coverage the DWA local planner is stopped and the forward-only one started in its place; at 55 %
+the coverage tracker is SIGKILLed and restarted. The mission still succeeds, without collisions,
+and the restarted tracker has lost at most its save interval of coverage."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+import uuid
+
+import pytest
+from e2e_harness import REPO, wait_alive
+
+from common import messages as m
+from common.bus import Latest, Node, bus_from_env
+from common.demo import private_group
+from common.launcher import Stack, load_compose
+
+pytestmark = pytest.mark.e2e
+
+SWAP_AT, KILL_AT = 0.30, 0.55
+WALL_TIMEOUT_S = 600.0
+
+
+def _start(specs, names, env, log) -> Stack:
+    stack = Stack([s for s in specs if s.name in names], env=env, log_stream=log)
+    stack.start()
+    return stack
+
+
+def test_mission_completes_through_a_planner_swap_and_a_tracker_kill(stack_log, tmp_path):
+    specs = [s for s in load_compose(REPO / "compose.yaml") if s.name != "recorder"]
+    group = private_group()
+    env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_SPEED": "max",
+           "COVNAV_SIM_MAP_DIR": str(tmp_path / "maps"),
+           "COVNAV_COVERAGE_TRACKER_STATE_PATH": str(tmp_path / "coverage.npz"),
+           "COVNAV_COVERAGE_TRACKER_SAVE_INTERVAL_S": "1.0"}
+    log = stack_log.open("w")
+    stack = _start(specs, [s.name for s in specs], env, log)
+    extra: list[Stack] = []
+    try:
+        with Node("test", bus_from_env(group=group)) as node:
+            wait_alive(node, [s.name for s in specs])
+            progress = node.subscribe("progress", Latest[m.CoverageProgress]())
+            state = node.subscribe("executive_state", Latest[m.ExecutiveState]())
+            truth = node.subscribe("ground_truth", Latest[m.GroundTruth]())
+            statuses = node.subscribe("goal_status", Latest[m.GoalStatus]())
+            mission_id = f"disrupt-{uuid.uuid4().hex[:6]}"
+            reply = node.request("mission", m.MissionCommand(stamp=0.0, command="start",
+                                                             mission_id=mission_id), timeout_s=10.0)
+            assert isinstance(reply, m.ExecutiveState) and reply.mission_state == "running", reply
+
+            def fraction() -> float:
+                p = progress.peek()
+                return p.fraction if p is not None and p.mission_id == mission_id else 0.0
+
+            swapped = killed = False
+            before_kill = after_kill = 0.0
+            deadline = time.monotonic() + WALL_TIMEOUT_S
+            final = None
+            while time.monotonic() < deadline:
+                st = state.take_new(0.5) or state.peek()
+                if st is not None and st.mission_id == mission_id and \
+                        st.mission_state in ("succeeded", "failed", "canceled"):
+                    final = st
+                    break
+                if not swapped and fraction() >= SWAP_AT:
+                    os.killpg(stack.procs["local_planner"].pid, signal.SIGTERM)
+                    stack.procs["local_planner"].wait(timeout=20)
+                    extra.append(_start(specs, ["local_planner"],
+                                        {**env, "COVNAV_LOCAL_PLANNER_PLANNER": "pure_pursuit"}, log))
+                    swapped = True
+                elif swapped and not killed and fraction() >= KILL_AT:
+                    time.sleep(1.0)  # let the tracker pass a save interval of sim time
+                    before_kill = fraction()
+                    os.killpg(stack.procs["coverage_tracker"].pid, signal.SIGKILL)
+                    stack.procs["coverage_tracker"].wait(timeout=10)
+                    extra.append(_start(specs, ["coverage_tracker"], env, log))
+                    wait_alive(node, ["coverage_tracker"])
+                    status = node.request("coverage_cmd", m.CoverageCommand(stamp=0.0),
+                                          timeout_s=10.0)
+                    assert isinstance(status, m.CoverageStatus)
+                    after_kill = status.fraction
+                    killed = True
+            assert swapped and killed, f"mission ended before the disruptions ({fraction():.2f})"
+            assert final is not None, "mission did not end in time"
+            assert final.mission_state == "succeeded", final
+            assert after_kill >= before_kill - 0.05, (before_kill, after_kill)
+            assert fraction() >= 0.88
+            gt = truth.peek()
+            assert gt is not None and gt.collisions == 0
+            last = statuses.peek()
+            assert last is not None and last.planner == "pure_pursuit"  # the swapped-in planner drove
+    finally:
+        for s in extra:
+            s.stop()
+        stack.stop()
+        log.close()
