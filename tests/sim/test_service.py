@@ -104,3 +104,34 @@ def test_obstacle_round_trip_bad_input_and_time_control(sim_node):
     time.sleep(0.5)
     assert clock.take_new(timeout_s=2.0).stamp > after.stamp
     assert proc.poll() is None
+
+
+def test_teleport_through_the_queryable(sim_node):
+    """The robot jumps (ground truth follows, odometry does not); bad poses are refused with a
+    typed code and the sim keeps running from where the robot was."""
+    node, proc = sim_node
+    truth = node.subscribe("ground_truth", Latest())
+    odom = node.subscribe("odom", Latest())
+    before = truth.take_new(timeout_s=10.0)
+    odom_before = odom.take_new(timeout_s=10.0)
+    assert before is not None and odom_before is not None
+    moved = _ask(node, action="teleport", x_m=4.0, y_m=3.0, yaw_rad=1.5)
+    assert moved.ok, moved.message
+    deadline = time.monotonic() + 10.0
+    gt = truth.take_new(timeout_s=2.0)
+    while gt is not None and gt.stamp <= moved.stamp and time.monotonic() < deadline:
+        gt = truth.take_new(timeout_s=2.0)
+    assert gt is not None and (gt.x_m, gt.y_m) == pytest.approx((4.0, 3.0), abs=0.02)
+    o = odom.take_new(timeout_s=2.0)
+    assert o is not None and math.hypot(o.x_m - odom_before.x_m, o.y_m - odom_before.y_m) < 0.05
+    for fields, code in [
+        (dict(x_m=math.nan, y_m=1.0), "INVALID_REQUEST"),
+        (dict(x_m=50.0, y_m=1.0), "INVALID_REQUEST"),  # outside indoor_square's bounds
+        (dict(x_m=-0.1, y_m=3.0), "IN_OBSTACLE"),  # inside the west wall
+    ]:
+        reply = _ask(node, action="teleport", **fields)
+        assert reply.code == code and reply.message
+    time.sleep(0.3)
+    gt = truth.take_new(timeout_s=2.0)
+    assert gt is not None and (gt.x_m, gt.y_m) == pytest.approx((4.0, 3.0), abs=0.02)
+    assert proc.poll() is None
