@@ -5,23 +5,30 @@ with a 0.6 m box in the middle; robot poses drawn with a seeded generator over t
 velocities inside the limits, goals 1–3 m ahead within ±0.6 rad (so DWA takes its sampling
 branch, the expensive one). Prints the median and 90th-percentile time per cycle in ms for the
 DWA at default sampling (``DwaConfig``: v × ω target grid plus the current velocity and
-ω = 0, 1.5 s rollouts at 0.1 s), the pure-pursuit planner and the safety check.
+ω = 0, 1.5 s rollouts at 0.1 s), the pure-pursuit planner and the safety check; then the
+virtual boundary (the room as the area of interest: 360-ray scan and merge with the cloud) and
+the DWA on the merged cloud, which is what one service cycle costs with the boundary on.
+``--out FILE`` also writes the table as markdown (docs/results_local_planner_cycle.md).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
+from common.grid import GridSpec
 from services.local_planner.dwa import DwaConfig, dwa_control
 from services.local_planner.footprint import pose_clearances_m
 from services.local_planner.motion import Command, GoalPose, Reason, RobotState
 from services.local_planner.pure_pursuit import PurePursuitConfig, pure_pursuit_control
 from services.local_planner.safety import SafetyConfig, limit_command
+from services.local_planner.virtual_boundary import VirtualBoundary, merge_with_cloud
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -29,6 +36,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--cycles", type=int, default=300)
     parser.add_argument("--spacing", type=float, default=0.05, help="cloud point spacing (m)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", help="also write the figures to this markdown file")
     args = parser.parse_args(argv)
     world = _scene_points(args.spacing)
     cases = _cases(world, cycles=args.cycles, rng=np.random.default_rng(args.seed))
@@ -45,36 +53,78 @@ def main(argv: list[str] | None = None) -> None:
         reasons[reason] = reasons.get(reason, 0) + 1
 
     grid = f"{dwa_cfg.v_samples}x{dwa_cfg.w_samples}+, {dwa_cfg.sim_time_s} s"
-    _report(f"dwa_control ({grid})", cases, dwa)
+    rows = [_report(f"dwa_control ({grid})", cases, dwa)]
     print(f"  dwa branches: {dict(sorted(reasons.items()))}")
-    _report(
+    rows.append(_report(
         "pure_pursuit_control",
         cases,
         lambda s, g, p: pure_pursuit_control(s, g, p, prev_waypoint=None, cfg=pp_cfg),
-    )
-    _report(
+    ))
+    rows.append(_report(
         "limit_command (safety)",
         cases,
         lambda s, g, p: limit_command(
             Command(s.v_mps, s.w_radps, Reason.TRACKING), p, cfg=safety_cfg
         ),
-    )
+    ))
+    boundary = _room_boundary()
+
+    def merged(s: RobotState, p: np.ndarray) -> np.ndarray:
+        return merge_with_cloud(boundary.scan(s.x_m, s.y_m, s.yaw_rad), p)
+
+    rows.append(_report("virtual boundary (scan+merge)", cases, lambda s, g, p: merged(s, p)))
+    rows.append(_report(
+        "dwa_control + virtual boundary",
+        cases,
+        lambda s, g, p: dwa_control(s, g, merged(s, p), prev_waypoint=None, cfg=dwa_cfg),
+    ))
+    if args.out:
+        _write(args.out, rows, len(world), len(cases), args)
 
 
 def _report(
     name: str,
     cases: list[tuple[RobotState, GoalPose, np.ndarray]],
     call: Callable[[RobotState, GoalPose, np.ndarray], object],
-) -> None:
-    times_ms = []
+) -> tuple[str, float, float, float]:
+    times_ms, cpu_ms = [], []
     for state, goal, points in cases:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         call(state, goal, points)
         times_ms.append((time.perf_counter() - start) * 1e3)
-    print(
-        f"{name:30s} median {np.median(times_ms):6.2f} ms   "
-        f"p90 {np.percentile(times_ms, 90):6.2f} ms"
-    )
+        cpu_ms.append((time.process_time() - start_cpu) * 1e3)
+    median, p90 = float(np.median(times_ms)), float(np.percentile(times_ms, 90))
+    cpu = float(np.median(cpu_ms))
+    print(f"{name:30s} median {median:6.2f} ms   p90 {p90:6.2f} ms   (CPU median {cpu:6.2f} ms)")
+    return name, median, p90, cpu
+
+
+def _room_boundary() -> VirtualBoundary:
+    spec = GridSpec(0.05, -0.5, -0.5, 140, 140)
+    x, y = spec.cell_to_world(*np.indices((spec.height, spec.width)))
+    return VirtualBoundary((x > 0) & (x < 6) & (y > 0) & (y < 6), spec)
+
+
+def _write(path: str, rows: list[tuple[str, float, float, float]], points: int, cycles: int,
+           args: argparse.Namespace) -> None:
+    load = os.getloadavg()[0]
+    lines = [
+        "# Local planner cycle time (issue 6: DWA <= 10 ms at default sampling)",
+        "",
+        f"Command: `covnav bench local_planner --cycles {args.cycles} --out {path}`; "
+        f"scene: 6 m room + box, {points} points, {cycles} cycles; load average {load:.1f} "
+        f"when written, on {time.strftime('%Y-%m-%d')}.",
+        "",
+        "| step | median ms | p90 ms | CPU median ms |",
+        "| --- | --- | --- | --- |",
+        *(f"| {name} | {median:.2f} | {p90:.2f} | {cpu:.2f} |" for name, median, p90, cpu in rows),
+        "",
+        "Wall-clock figures move with the machine's load (the shared 2-core machine); the CPU",
+        "column is the process's own CPU time per cycle. Target: DWA <= 10 ms per cycle.",
+        "",
+    ]
+    Path(path).write_text("\n".join(lines))
+    print(f"wrote {path}")
 
 
 def _scene_points(spacing_m: float) -> np.ndarray:
