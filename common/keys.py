@@ -65,7 +65,7 @@ _KEYS = (
         doc="the coverage plan being executed"),
     Key("executive_state", "covnav/{robot}/executive/state", m.ExecutiveState, "pub", 2, True,
         doc="mission state and BT snapshot"),
-    Key("area", "covnav/{robot}/executive/area", m.AreaOfInterest, "pub", 0.5, True,
+    Key("area", "covnav/{robot}/executive/area", m.AreaOfInterest, "pub", 2, True,
         doc="area of interest of the running mission (virtual boundary)"),
     Key("mission", "covnav/{robot}/executive/mission", m.MissionCommand, "queryable", 0, True,
         reply=m.ExecutiveState, doc="start / pause / resume / cancel / status"),
