@@ -13,6 +13,12 @@ from common.config import option
 from services.localizer.amcl import AmclConfig
 
 METHODS = ("ground_truth", "amcl", "odometry")
+# env overrides of the kidnap-recovery profile (see LocalizerConfig's amcl_* comment)
+RECOVERY_PROFILE = {"COVNAV_LOCALIZER_AMCL_UPDATE_MIN_D_M": "0.15",
+                    "COVNAV_LOCALIZER_AMCL_UPDATE_MIN_A_RAD": "0.1",
+                    "COVNAV_LOCALIZER_AMCL_RECOVERY_ALPHA_SLOW": "0.01",
+                    "COVNAV_LOCALIZER_AMCL_RECOVERY_ALPHA_FAST": "0.3",
+                    "COVNAV_LOCALIZER_AMCL_INJECTION_CANDIDATES": "100"}
 
 
 
@@ -46,16 +52,17 @@ class LocalizerConfig:
     amcl_alpha4: float = option(0.01, "amcl: translation noise from rotation (Nav2 0.2)")
     amcl_sigma_hit_m: float = option(0.1, "amcl: likelihood-field std-dev [m] (Nav2 0.2)")
     amcl_max_beams: int = option(60, "amcl: beams used per update (Nav2 60)")
-    # Measured on recorded outdoor_open drives (services/localizer/replay.py, kidnaps every 15 s):
-    # recovery 0/13 with Nav2-style uniform injection, 11/13 within 10 s with these.
-    amcl_update_min_d_m: float = option(0.15, "amcl: filter after this much travel [m] (Nav2 0.25)")
-    amcl_update_min_a_rad: float = option(0.1, "amcl: filter after this much turn [rad] (Nav2 0.2)")
-    amcl_recovery_alpha_slow: float = option(0.01, "amcl: long-term likelihood average rate "
-                                                   "(ROS1 suggestion 0.001)")
-    amcl_recovery_alpha_fast: float = option(0.3, "amcl: short-term likelihood average rate "
-                                                  "(ROS1 suggestion 0.1)")
-    amcl_injection_candidates: int = option(100, "amcl: scored uniform candidates per injected "
-                                                 "particle (0 = uniform injection as AMCL)")
+    # Kidnap-recovery profile (RECOVERY_PROFILE below): on recorded outdoor_open drives
+    # (services/localizer/replay.py, kidnaps every 15 s) 0/13 recovered within 10 s with these
+    # defaults (Nav2-style uniform injection), 11/13 with the profile; but live, on a loaded
+    # machine, the profile also made rare false relocalisations while tracking (max error 11-29 m,
+    # 0.05-0.9 % of poses), so the defaults stay the ones measured in full missions.
+    amcl_update_min_d_m: float = option(0.25, "amcl: filter after this much travel [m] (Nav2)")
+    amcl_update_min_a_rad: float = option(0.2, "amcl: filter after this much turn [rad] (Nav2)")
+    amcl_recovery_alpha_slow: float = option(0.001, "amcl: long-term likelihood average rate")
+    amcl_recovery_alpha_fast: float = option(0.1, "amcl: short-term likelihood average rate")
+    amcl_injection_candidates: int = option(0, "amcl: scored uniform candidates per injected "
+                                               "particle (0 = uniform injection as AMCL)")
     amcl_global_candidates: int = option(100_000, "amcl: global localisation keeps the best "
                                                   "max_particles of this many scored candidates")
 

@@ -1,6 +1,6 @@
 """Kidnapped robot on the live stack: the sim teleports the robot while the amcl localizer runs.
 
-sim + perception + localizer (amcl, recovery on, initial pose = the world's start) in a private
+sim + perception + localizer (amcl with ``RECOVERY_PROFILE``, initial pose = the world's start) in a private
 Zenoh group. The robot is steered on ground truth along the world's lawnmower route
 (``mission_bench.WORLDS``). Every ``period_s`` of sim time — once the robot is mid-lane, heading
 along it, with at least ``distance_m`` of the lane behind it — the sim teleports it
@@ -25,6 +25,7 @@ from common import messages as m
 from common.bus import Fifo, Latest, Node, bus_from_env
 from common.demo import private_group
 from common.launcher import Stack, load_compose
+from services.localizer.config import RECOVERY_PROFILE
 from services.localizer.drive_eval import steer
 
 TURNS_RAD = (0.0, math.pi / 2, math.pi, -math.pi / 2)
@@ -58,7 +59,8 @@ def run_kidnap(*, world: str, seed: int, period_s: float, distance_m: float,
     group = private_group()
     env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": world, "COVNAV_SIM_SPEED": "max",
            "COVNAV_SIM_SEED": str(seed), "COVNAV_LOCALIZER_METHOD": "amcl",
-           "COVNAV_LOCALIZER_SEED": str(seed), **mb.start_env(world), **(extra_env or {})}
+           "COVNAV_LOCALIZER_SEED": str(seed), **mb.start_env(world), **RECOVERY_PROFILE,
+           **(extra_env or {})}
     specs = [s for s in load_compose("compose.yaml") if s.name in SERVICES]
     stack = Stack(specs, env=env, quiet=True, log_stream=sys.stderr)
     stack.start()
