@@ -483,8 +483,8 @@ def summary_markdown(cfg: BenchConfig, rows: list[dict], *, algorithms: list[str
 
 
 TABLE_METRICS = (("coverage_pose_pct", "C% poses [%]"), ("coverage_path_pct", "C% path [%]"),
-                 ("coverage_path_reachable_pct", "C% path, reachable [%]"),
-                 ("coverage_path_connected_pct", "C% path, connected [%]"),
+                 ("coverage_pose_free_pct", "C% poses, free area [%]"),
+                 ("coverage_path_free_pct", "C% path, free area [%]"),
                  ("time_s", "T_c [s]"), ("path_length_m", "P_len [m]"),
                  ("rotation_rad", "θ_T [rad]"), ("density", "ρ_path"), ("n_poses", "poses"))
 
@@ -494,10 +494,12 @@ def _table_5_2(stats: dict, rows: list[dict], *, algorithms: list[str]) -> list[
     header = "| # | algorithm | | " + " | ".join(t for _, t in TABLE_METRICS) + " | plans ok |"
     lines = ["## Table 5.2 layout: ours beside the thesis", "",
              "C% poses = footprint stamped at each pose only (the thesis' C%); C% path = footprint "
-             "swept along the straight links (Bormann et al.); reachable = over the cells an "
-             "admissible centre can touch; connected = over the cells an admissible centre "
-             "connected to the start can touch (a doorway narrower than the robot cuts the rest "
-             "off).", "", header,
+             "swept along the straight links (Bormann et al.). Both over the accessible area "
+             "(as ipa evaluates, ``metrics.py``): the free cells within the coverage radius of "
+             "the robot-centre space connected to the start (free space eroded by the robot "
+             "radius), so the wall band no footprint can touch and rooms behind doorways "
+             "narrower than the robot do not count; 'free area' = the same over every free "
+             "cell of the map.", "", header,
              "|" + "---|" * (len(TABLE_METRICS) + 4)]
     for name in algorithms:
         number = ALGORITHM_NAMES.index(name) + 1 if name in ALGORITHM_NAMES else "-"
@@ -517,30 +519,34 @@ def _table_5_2(stats: dict, rows: list[dict], *, algorithms: list[str]) -> list[
 def _targets_table(stats: dict, rows: list[dict], *, algorithms: list[str]) -> list[str]:
     """Issue 4's targets: coverage ≥ 99 %, median time ≤ thesis mean, length ≤ 1.25 × bound."""
     lines = ["## Targets", "",
-             "| algorithm | C% path mean (≥ 99) | median T_c [s] | median CPU [s] | "
-             "thesis mean T_c [s] | ratio | ratio, CPU | P_len / (area / 2Rc) mean | median | "
+             "| algorithm | C% path mean (≥ 99) | C% path, free area | median T_c [s] | "
+             "median CPU [s] | thesis mean T_c [s] | ratio | ratio, CPU | "
+             "P_len / (area / 2Rc) mean (≤ 1.25) | median | same, free area: mean | "
              "poses outside | links blocked |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in algorithms:
         ours = stats[name]
         if not ours:
-            lines.append(f"| {name} | no successful plan | | | | | | | | | |")
+            lines.append(f"| {name} | no successful plan | | | | | | | | | | | |")
             continue
         thesis_time = THESIS_TABLE_5_2.get(name, {}).get("time_s", (math.nan,))[0]
         median_time = ours["time_s"]["median"]
         ok_rows = [r for r in rows if r["algorithm"] == name and r["status"] == "OK"]
         lines.append(
-            f"| {name} | {_fmt(ours['coverage_path_pct']['mean'])} | {_fmt(median_time)} | "
+            f"| {name} | {_fmt(ours['coverage_path_pct']['mean'])} | "
+            f"{_fmt(ours['coverage_path_free_pct']['mean'])} | {_fmt(median_time)} | "
             f"{_fmt(ours['cpu_time_s']['median'])} | {_fmt(thesis_time)} | "
             f"{_fmt(median_time / thesis_time)} | "
             f"{_fmt(ours['cpu_time_s']['median'] / thesis_time)} | "
             f"{_fmt(ours['length_ratio']['mean'])} | {_fmt(ours['length_ratio']['median'])} | "
+            f"{_fmt(ours['length_ratio_free']['mean'])} | "
             f"{sum(int(r['n_poses_outside']) for r in ok_rows)} | "
             f"{sum(int(r['n_links_blocked']) for r in ok_rows)} |")
     return lines + ["", "ratio = our median compute time / the thesis' mean (≤ 1 meets the "
                     "target); ratio, CPU = the same with the worker's CPU time, which other load "
-                    "on the machine inflates less; the path-length bound is target area / "
-                    "(2·coverage radius).", ""]
+                    "on the machine inflates less; the path-length bound is the accessible area / "
+                    "(2·coverage radius) (free area: every free cell's area / (2·coverage "
+                    "radius)).", ""]
 
 
 def _scale_section(rows: list[dict], *, algorithms: list[str], is_per_map: bool) -> list[str]:

@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
 
 from common.grid import image_yaw_to_world
 from services.cpp_planner.problem import (
@@ -230,12 +231,7 @@ def lines_free(
     step = b[todo] - a[todo]
     steps = np.ceil(np.abs(step).max(axis=1) / step_px).astype(int) + 1
     flat_mask = np.ascontiguousarray(mask).reshape(-1)
-    if int(steps.max()) * len(todo) <= 1_000_000:
-        chunks = [np.arange(len(todo))]
-    else:  # similar lengths share a chunk, so little sampling is wasted
-        order = np.argsort(steps)
-        chunks = np.array_split(order, max(1, int(steps.sum()) // 1_000_000 + 1))
-    for chunk in chunks:
+    for chunk in _length_buckets(steps):
         if len(chunk) == 0:
             continue
         idx = todo[chunk]
@@ -246,6 +242,20 @@ def lines_free(
         cols = (a[idx, 1, None] + t * step[chunk, 1, None] + 0.5).astype(np.intp)
         result[idx] = flat_mask[rows * w + cols].all(axis=1)
     return result
+
+
+def _length_buckets(steps: np.ndarray, *, budget: int = 1_000_000) -> list[np.ndarray]:
+    """Index groups of segments of similar sample counts (within 2×), each of ≤ ``budget``
+    padded samples, so that a long segment does not pad the many short ones."""
+    if int(steps.max()) * len(steps) <= 4096:
+        return [np.arange(len(steps))]
+    octave = np.log2(steps).astype(int)
+    groups = []
+    for value in np.unique(octave):
+        members = np.flatnonzero(octave == value)
+        per_chunk = max(1, budget // int(steps[members].max()))
+        groups += [members[i : i + per_chunk] for i in range(0, len(members), per_chunk)]
+    return groups
 
 
 def _grid_graph(mask: np.ndarray, *, step_px: float = 1.0) -> tuple[csr_matrix, np.ndarray]:
@@ -658,28 +668,34 @@ class GridSetup:
         return near & same
 
     def gap_points(
-        self, points_rc: np.ndarray, *, tolerance_px: float, rounds: int = 6
+        self, points_rc: np.ndarray, *, tolerance_px: float, rounds: int = 6,
+        is_walk: bool = False,
     ) -> np.ndarray:
         """(M, 2) extra ``centre_free`` pixels so that every reachable coverable cell is in reach.
 
-        Coverable cells farther than coverage radius + ``tolerance_px`` from every point are
-        sampled on a lattice that halves each round (the last round takes every such cell); each
-        sample adds the admissible centre nearest to it, which reaches it by the definition of
-        ``coverable``. The tolerance keeps the wall band from needing one point per pixel: the
-        path between neighbouring points sweeps the last pixels.
+        Coverable cells farther than coverage radius + ``tolerance_px`` from every point (with
+        ``is_walk``: from the path the footprint sweeps along the free straight links between
+        consecutive points, see ``_distance_to_walk``) are sampled on a lattice that halves each
+        round (the last round takes every such cell); each sample adds the admissible centre
+        nearest to it, which reaches it by the definition of ``coverable``. The tolerance keeps
+        the wall band from needing one point per pixel: the path between neighbouring points
+        sweeps the last pixels.
         """
-        reachable = self.coverable
         chosen = np.asarray(points_rc, float).reshape(-1, 2)
+        near = self._distance_to_walk(chosen) if is_walk else self._distance_to(chosen)
+        reach = self.reach_px + tolerance_px
+        missed = np.argwhere(self.coverable & (near > reach))  # raster order
         extra = [np.zeros((0, 2), int)]
         for k in range(rounds):
-            far = self._distance_to(np.concatenate([chosen, *extra])) > self.reach_px + tolerance_px
-            missed = reachable & far
-            if not missed.any():
+            if len(missed) == 0:
                 break  # every later round would find nothing either
             step = 1 if k == rounds - 1 else max(1, int(self.reach_px / 2**k))
-            samples = np.argwhere(missed[::step, ::step]) * step
+            samples = missed[(missed[:, 0] % step == 0) & (missed[:, 1] % step == 0)]
             if len(samples):
-                extra.append(np.unique(self.snap(samples), axis=0))
+                added = np.unique(self.snap(samples), axis=0)
+                extra.append(added)
+                dist, _ = cKDTree(added).query(missed, distance_upper_bound=reach)
+                missed = missed[dist > reach]
         return np.concatenate(extra)
 
     def _distance_to(self, points_rc: np.ndarray) -> np.ndarray:
@@ -687,6 +703,25 @@ class GridSetup:
         seeds = np.ones(self.coverable.shape, np.uint8)
         px = np.rint(points_rc).astype(int).reshape(-1, 2)
         seeds[px[:, 0], px[:, 1]] = 0
+        return cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+
+    def _distance_to_walk(self, points_rc: np.ndarray) -> np.ndarray:
+        """Distance (px) of every pixel to the straight links between consecutive points that
+        stay in the start's piece (the others become grid paths; their ends still count).
+
+        The links are rasterised (8-connected, OpenCV), so the distance may read up to about
+        half a pixel short of the exact one; the gap tolerance is larger than that.
+        """
+        seeds = np.ones(self.coverable.shape, np.uint8)
+        pts = np.rint(np.asarray(points_rc, float).reshape(-1, 2)).astype(np.int32)
+        seeds[pts[:, 0], pts[:, 1]] = 0
+        if len(pts) > 1:
+            free = lines_free(self.paths.mask, pts[:-1], pts[1:])
+            runs = np.split(np.arange(len(pts)), np.flatnonzero(~free) + 1)
+            lines = [pts[r][:, ::-1].reshape(-1, 1, 2) for r in runs if len(r) > 1]
+            if lines:
+                cv2.polylines(seeds, lines, isClosed=False, color=0, thickness=1,
+                              lineType=cv2.LINE_8)
         return cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
 
     def start_region(self) -> np.ndarray:
@@ -704,17 +739,87 @@ class GridSetup:
         """Visiting-order points → (N, 3) poses, joined by grid paths where straight links fail."""
         return poses_from_points(connect(points_rc, self.paths))
 
-    def with_gaps(self, points_rc: np.ndarray, *, tolerance_px: float) -> np.ndarray:
-        """Points followed by their ``gap_points``, chained by straight-line nearest neighbour."""
-        gaps = self.gap_points(points_rc, tolerance_px=tolerance_px).astype(float)
-        order, here = [], np.asarray(points_rc, float)[-1]
+    def with_gaps(
+        self, points_rc: np.ndarray, *, tolerance_px: float, is_inserted: bool = False,
+        rounds: int = 3,
+    ) -> np.ndarray:
+        """The walk ``points_rc`` and its wall-band ``gap_points``, measured against the path the
+        walk sweeps (``gap_points(is_walk=True)``).
+
+        By default the gap points follow the walk in straight-line nearest-neighbour order (the
+        walk's own links and turns stay as they are). With ``is_inserted`` each goes into the
+        link where it adds the least straight length (``insert_cheapest``): shorter, but every
+        insertion bends a link into a spike with two turns, and may uncover cells the straight
+        link swept, so the walk is checked again, up to ``rounds`` times, before the rest is
+        appended.
+        """
+        walk = np.asarray(points_rc, float).reshape(-1, 2)
+        for _ in range(rounds if is_inserted else 0):
+            gaps = self.gap_points(walk, tolerance_px=tolerance_px, is_walk=True)
+            if len(gaps) == 0:
+                return walk
+            walk = insert_cheapest(walk, gaps.astype(float), self.paths.mask)
+        gaps = self.gap_points(walk, tolerance_px=tolerance_px, is_walk=True).astype(float)
+        order, here = [], walk[-1]
         left = np.ones(len(gaps), bool)
         for _ in range(len(gaps)):
             d = np.where(left, np.hypot(*(gaps - here).T), np.inf)
             k = int(np.argmin(d))
             order.append(k)
             left[k], here = False, gaps[k]
-        return np.concatenate([np.asarray(points_rc, float), gaps[order]])
+        return np.concatenate([walk, gaps[order]])
+
+
+def insert_cheapest(walk: np.ndarray, extra: np.ndarray, mask: np.ndarray, *,
+                    n_tried: int = 4) -> np.ndarray:
+    """``walk`` (N, 2) with every ``extra`` point inserted where it adds the least straight
+    length: into a link between two consecutive points, or after the last (the first stays).
+
+    All points are placed against the given walk at once: of the ``n_tried`` cheapest places
+    of a point, the cheapest whose two new links are free in ``mask`` wins (else the cheapest).
+    Points that share a link are visited in their order along it; points after the last one
+    by increasing distance from it.
+    """
+    walk = np.asarray(walk, float).reshape(-1, 2)
+    extra = np.asarray(extra, float).reshape(-1, 2)
+    if len(extra) == 0 or len(walk) == 0:
+        return np.concatenate([walk, extra])
+    to_point = np.linalg.norm(walk[None, :, :] - extra[:, None, :], axis=2)  # (M, N)
+    base = np.linalg.norm(np.diff(walk, axis=0), axis=1)
+    cost = np.concatenate([to_point[:, :-1] + to_point[:, 1:] - base[None], to_point[:, -1:]],
+                          axis=1)  # place k: after walk[k]
+    n_tried = min(n_tried, cost.shape[1])
+    if n_tried < cost.shape[1]:
+        tried = np.argpartition(cost, n_tried - 1, axis=1)[:, :n_tried]
+    else:
+        tried = np.broadcast_to(np.arange(cost.shape[1]), cost.shape)
+    rank = np.argsort(np.take_along_axis(cost, tried, axis=1), axis=1, kind="stable")
+    tried = np.take_along_axis(tried, rank, axis=1)  # (M, n_tried), cheapest first
+    chosen = tried[:, 0].copy()
+    undecided = np.arange(len(extra))
+    for j in range(n_tried):  # the cheapest place first; the next only where its links are blocked
+        place = tried[undecided, j]
+        before = walk[np.minimum(place + 1, len(walk) - 1)]
+        free = lines_free(mask, walk[place], extra[undecided])
+        free &= (place == len(walk) - 1) | lines_free(mask, extra[undecided], before)
+        chosen[undecided[free]] = place[free]
+        undecided = undecided[~free]
+        if len(undecided) == 0:
+            break
+    # order along the link: the projection on it (or the distance from the last point)
+    link = walk[np.minimum(chosen + 1, len(walk) - 1)] - walk[chosen]
+    along = np.einsum("ij,ij->i", extra - walk[chosen], link)
+    along = np.where(chosen == len(walk) - 1, np.linalg.norm(extra - walk[chosen], axis=1), along)
+    order = np.lexsort((along, chosen))
+    # np.unique gives each link's first index in ``order``; split the ordered points by link
+    links, first = np.unique(chosen[order], return_index=True)
+    groups = np.split(extra[order], first[1:])
+    pieces, start = [], 0
+    for k, group in zip(links, groups, strict=True):
+        pieces += [walk[start : k + 1], group]
+        start = k + 1
+    pieces.append(walk[start:])
+    return np.concatenate(pieces)
 
 
 LATTICE_STEPS = np.array([(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)])

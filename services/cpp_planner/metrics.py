@@ -8,15 +8,24 @@ Pure: no clock (the caller measures ``time_s``), no prints. Poses are an (N, 3) 
 ``[row, col, yaw_rad]`` in pixels of ``problem``'s grid (see ``problem.py``); a cell (r, c) has its
 centre at the integer point (r, c).
 
-- ``coverage_pose_pct``: target cells whose centre lies within the coverage radius of some pose (the
-  footprint disc stamped at each pose only, as the thesis did), over the target cells.
+The coverage denominator is the **accessible area** (``accessible_target``): the target cells
+within the coverage radius of the start's connected piece of ``centre_free`` (the free space eroded
+by the robot radius, 4-connected as ``GridPaths``, start snapped to its nearest admissible cell),
+i.e. the robot-reachable free space eroded by the robot radius and dilated back by the coverage
+radius. That is how ipa evaluates (Bormann et al.; ipa's evaluation keeps a room only if it has
+free pixels after erosion by the robot radius, plans from inside it, and its coverage checker
+counts what the footprint can reach): cells in the wall band no footprint can touch, and rooms
+behind a doorway narrower than the robot, are no plan's fault. The whole-free-area figures are
+kept beside them (``*_free_pct``) so nothing is hidden.
+
+- ``coverage_pose_pct``: accessible target cells whose centre lies within the coverage radius of
+  some pose (the footprint disc stamped at each pose only, as the thesis did), over the accessible
+  target cells; ``coverage_pose_free_pct``: the same over all target cells.
 - ``coverage_path_pct``: the same disc swept along the straight segment between consecutive poses
-  (Bormann et al.), over the target cells. ``coverage_path_reachable_pct``: the same over the target
-  cells that any admissible centre can touch (``problem.coverable_target``);
-  ``coverage_path_connected_pct``: over the target cells that an admissible centre connected to the
-  start (8-connected in ``centre_free``, start snapped to its nearest admissible cell) can touch.
-  The last one separates what a plan missed from what no plan could reach: a doorway narrower than
-  the robot cuts ``centre_free`` in two.
+  (Bormann et al.), over the accessible target cells; ``coverage_path_free_pct``: over all target
+  cells; ``coverage_path_reachable_pct``: over the target cells that any admissible centre can
+  touch (``problem.coverable_target``, whichever piece of ``centre_free`` it is in).
+  ``coverage_path_connected_pct`` is the old name of ``coverage_path_pct`` (same value).
 - ``path_length_m``: Σ of shortest distances between consecutive poses: the straight length when the
   segment stays inside ``centre_free`` (then it is the shortest path), else
   ``GridPaths(centre_free)``, else ``GridPaths(free)``; a link with no path at all adds its
@@ -24,8 +33,10 @@ centre at the integer point (r, c).
 - ``rotation_rad``: Σ |Δyaw| between consecutive poses, each Δ wrapped to [−π, π].
 - ``density``: mean straight distance between consecutive poses / (2·coverage radius) (the thesis'
   ρ_path; the mean is over the N − 1 links). 0 when the plan has fewer than 2 poses.
-- ``length_ratio``: ``path_length_m`` / (target area / (2·coverage radius)), the lower bound of a
-  sweep of width 2·Rc.
+- ``length_ratio``: ``path_length_m`` / (accessible area / (2·coverage radius)), the lower bound of
+  a sweep of width 2·Rc over what is to be covered; ``length_ratio_free``: the same with the whole
+  target area (smaller, since the bound is larger). ``accessible_area_m2``, ``target_area_m2``:
+  the two areas.
 - Contract checks: ``n_poses_outside`` (pose cell not in ``centre_free``), ``n_links_blocked``
   (straight segment leaves ``centre_free``; the swept coverage still assumes that segment).
 Segments are tested for ``centre_free`` with ``geometry.lines_free`` (samples every 0.25 px).
@@ -47,16 +58,20 @@ class PlanMetrics:
     """One plan's figures; percentages in 0..100, lengths in metres, angles in radians."""
 
     time_s: float
-    coverage_pose_pct: float
-    coverage_path_pct: float
+    coverage_pose_pct: float  # over the accessible area
+    coverage_path_pct: float  # over the accessible area
+    coverage_pose_free_pct: float  # over the whole target free area
+    coverage_path_free_pct: float  # over the whole target free area
     coverage_path_reachable_pct: float
-    coverage_path_connected_pct: float
+    coverage_path_connected_pct: float  # = coverage_path_pct (its name before the change)
     path_length_m: float
     rotation_rad: float
     density: float
     n_poses: int
-    length_ratio: float
+    length_ratio: float  # over the accessible area
+    length_ratio_free: float  # over the whole target free area
     target_area_m2: float
+    accessible_area_m2: float
     n_poses_outside: int
     n_links_blocked: int
     n_links_unreachable: int
@@ -70,34 +85,46 @@ def plan_metrics(problem: CoverageProblem, poses: np.ndarray, *, time_s: float) 
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     target = problem.target & problem.free
     reachable = coverable_target(problem)
+    accessible = accessible_target(problem)
     radius_px = problem.coverage_radius_m / problem.resolution_m
     pose_covered = swept_disc_mask(target.shape, poses[:, :2], radius_px=radius_px, is_swept=False)
     path_covered = swept_disc_mask(target.shape, poses[:, :2], radius_px=radius_px, is_swept=True)
     lengths_px, n_unreachable = link_lengths_px(problem, poses[:, :2])
     straight_px = np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1)
     target_area_m2 = float(np.count_nonzero(target)) * problem.resolution_m**2
+    accessible_area_m2 = float(np.count_nonzero(accessible)) * problem.resolution_m**2
     path_length_m = float(lengths_px.sum()) * problem.resolution_m
-    lower_bound_m = target_area_m2 / (2.0 * problem.coverage_radius_m)
+    path_pct = _pct(path_covered, accessible)
     return PlanMetrics(
         time_s=float(time_s),
-        coverage_pose_pct=_pct(pose_covered, target),
-        coverage_path_pct=_pct(path_covered, target),
+        coverage_pose_pct=_pct(pose_covered, accessible),
+        coverage_path_pct=path_pct,
+        coverage_pose_free_pct=_pct(pose_covered, target),
+        coverage_path_free_pct=_pct(path_covered, target),
         coverage_path_reachable_pct=_pct(path_covered, reachable),
-        coverage_path_connected_pct=_pct(path_covered, connected_coverable(problem)),
+        coverage_path_connected_pct=path_pct,
         path_length_m=path_length_m,
         rotation_rad=total_rotation_rad(poses[:, 2]),
         density=_density(straight_px * problem.resolution_m, problem.coverage_radius_m),
         n_poses=len(poses),
-        length_ratio=path_length_m / lower_bound_m if lower_bound_m > 0 else 0.0,
+        length_ratio=_length_ratio(path_length_m, accessible_area_m2, problem.coverage_radius_m),
+        length_ratio_free=_length_ratio(path_length_m, target_area_m2, problem.coverage_radius_m),
         target_area_m2=target_area_m2,
+        accessible_area_m2=accessible_area_m2,
         n_poses_outside=int(np.count_nonzero(~_cells_in(problem.centre_free, poses[:, :2]))),
         n_links_blocked=int(np.count_nonzero(~_links_free(problem.centre_free, poses[:, :2]))),
         n_links_unreachable=n_unreachable,
     )
 
 
-def connected_coverable(problem: CoverageProblem) -> np.ndarray:
-    """Target cells within the coverage radius of the start's component of ``centre_free``."""
+def _length_ratio(path_length_m: float, area_m2: float, coverage_radius_m: float) -> float:
+    lower_bound_m = area_m2 / (2.0 * coverage_radius_m)
+    return path_length_m / lower_bound_m if lower_bound_m > 0 else 0.0
+
+
+def accessible_target(problem: CoverageProblem) -> np.ndarray:
+    """The accessible area: target cells within the coverage radius of the start's 4-connected
+    component of ``centre_free`` (the start snapped to its nearest admissible cell)."""
     centre_free = problem.centre_free
     if not centre_free.any():
         return np.zeros_like(centre_free)
@@ -109,6 +136,9 @@ def connected_coverable(problem: CoverageProblem) -> np.ndarray:
                                     cv2.DIST_MASK_PRECISE)
     reach_px = problem.coverage_radius_m / problem.resolution_m
     return problem.target & problem.free & (dist_px <= reach_px)
+
+
+connected_coverable = accessible_target  # its name before it became the coverage denominator
 
 
 def swept_disc_mask(shape: tuple[int, int], points_rc: np.ndarray, *, radius_px: float,

@@ -30,6 +30,7 @@ GOLDEN_MAPS = (SMALL_ORIGINAL, SMALL_TRACED,
 GOLDEN_RESOLUTION_M = 0.05
 GOLDEN_TOLERANCES = {  # metric: (absolute, relative)
     "coverage_pose_pct": (0.5, 0.0), "coverage_path_pct": (0.5, 0.0),
+    "coverage_path_free_pct": (0.5, 0.0),
     "coverage_path_reachable_pct": (0.5, 0.0), "coverage_path_connected_pct": (0.5, 0.0),
     "path_length_m": (0.0, 0.03),
     "rotation_rad": (0.5, 0.05), "density": (0.0, 0.03), "n_poses": (1.0, 0.03),

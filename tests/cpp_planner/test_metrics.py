@@ -38,13 +38,20 @@ def test_straight_path_in_a_corridor_has_exact_coverage_and_length():
     poses = np.array([[20.0, 15.0, 0.0], [20.0, 85.0, 0.0]])
     m = plan_metrics(problem_on(free), poses, time_s=0.25)
     # swept disc of 5 px: 11 rows × 71 columns + two half discs (81 − 11 = 70 cells together)
-    assert m.coverage_path_pct == pytest.approx(100 * (11 * 71 + 70) / 1890)
-    assert m.coverage_pose_pct == pytest.approx(100 * 2 * 81 / 1890)
+    assert m.coverage_path_free_pct == pytest.approx(100 * (11 * 71 + 70) / 1890)
+    assert m.coverage_pose_free_pct == pytest.approx(100 * 2 * 81 / 1890)
+    # accessible: within 5 px of the admissible centres (rows 15..25, columns 10..89), i.e. the
+    # corridor less 10 cells in each corner ((i, j) in 1..5 with i² + j² > 25)
+    assert m.accessible_area_m2 == pytest.approx(1850 * RES_M**2)
+    assert m.coverage_path_pct == pytest.approx(100 * (11 * 71 + 70) / 1850)
+    assert m.coverage_path_connected_pct == m.coverage_path_pct
+    assert m.coverage_pose_pct == pytest.approx(100 * 2 * 81 / 1850)
     assert m.path_length_m == pytest.approx(70 * RES_M)
     assert m.rotation_rad == 0.0
     assert m.density == pytest.approx(70 * RES_M / (2 * 0.25))
     assert m.n_poses == 2 and m.time_s == 0.25
-    assert m.length_ratio == pytest.approx(3.5 / (1890 * RES_M**2 / 0.5))
+    assert m.length_ratio == pytest.approx(3.5 / (1850 * RES_M**2 / 0.5))
+    assert m.length_ratio_free == pytest.approx(3.5 / (1890 * RES_M**2 / 0.5))
     assert (m.n_poses_outside, m.n_links_blocked, m.n_links_unreachable) == (0, 0, 0)
 
 
@@ -53,7 +60,8 @@ def test_reachable_coverage_is_full_when_the_only_admissible_row_is_swept():
     poses = np.array([[15.0, 10.0, 0.0], [15.0, 89.0, 0.0]])
     m = plan_metrics(problem_on(free), poses, time_s=0.0)
     assert m.coverage_path_reachable_pct == pytest.approx(100.0)
-    assert m.coverage_path_pct < 99.0  # the corners of the corridor are in the wall band
+    assert m.coverage_path_pct == pytest.approx(100.0)  # over the accessible area
+    assert m.coverage_path_free_pct < 99.0  # the corners of the corridor are in the wall band
 
 
 def test_rotation_wraps_each_turn_to_plus_minus_pi():
@@ -87,7 +95,8 @@ def test_empty_and_single_pose_plans():
     assert (empty.coverage_path_pct, empty.path_length_m, empty.n_poses, empty.density) == (
         0.0, 0.0, 0, 0.0)
     single = plan_metrics(problem_on(free), np.array([[20.0, 50.0, 1.0]]), time_s=0.0)
-    assert single.coverage_path_pct == pytest.approx(100 * 81 / 1890)
+    assert single.coverage_path_pct == pytest.approx(100 * 81 / 1850)
+    assert single.coverage_path_free_pct == pytest.approx(100 * 81 / 1890)
     assert single.coverage_pose_pct == single.coverage_path_pct
 
 
@@ -98,4 +107,6 @@ def test_connected_coverage_ignores_rooms_behind_a_doorway_narrower_than_the_rob
     poses = np.array([[15.0, 10.0, 0.0], [15.0, 45.0, 0.0]])  # the left room's admissible row
     m = plan_metrics(problem_on(free), poses, time_s=0.0)
     assert m.coverage_path_connected_pct == pytest.approx(100.0)
+    assert m.coverage_path_pct == pytest.approx(100.0)  # the accessible area is the left room
     assert m.coverage_path_reachable_pct < 55.0
+    assert m.coverage_path_free_pct < 55.0

@@ -17,6 +17,8 @@ Defects of ipa fixed here:
 - ipa's cells to cover are the grid centres themselves, which leaves the wall band uncovered; here
   the cells to cover are the reachable coverable pixels sampled at half the coverage radius, and
   wall-band candidates (the admissible centres nearest the band) join the grid candidates.
+  Cells the tour's sweep still misses get points inserted into the tour where they add the
+  least length (``GridSetup.with_gaps(is_inserted=True)``).
 - ipa's ε exponent is truncated to an integer; here it decreases every iteration, as written.
 - The repetitive-NN tour is improved by 2-opt and Or-opt, and it is an open path from the start.
 - The turn factor compares the link with the room's main axis (folded to [0, π/2]) so the matrix
@@ -65,7 +67,7 @@ def plan(problem: CoverageProblem) -> np.ndarray:
     visibility = _visibility(problem, candidates, targets, reach_px=setup.reach_px)
     chosen = candidates[_set_cover(visibility, _relaxed_weights(visibility, params))]
     order = _tour(problem, setup, chosen, params)
-    return setup.poses(setup.with_gaps(chosen[order], tolerance_px=tolerance_px))
+    return setup.poses(setup.with_gaps(chosen[order], tolerance_px=tolerance_px, is_inserted=True))
 
 
 def _candidates(problem, setup: GridSetup, params: ConvexSppParams, *, tolerance_px: float):

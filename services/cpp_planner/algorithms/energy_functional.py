@@ -19,7 +19,8 @@ Defects of ipa fixed here:
   asks for the reachable node nearest the start, so the walk starts there.
 - ipa's jumps use the straight distance and are driven as straight lines through walls; here the
   jump's distance term and the driven link use grid paths through ``centre_free``.
-- Cells of the wall band that no node reaches get extra points at the end.
+- Cells of the wall band that the walk's sweep misses (the footprint swept along its free
+  links, ``GridSetup.with_gaps``) get extra points at the end.
 """
 
 from __future__ import annotations
@@ -51,24 +52,45 @@ def plan(problem: CoverageProblem) -> np.ndarray:
 
 
 def _walk(nodes: LatticeNodes, setup: GridSetup, *, first: int, spacing_px: float) -> np.ndarray:
-    """Visiting order of node indices until every useful node is visited."""
+    """Visiting order of node indices until every useful node is visited.
+
+    The step to a neighbour (nearly every step) is scored in plain Python over the ≤ 8
+    candidates, which is several times faster than numpy on so few; a jump scores every
+    unvisited node with ``_least_energy``. Both give the same E and the same tie-break (the
+    first minimum in neighbour order), up to rounding in exact ties of the turn term.
+    """
     counts = _NeighbourCounts.of(nodes)
     visited = ~nodes.useful
     visited[first] = True
     counts.visit(nodes.ij[first])
     walk, heading_rad = [first], _initial_heading(nodes, first)
-    while not visited.all():
+    neighbours = nodes.neighbours.tolist()
+    ij = nodes.ij.tolist()
+    step_dist = [math.hypot(dr, dc) * spacing_px / spacing_px for dr, dc in LATTICE_STEPS.tolist()]
+    step_rad = [math.atan2(-dr, dc) for dr, dc in LATTICE_STEPS.tolist()]
+    n_left = int(np.count_nonzero(~visited))
+    while n_left:
         here = walk[-1]
-        cand = nodes.neighbours[here]
-        dirs = np.flatnonzero((cand >= 0) & ~visited[np.maximum(cand, 0)])
-        if len(dirs):
-            targets, dist_px = cand[dirs], np.hypot(*LATTICE_STEPS[dirs].T) * spacing_px
+        best, best_energy, best_rad = -1, math.inf, 0.0
+        for d, n in enumerate(neighbours[here]):
+            if n < 0 or visited[n]:
+                continue
+            turn = abs(math.atan2(math.sin(step_rad[d] - heading_rad),
+                                  math.cos(step_rad[d] - heading_rad)))
+            r, c = ij[n][0] + 1, ij[n][1] + 1
+            energy = (step_dist[d] + turn / (math.pi / 2) + (4.0 - 0.5 * counts.visited[r, c])
+                      + (0.72 - 0.09 * counts.obstacle[r, c]))
+            if energy < best_energy:
+                best, best_energy, best_rad = n, energy, step_rad[d]
+        if best >= 0:
+            nxt, heading_rad = best, best_rad
         else:
             targets = np.flatnonzero(~visited)
             dist_px = setup.paths.distances(nodes.points[here], nodes.points[targets])[0]
-        nxt, heading_rad = _least_energy(nodes, counts, here, targets, dist_px / spacing_px,
-                                         heading_rad)
+            nxt, heading_rad = _least_energy(nodes, counts, here, targets, dist_px / spacing_px,
+                                             heading_rad)
         visited[nxt] = True
+        n_left -= 1
         counts.visit(nodes.ij[nxt])
         walk.append(nxt)
     return np.array(walk)

@@ -23,8 +23,9 @@ Defects of ipa fixed here:
 - With these weights the activity drops about 100× per neuron, so in a dead end ipa wanders until
   its cycle or failure counters stop it and leaves the rest uncovered. Here, when no neighbour is
   unvisited, the robot goes to the unvisited neuron nearest along grid paths.
-- Cells of the wall band that no neuron reaches get extra points at the end; links that would
-  cross obstacles follow grid paths.
+- Cells of the wall band that the walk's sweep misses (the footprint swept along its free
+  links, ``GridSetup.with_gaps``) get extra points at the end; links that would cross obstacles
+  follow grid paths.
 """
 
 from __future__ import annotations
