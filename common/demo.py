@@ -28,6 +28,7 @@ from common.loc_eval import LocalizationErrors
 from common.mapclient import KnownMap, fetch_map
 from common.robot import PANTHER
 from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
+from services.sim.world import load_world
 
 TERMINAL = ("succeeded", "failed", "canceled")
 SERVICES_UP_TIMEOUT_S = 60.0
@@ -48,6 +49,8 @@ class DemoOptions:
     quiet: bool = True
     virtual_boundary: bool = True
     region: tuple[tuple[float, float], ...] = ()  # area-of-interest polygon; () = the world's
+    group: str = ""  # Zenoh multicast group of the stack; "" = a private one
+    env: dict[str, str] = field(default_factory=dict)  # more COVNAV_* overrides for the services
 
 
 @dataclass
@@ -85,7 +88,7 @@ class Evaluator:
 
 def stack_env(opts: DemoOptions) -> dict[str, str]:
     """Env overrides that configure the compose services for this demo."""
-    group = private_group()
+    group = opts.group or private_group()
     env = {
         "COVNAV_SIM_WORLD": opts.world,
         "COVNAV_SIM_SPEED": opts.speed,
@@ -96,8 +99,18 @@ def stack_env(opts: DemoOptions) -> dict[str, str]:
         "COVNAV_RECORDER_RRD": opts.record or "",
         "COVNAV_ZENOH_GROUP": group,
         "COVNAV_COVERAGE_TRACKER_STATE_PATH": f"out/demo/{group.split(':')[1]}/coverage_state.npz",
+        **localizer_start_env(opts.world),
     }
-    return env
+    return {**env, **opts.env}
+
+
+def localizer_start_env(world: str) -> dict[str, str]:
+    """The world's start pose as the localizer's initial pose (env overrides): the localizer
+    starts where the robot does."""
+    x, y, yaw = load_world(world).start
+    return {"COVNAV_LOCALIZER_INITIAL_X_M": repr(float(x)),
+            "COVNAV_LOCALIZER_INITIAL_Y_M": repr(float(y)),
+            "COVNAV_LOCALIZER_INITIAL_YAW_RAD": repr(float(yaw))}
 
 
 def private_group() -> str:

@@ -17,20 +17,17 @@ Results go to stdout and, with ``--out``, to a markdown file.
 
 from __future__ import annotations
 
-import os
 import sys
 import threading
 import time
 from dataclasses import dataclass
-from unittest import mock
 
 from common import messages as m
 from common.bus import Fifo, Node, bus_from_env
-from common.demo import DemoOptions, private_group, run_demo
+from common.demo import DemoOptions, localizer_start_env, private_group, run_demo
 from common.launcher import Stack, load_compose
 from common.loc_eval import LocalizationErrors
 from services.localizer.drive_eval import drive, lawnmower
-from services.sim.world import load_world
 
 DRIVE_SERVICES = ("sim", "perception", "localizer")
 SERVICES_UP_TIMEOUT_S = 60.0
@@ -53,12 +50,7 @@ WORLDS: dict[str, DriveRoute] = {
 }
 
 
-def start_env(world: str) -> dict[str, str]:
-    """The world's start pose as the localizer's initial pose (env overrides)."""
-    x, y, yaw = load_world(world).start
-    return {"COVNAV_LOCALIZER_INITIAL_X_M": repr(float(x)),
-            "COVNAV_LOCALIZER_INITIAL_Y_M": repr(float(y)),
-            "COVNAV_LOCALIZER_INITIAL_YAW_RAD": repr(float(yaw))}
+start_env = localizer_start_env  # the world's start pose as the localizer's initial pose
 
 
 def run_drive(method: str, *, world: str, speed: str, timeout_s: float, seed: int,
@@ -90,16 +82,14 @@ def run_mission(method: str, *, world: str, timeout_s: float, seed: int, section
     """One ``covnav demo`` mission with ``method`` as the localizer: its JSON summary, plus the
     full error statistics and the odometry-only drift (``odom_err_*``) of the same mission."""
     group = private_group()
-    env = {**start_env(world), **(extra_env or {})}
     listener = _Listener(group)
-    with mock.patch.dict(os.environ, env), \
-            mock.patch("common.demo.private_group", return_value=group):
-        listener.start()
-        try:
-            summary = run_demo(DemoOptions(world=world, localizer=method, timeout_s=timeout_s,
-                                           seed=seed, sections=sections))
-        finally:
-            errors = listener.stop()
+    listener.start()
+    try:
+        summary = run_demo(DemoOptions(world=world, localizer=method, timeout_s=timeout_s,
+                                       seed=seed, sections=sections, group=group,
+                                       env=dict(extra_env or {})))
+    finally:
+        errors = listener.stop()
     full = errors.summary()
     extra = {k: full[k] for k in ("loc_err_max_m", "loc_lost_fraction", "odom_err_mean_m",
                                   "odom_err_max_m", "odom_yaw_err_mean_deg")}
