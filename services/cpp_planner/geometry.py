@@ -341,8 +341,13 @@ class GridPaths:
         dst = np.asarray(targets_rc, float).reshape(-1, 2)
         src_nodes, dst_nodes = self._coarse_nodes(src), self._coarse_nodes(dst)
         unique_src, inverse = np.unique(src_nodes, return_inverse=True)
-        coarse = dijkstra(self._coarse[0], directed=True, indices=unique_src)
-        coarse = coarse[inverse][:, dst_nodes]
+        # in chunks of sources, keeping only the target columns: a full (sources × coarse
+        # nodes) table of a building map would take hundreds of MB
+        coarse_unique = np.empty((len(unique_src), len(dst_nodes)))
+        for lo in range(0, len(unique_src), 256):
+            rows = dijkstra(self._coarse[0], directed=True, indices=unique_src[lo : lo + 256])
+            coarse_unique[lo : lo + 256] = rows[:, dst_nodes]
+        coarse = coarse_unique[inverse]
         straight = np.linalg.norm(src[:, None] - dst[None], axis=2)
         result = np.maximum(coarse, straight)
         pairs = np.argwhere(np.isfinite(result) & (straight <= self.sight_px))

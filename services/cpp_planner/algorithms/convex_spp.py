@@ -20,7 +20,8 @@ Defects of ipa fixed here:
   Cells the tour's sweep still misses get points inserted into the tour where they add the
   least length (``GridSetup.with_gaps(is_inserted=True)``).
 - ipa's ε exponent is truncated to an integer; here it decreases every iteration, as written.
-- The repetitive-NN tour is improved by 2-opt and Or-opt, and it is an open path from the start.
+- The repetitive-NN tour (from at most ``max_tour_starts`` evenly spread poses on building-size
+  maps) is improved by 2-opt and Or-opt, and it is an open path from the start.
 - The turn factor compares the link with the room's main axis (folded to [0, π/2]) so the matrix
   stays symmetric; links that would cross obstacles follow grid paths.
 """
@@ -54,6 +55,7 @@ class ConvexSppParams:
     sparsity_threshold: float = 0.01  # C below this counts as "off"
     target_step_px: float = 0.0  # sampling of the cells to cover; 0 = coverage radius / 2
     improvement_rounds: int = 100  # 2-opt + Or-opt sweeps on the tour; 0 = ipa's repetitive NN
+    max_tour_starts: int = 200  # repetitive NN from at most this many poses (ipa: all)
     wall_gap_tolerance_m: float = 0.03  # see GridSetup.gap_points; not in ipa
 
 
@@ -143,7 +145,11 @@ def _tour(problem, setup: GridSetup, chosen: np.ndarray, params: ConvexSppParams
     link_rad = np.arctan2(-step[..., 0], step[..., 1])
     turn = np.abs(np.angle(np.exp(2j * (link_rad - axis_rad)))) / 2  # folded to [0, π/2]
     cost = dist * (1.0 + turn / np.pi)
-    tours = [nearest_neighbour(cost, s) for s in range(len(chosen))]
+    # ipa's repetitive nearest neighbour starts from every pose; beyond ``max_tour_starts``
+    # poses (building maps) from that many, spread evenly: N tours of N² each would dominate
+    starts = np.unique(np.linspace(0, len(chosen) - 1, min(len(chosen), params.max_tour_starts))
+                       .astype(int))
+    tours = [nearest_neighbour(cost, s) for s in starts]
     closed = [cost[t, np.roll(t, -1)].sum() for t in tours]
     best = tours[int(np.argmin(closed))]
     first = setup.nearest_to_start(chosen)

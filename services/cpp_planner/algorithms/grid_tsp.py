@@ -10,7 +10,8 @@ map downsampled by 4); the tour starts at the grid point nearest the start.
 
 Defects of ipa fixed here:
 - ipa's default TSP solver is nearest neighbour ("often 10-15 % longer than Concorde"); here the
-  nearest-neighbour path is improved by 2-opt and Or-opt moves until no move shortens it.
+  nearest-neighbour path is improved by 2-opt and Or-opt moves until no move shortens it (Or-opt
+  with neighbour lists beyond 600 points, building maps).
 - ipa plans a closed tour back to the start; a coverage path need not return, so this plans an
   open path from the start (the last edge costs nothing).
 - ipa drops reachable cells of the wall band between grid points; extra points are added wherever a
@@ -126,35 +127,66 @@ def _two_opt_sweep(tour: np.ndarray, dist: np.ndarray) -> bool:
 
 
 def _or_opt_sweep(tour: np.ndarray, dist: np.ndarray) -> bool:
-    """One pass moving segments of 1–3 nodes to their best place, in place."""
+    """One pass moving segments of 1–3 nodes to their best place, in place.
+
+    Up to ``OR_OPT_FULL_SEARCH`` nodes every edge of the tour is a candidate place; beyond, only
+    the edges at the ``OR_OPT_NEIGHBOURS`` nearest nodes of the segment's ends (the usual
+    neighbour-list restriction: a sweep then costs O(n·k), not O(n²)).
+    """
     improved = False
+    n = len(tour)
+    near = None
+    if n > OR_OPT_FULL_SEARCH:
+        k = min(OR_OPT_NEIGHBOURS, n - 1)
+        near = np.argpartition(dist, k, axis=1)[:, : k + 1]
+    pos = np.empty(n, int)
+    pos[tour] = np.arange(n)
     for length in (1, 2, 3):
         i = 1
         while i + length < len(tour):
-            moved = _move_segment(tour, dist, i, length)
+            moved = _move_segment(tour, dist, i, length, near=near, pos=pos)
+            if moved:
+                pos[tour] = np.arange(n)
             improved |= moved
             i += 0 if moved else 1
     return improved
 
 
-def _move_segment(tour: np.ndarray, dist: np.ndarray, i: int, length: int) -> bool:
-    """Move tour[i : i+length] (maybe reversed) to its cheapest other edge if that saves length."""
+OR_OPT_FULL_SEARCH = 600  # nodes; larger tours use neighbour lists in Or-opt
+OR_OPT_NEIGHBOURS = 16
+
+
+def _move_segment(tour: np.ndarray, dist: np.ndarray, i: int, length: int, *,
+                  near: np.ndarray | None = None, pos: np.ndarray | None = None) -> bool:
+    """Move tour[i : i+length] (maybe reversed) to its cheapest other edge if that saves length.
+
+    With ``near`` (node → its nearest nodes) and ``pos`` (node → its index in ``tour``) only
+    the edges at the neighbours of the segment's ends are tried.
+    """
     seg = tour[i : i + length]
     head, tail = seg[0], seg[-1]
     prev, nxt = tour[i - 1], tour[i + length]
     saved = dist[prev, head] + dist[tail, nxt] - dist[prev, nxt]
-    u, v = tour[:-1], tour[1:]  # edge k joins tour[k] and tour[k + 1]
+    if near is None or pos is None:
+        edges = np.arange(len(tour) - 1)
+    else:
+        at = pos[np.concatenate([near[head], near[tail]])]
+        edges = np.unique(np.concatenate([at - 1, at]))
+        edges = edges[(edges >= 0) & (edges < len(tour) - 1)]
+    edges = edges[(edges < i - 1) | (edges >= i + length)]  # not the edges touching the segment
+    if len(edges) == 0:
+        return False
+    u, v = tour[edges], tour[edges + 1]  # edge k joins tour[k] and tour[k + 1]
     forward = dist[u, head] + dist[tail, v] - dist[u, v]
     backward = dist[u, tail] + dist[head, v] - dist[u, v]
-    forward[i - 1 : i + length] = np.inf  # edges touching the segment
-    backward[i - 1 : i + length] = np.inf
     k_fwd, k_bwd = int(np.argmin(forward)), int(np.argmin(backward))
     reverse = backward[k_bwd] < forward[k_fwd]
-    k, cost = (k_bwd, backward[k_bwd]) if reverse else (k_fwd, forward[k_fwd])
+    best, cost = (k_bwd, backward[k_bwd]) if reverse else (k_fwd, forward[k_fwd])
     if saved - cost <= 1e-9:
         return False
+    k = int(edges[best])
     piece = seg[::-1].copy() if reverse else seg.copy()
     rest = np.concatenate([tour[:i], tour[i + length :]])
-    at = k + 1 if k < i else k + 1 - length  # position of edge k's far end in ``rest``
-    tour[:] = np.concatenate([rest[:at], piece, rest[at:]])
+    at_end = k + 1 if k < i else k + 1 - length  # position of edge k's far end in ``rest``
+    tour[:] = np.concatenate([rest[:at_end], piece, rest[at_end:]])
     return True
