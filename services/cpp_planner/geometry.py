@@ -152,14 +152,21 @@ def cell_lattice(
         return CellLattice(np.zeros((0, 0, 2)), np.zeros((0, 0), bool))
     row_edges = _cell_edges(rows.min(), rows.max(), spacing_px)
     col_edges = _cell_edges(cols.min(), cols.max(), horizontal_spacing_px or spacing_px)
-    centres = np.zeros((len(row_edges) - 1, len(col_edges) - 1, 2))
-    free = np.zeros(centres.shape[:2], bool)
-    for i, (r0, r1) in enumerate(zip(row_edges[:-1], row_edges[1:], strict=True)):
-        for j, (c0, c1) in enumerate(zip(col_edges[:-1], col_edges[1:], strict=True)):
-            centre = _cell_centre(mask[r0:r1, c0:c1])
-            if centre is not None:
-                centres[i, j] = (r0 + centre[0], c0 + centre[1])
-                free[i, j] = True
+    # vectorised ``_cell_centre``: the centre pixel where it is free, the slow search elsewhere
+    r0, c0 = row_edges[:-1], col_edges[:-1]
+    mid_r = r0 + (np.minimum(row_edges[1:], mask.shape[0]) - r0) // 2  # as the sliced patch
+    mid_c = c0 + (np.minimum(col_edges[1:], mask.shape[1]) - c0) // 2
+    free = mask[mid_r[:, None], mid_c[None, :]]
+    centres = np.zeros((len(r0), len(c0), 2))
+    centres[..., 0], centres[..., 1] = mid_r[:, None], mid_c[None, :]
+    counts = np.add.reduceat(np.add.reduceat(mask.astype(np.int32), r0, axis=0), c0, axis=1)
+    any_free = counts > 0
+    for i, j in np.argwhere(any_free & ~free):
+        cell = mask[row_edges[i] : row_edges[i + 1], col_edges[j] : col_edges[j + 1]]
+        centre = _cell_centre(cell)
+        if centre is not None:
+            centres[i, j] = (row_edges[i] + centre[0], col_edges[j] + centre[1])
+            free[i, j] = True
     return CellLattice(centres, free)
 
 

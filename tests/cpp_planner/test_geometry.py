@@ -119,3 +119,31 @@ def test_snap_into_finds_nearest_true_pixel():
     brute = np.sqrt(((pts[:, None] - true_rc[None]) ** 2).sum(axis=2)).min(axis=1)
     np.testing.assert_allclose(np.linalg.norm(snapped - pts, axis=1), brute, atol=1e-9)
     np.testing.assert_allclose(dist, brute, atol=0.1)
+
+
+def test_vectorised_cell_lattice_matches_the_per_cell_rule():
+    """cell_lattice = ipa's completeCellTest cell by cell (``_cell_centre``), on random masks."""
+    import cv2
+
+    rng = np.random.default_rng(7)
+    for trial in range(60):
+        h, w = (int(v) for v in rng.integers(5, 120, 2))
+        mask = rng.random((h, w)) < rng.uniform(0.2, 0.95)
+        if trial % 2:
+            mask = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN,
+                                    np.ones((3, 3), np.uint8)).astype(bool)
+        spacing = float(rng.uniform(1.5, 25))
+        horizontal = float(rng.uniform(1.5, 25)) if trial % 3 == 0 else None
+        lattice = g.cell_lattice(mask, spacing_px=spacing, horizontal_spacing_px=horizontal)
+        rows, cols = np.nonzero(mask)
+        if len(rows) == 0:
+            continue
+        row_edges = g._cell_edges(rows.min(), rows.max(), spacing)
+        col_edges = g._cell_edges(cols.min(), cols.max(), horizontal or spacing)
+        for i in range(len(row_edges) - 1):
+            for j in range(len(col_edges) - 1):
+                r0, c0 = row_edges[i], col_edges[j]
+                centre = g._cell_centre(mask[r0 : row_edges[i + 1], c0 : col_edges[j + 1]])
+                assert lattice.free[i, j] == (centre is not None)
+                if centre is not None:
+                    assert tuple(lattice.centres[i, j]) == (r0 + centre[0], c0 + centre[1])
