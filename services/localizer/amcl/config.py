@@ -51,6 +51,11 @@ class AmclConfig:
     injection_beams: int = 30
     injection_max_candidates: int = 100_000  # bound on the candidates scored per resampling
     injection_sigma_hit_m: float = 0.0  # candidates' likelihood-field std-dev; 0: sigma_hit_m
+    # ours: each kept candidate is refined by ``injection_refine`` Gaussian jitters (two rounds,
+    # the second at a third of these std-devs) scored with the filter's own field; 0 = off
+    injection_refine: int = 0
+    injection_refine_xy_m: float = 0.2
+    injection_refine_yaw_rad: float = 0.03
     # ours: global localisation. 0 = max_particles uniform particles weighed by the next scan
     # (AMCL). N > 0 = the next scan picks the max_particles best of N uniform candidates.
     global_candidates: int = 0
@@ -69,7 +74,8 @@ class AmclConfig:
         if min(self.alpha1, self.alpha2, self.alpha3, self.alpha4, self.z_hit, self.z_rand) < 0:
             raise ValueError("AmclConfig: alphas and z weights must be >= 0")
         if self.injection_candidates < 0 or self.injection_beams < 2 or self.global_candidates < 0 \
-                or self.injection_max_candidates < 1:
+                or self.injection_max_candidates < 1 or self.injection_refine < 0 \
+                or min(self.injection_refine_xy_m, self.injection_refine_yaw_rad) < 0:
             raise ValueError("AmclConfig: injection_candidates >= 0, injection_beams >= 2")
         if not 0 <= self.recovery_alpha_slow < self.recovery_alpha_fast <= 1:
             raise ValueError("AmclConfig: need 0 <= recovery_alpha_slow < recovery_alpha_fast <= 1")

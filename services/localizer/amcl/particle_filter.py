@@ -67,6 +67,7 @@ class ParticleFilter:
         self._odom_at_update: np.ndarray | None = None  # None: the next scan forces an update
         self._last_stamp = -math.inf
         self._w_slow = self._w_fast = 0.0
+        self._n_weighed = 0  # sensor updates averaged into w_slow / w_fast since the reset
         self._updates_since_resample = 0
         self._estimate: Estimate | None = None
         self._map_from_odom: np.ndarray | None = None
@@ -120,6 +121,7 @@ class ParticleFilter:
         self._weights = np.full(particles.shape[0], 1.0 / particles.shape[0])
         self._odom_at_update = None
         self._w_slow = self._w_fast = 0.0
+        self._n_weighed = 0  # sensor updates averaged into w_slow / w_fast since the reset
         self._updates_since_resample = 0
 
     # --- the filter ---------------------------------------------------------------------------
@@ -186,8 +188,11 @@ class ParticleFilter:
         else:
             per_beam = np.exp(log_l)  # AMCL's 1 + Σ p³
         w_avg = float(self._weights @ per_beam)
-        self._w_slow = _smoothed(self._w_slow, w_avg, alpha=self._cfg.recovery_alpha_slow)
-        self._w_fast = _smoothed(self._w_fast, w_avg, alpha=self._cfg.recovery_alpha_fast)
+        self._n_weighed += 1
+        self._w_slow = _smoothed(self._w_slow, w_avg, alpha=self._cfg.recovery_alpha_slow,
+                                 n=self._n_weighed)
+        self._w_fast = _smoothed(self._w_fast, w_avg, alpha=self._cfg.recovery_alpha_fast,
+                                 n=self._n_weighed)
         log_w = np.log(np.maximum(self._weights, 1e-300)) + log_l
         w = np.exp(log_w - log_w.max())
         self._weights = w / w.sum()
@@ -211,7 +216,36 @@ class ParticleFilter:
             log_l[a : a + INJECTION_CHUNK] = self._injection_field.log_weights(
                 candidates[a : a + INJECTION_CHUNK], beams, combination=cfg.beam_combination)
         best = np.argpartition(-log_l, n - 1)[:n] if n < n_cand else np.arange(n_cand)
-        return candidates[best]
+        return self._refine(candidates[best], log_l[best], beams)
+
+    def _refine(self, poses: np.ndarray, log_l: np.ndarray, beams: np.ndarray) -> np.ndarray:
+        """``injection_refine`` > 0: each pose is replaced by the best of itself and that many
+        Gaussian jitters around it (std-dev injection_refine_xy_m / _yaw_rad, then a third of
+        it), scored with the filter's own field. A uniform candidate lands near the true pose
+        often enough, but rarely within the ~0.1 m / 1 deg the sensor model rewards."""
+        cfg = self._cfg
+        if cfg.injection_refine == 0 or poses.shape[0] == 0:
+            return poses
+        if self._injection_field is not self._field:
+            log_l = self._field.log_weights(poses, beams, combination=cfg.beam_combination)
+        n, k = poses.shape[0], cfg.injection_refine
+        for scale in (1.0, 1.0 / 3.0):
+            std = scale * np.array([cfg.injection_refine_xy_m, cfg.injection_refine_xy_m,
+                                    cfg.injection_refine_yaw_rad])
+            jitter = poses[:, None, :] + self._rng.normal(0.0, 1.0, (n, k, 3)) * std
+            jitter = jitter.reshape(n * k, 3)
+            jl = np.empty(n * k)
+            for a in range(0, n * k, INJECTION_CHUNK):
+                jl[a : a + INJECTION_CHUNK] = self._field.log_weights(
+                    jitter[a : a + INJECTION_CHUNK], beams, combination=cfg.beam_combination)
+            jl = jl.reshape(n, k)
+            pick = np.argmax(jl, axis=1)
+            better = jl[np.arange(n), pick] > log_l
+            poses = poses.copy()
+            poses[better] = jitter.reshape(n, k, 3)[better, pick[better]]
+            log_l = np.where(better, jl[np.arange(n), pick], log_l)
+        poses[:, 2] = np.arctan2(np.sin(poses[:, 2]), np.cos(poses[:, 2]))
+        return poses
 
     def _resample(self) -> None:
         cfg, rng = self._cfg, self._rng
@@ -230,9 +264,14 @@ class ParticleFilter:
         self._weights = np.full(n, 1.0 / n)
 
 
-def _smoothed(average: float, sample: float, *, alpha: float) -> float:
-    """Exponential moving average; an unset (zero) average starts at the sample."""
-    return sample if average == 0.0 else average + alpha * (sample - average)
+def _smoothed(average: float, sample: float, *, alpha: float, n: int) -> float:
+    """Exponential moving average of the ``n``-th sample, with rate max(alpha, 1/n): the plain
+    mean of the samples so far until there are 1/alpha of them. A plain EMA started at the
+    first sample keeps that sample's weight for ~1/alpha updates; after a (re)initialisation
+    the first likelihoods are low (the particles are spread), so w_slow stayed far below the
+    tracking level for minutes (alpha_slow 0.001-0.01) and a kidnapping that dropped the fit
+    to a wrong but better-than-that pose never triggered injection."""
+    return average + max(alpha, 1.0 / n) * (sample - average)
 
 
 def points_from_ranges(
