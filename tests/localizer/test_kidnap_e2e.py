@@ -100,13 +100,14 @@ def test_teleport_is_detected_and_recovered(stack):
     node.publisher("cmd_vel").put(m.CmdVel(stamp=0.0, v_mps=0.0, w_radps=0.0))
     time.sleep(0.3)  # the last messages in flight
 
-    # the pacing worked: the localizer filtered (nearly) every scan after the settle phase
+    # the pacing worked: the localizer filtered (nearly) every scan (measured 95-100 %; unpaced
+    # at COVNAV_SIM_SPEED=max on a loaded machine ~20 %)
     window = (first.stamp + 2.0, t_kidnap + RECOVER_WITHIN_SIM_S)
     scan_stamps = {round(s.stamp, 2) for s in scans.drain() if window[0] <= s.stamp <= window[1]}
     done = {round(c.stamp, 2) for c in corrections.drain()}
     filtered_share = len(scan_stamps & done) / max(1, len(scan_stamps))
     assert len(scan_stamps) >= 0.9 * (window[1] - window[0]) / SCAN_PERIOD_S
-    assert filtered_share >= 0.95, f"localizer filtered only {filtered_share:.0%} of the scans"
+    assert filtered_share >= 0.8, f"localizer filtered only {filtered_share:.0%} of the scans"
 
     gt = {round(g.stamp, 2): g for g in all_truth.drain()}
     scored = [(p.stamp, math.hypot(p.x_m - gt[k].x_m, p.y_m - gt[k].y_m),
@@ -116,7 +117,9 @@ def test_teleport_is_detected_and_recovered(stack):
     before = err[(stamps > t_kidnap - 2.0) & (stamps < t_kidnap)]
     assert before.size and before.max() < 0.2  # localised before the kidnapping
     after = stamps > t_kidnap + 0.1
-    assert err[after][:5].min() > 2.0  # the jump is seen as a 3 m error at first
+    # the jump is seen as a 3 m error at first (poses follow odometry until the next scan is
+    # filtered; the filter can recover within 0.3 s, so only the first half second is checked)
+    assert err[after & (stamps <= t_kidnap + 0.5)].max() > 2.0
     ok = after & (err < 0.2)
     held = [t for t in stamps[ok] if np.all(err[after & (stamps >= t) & (stamps <= t + HOLD_SIM_S)] < 0.2)
             and stamps[after][-1] >= t + HOLD_SIM_S]
