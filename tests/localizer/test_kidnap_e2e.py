@@ -12,9 +12,11 @@ The check that every scan was filtered is part of the test. Seeds are fixed; the
 run-to-run variation is the sim tick at which the teleport request is served.
 
 Bounds are in sim time (message stamps); the wall-clock limits only stop a hung run. The
-recovery bound (RECOVER_WITHIN_SIM_S) holds with margin in every measured run (report in
-docs/results_localizer.md); the live recovery *rate* over many kidnaps while driving is the
-bench's figure (``covnav bench localizer --kidnap``), not this test's.
+recovery bound (RECOVER_WITHIN_SIM_S) holds with margin in every measured run: 12 runs (4 of
+them with two busy loops on the 2 cores) recovered in 0.30-5.26 s sim, median 1.5 s; offline
+replays of one recorded run, 16 filter seeds: 0.3-7.1 s. The live recovery *rate* over many
+kidnaps while driving is the bench's figure (``covnav bench localizer --kidnap``), not this
+test's.
 Not asserted: that a wrong pose is reported with a large covariance. It is not — the published
 covariance is the heaviest cluster's spread, and a filter settled on a wrong mode (e.g. 0.9 m
 off) reports a few cm; only recovery bounds the time it is confidently wrong."""
