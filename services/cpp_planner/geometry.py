@@ -31,6 +31,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
 
 from common.grid import image_yaw_to_world
 from services.cpp_planner.problem import (
@@ -355,7 +356,7 @@ class GridPaths:
             rows = dijkstra(self._coarse[0], directed=True, indices=unique_src[lo : lo + 256])
             coarse_unique[lo : lo + 256] = rows[:, dst_nodes]
         coarse = coarse_unique[inverse]
-        straight = np.linalg.norm(src[:, None] - dst[None], axis=2)
+        straight = cdist(src, dst)  # no (S, T, 2) temporary
         result = np.maximum(coarse, straight)
         pairs = np.argwhere(np.isfinite(result) & (straight <= self.sight_px))
         visible = lines_free(self.mask, src[pairs[:, 0]], dst[pairs[:, 1]], step_px=1.0)
@@ -623,6 +624,21 @@ def _distance_to_mask(mask: np.ndarray) -> np.ndarray:
     return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
 
 
+COARSE_NODES_MAX = 6_000  # coarse cells of a 4× downsampled piece beyond which it is 8×
+
+
+def coarse_factor_for(piece: np.ndarray, problem: CoverageProblem) -> int:
+    """ipa's 4× downsampling for path lengths, or 8× on building-size maps (more than
+    ``COARSE_NODES_MAX`` coarse cells) where the distance matrix would dominate the plan.
+
+    8× keeps ``GridPaths``' rule (no wall thinner than the factor inside one component) when the
+    robot radius is ≥ 4 px: the walls of ``centre_free`` are inflated by it on both sides.
+    """
+    if np.count_nonzero(piece) / 16 <= COARSE_NODES_MAX:
+        return 4
+    return 8 if problem.robot_radius_m / problem.resolution_m >= 4 else 4
+
+
 @dataclass(frozen=True)
 class GridSetup:
     """What every grid planner derives from a problem before it places its points."""
@@ -647,7 +663,8 @@ class GridSetup:
         return cls(
             coverable=coverable,
             start_rc=start,
-            paths=GridPaths(piece, sight_px=4 * problem.grid_spacing_px),
+            paths=GridPaths(piece, sight_px=4 * problem.grid_spacing_px,
+                            coarse_factor=coarse_factor_for(piece, problem)),
             rotation=RotatedGrid.of(piece, angle),
             reach_px=reach_px,
         )

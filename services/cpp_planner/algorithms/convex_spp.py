@@ -20,8 +20,9 @@ Defects of ipa fixed here:
   Cells the tour's sweep still misses get points inserted into the tour where they add the
   least length (``GridSetup.with_gaps(is_inserted=True)``).
 - ipa's ε exponent is truncated to an integer; here it decreases every iteration, as written.
-- The repetitive-NN tour (from at most ``max_tour_starts`` evenly spread poses on building-size
-  maps) is improved by 2-opt and Or-opt, and it is an open path from the start.
+- The repetitive-NN tour (from at most ``max_tour_starts`` evenly spread poses, fewer beyond
+  447 poses so that the starts cost ≤ 4e7 steps: building maps) is improved by 2-opt and
+  Or-opt, and it is an open path from the start.
 - The turn factor compares the link with the room's main axis (folded to [0, π/2]) so the matrix
   stays symmetric; links that would cross obstacles follow grid paths.
 """
@@ -57,6 +58,9 @@ class ConvexSppParams:
     improvement_rounds: int = 100  # 2-opt + Or-opt sweeps on the tour; 0 = ipa's repetitive NN
     max_tour_starts: int = 200  # repetitive NN from at most this many poses (ipa: all)
     wall_gap_tolerance_m: float = 0.03  # see GridSetup.gap_points; not in ipa
+
+
+TOUR_START_BUDGET = 4e7  # n_starts · n² of the repetitive NN (all starts up to 447 poses)
 
 
 def plan(problem: CoverageProblem) -> np.ndarray:
@@ -147,8 +151,9 @@ def _tour(problem, setup: GridSetup, chosen: np.ndarray, params: ConvexSppParams
     cost = dist * (1.0 + turn / np.pi)
     # ipa's repetitive nearest neighbour starts from every pose; beyond ``max_tour_starts``
     # poses (building maps) from that many, spread evenly: N tours of N² each would dominate
-    starts = np.unique(np.linspace(0, len(chosen) - 1, min(len(chosen), params.max_tour_starts))
-                       .astype(int))
+    n = len(chosen)
+    n_starts = min(n, params.max_tour_starts, max(8, int(TOUR_START_BUDGET // max(n * n, 1))))
+    starts = np.unique(np.linspace(0, n - 1, n_starts).astype(int))
     tours = [nearest_neighbour(cost, s) for s in starts]
     closed = [cost[t, np.roll(t, -1)].sum() for t in tours]
     best = tours[int(np.argmin(closed))]

@@ -84,9 +84,10 @@ def improve_open_path(order: np.ndarray, dist: np.ndarray, *, rounds: int) -> np
     with_end = np.zeros((n + 1, n + 1))  # a free dummy end node turns the open path into a tour
     with_end[:n, :n] = dist
     tour = np.append(np.asarray(order, int), n)
+    near = _neighbour_lists(with_end)
     for _ in range(rounds):
         improved = _two_opt_sweep(tour, with_end)
-        improved |= _or_opt_sweep(tour, with_end)
+        improved |= _or_opt_sweep(tour, with_end, near=near)
         if not improved:
             break
     return tour[:-1]
@@ -126,7 +127,17 @@ def _two_opt_sweep(tour: np.ndarray, dist: np.ndarray) -> bool:
     return improved
 
 
-def _or_opt_sweep(tour: np.ndarray, dist: np.ndarray) -> bool:
+def _neighbour_lists(dist: np.ndarray) -> np.ndarray | None:
+    """Each node's ``OR_OPT_NEIGHBOURS`` nearest nodes (and itself) for Or-opt on large tours;
+    None up to ``OR_OPT_FULL_SEARCH`` nodes (every edge is tried)."""
+    n = len(dist)
+    if n <= OR_OPT_FULL_SEARCH:
+        return None
+    k = min(OR_OPT_NEIGHBOURS, n - 1)
+    return np.argpartition(dist, k, axis=1)[:, : k + 1]
+
+
+def _or_opt_sweep(tour: np.ndarray, dist: np.ndarray, *, near: np.ndarray | None = None) -> bool:
     """One pass moving segments of 1–3 nodes to their best place, in place.
 
     Up to ``OR_OPT_FULL_SEARCH`` nodes every edge of the tour is a candidate place; beyond, only
@@ -135,10 +146,6 @@ def _or_opt_sweep(tour: np.ndarray, dist: np.ndarray) -> bool:
     """
     improved = False
     n = len(tour)
-    near = None
-    if n > OR_OPT_FULL_SEARCH:
-        k = min(OR_OPT_NEIGHBOURS, n - 1)
-        near = np.argpartition(dist, k, axis=1)[:, : k + 1]
     pos = np.empty(n, int)
     pos[tour] = np.arange(n)
     for length in (1, 2, 3):
@@ -171,7 +178,7 @@ def _move_segment(tour: np.ndarray, dist: np.ndarray, i: int, length: int, *,
         edges = np.arange(len(tour) - 1)
     else:
         at = pos[np.concatenate([near[head], near[tail]])]
-        edges = np.unique(np.concatenate([at - 1, at]))
+        edges = np.concatenate([at - 1, at])  # repeats are harmless to argmin
         edges = edges[(edges >= 0) & (edges < len(tour) - 1)]
     edges = edges[(edges < i - 1) | (edges >= i + length)]  # not the edges touching the segment
     if len(edges) == 0:
