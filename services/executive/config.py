@@ -11,9 +11,14 @@ from common.config import option
 class ExecutiveConfig:
     tick_hz: float = option(10.0, "behaviour-tree tick rate [Hz, sim]")
     state_hz: float = option(2.0, "executive state publication rate [Hz, sim]")
-    goal_tolerance_m: float = option(0.15, "waypoint position tolerance [m]")
-    pass_through_tolerance_m: float = option(0.35, "tolerance of a waypoint the path runs straight "
+    goal_tolerance_m: float = option(0.08, "waypoint position tolerance [m] (0.15: -1.7 coverage "
+                                     "points in indoor_square, the robot runs wide of the lanes)")
+    pass_through_tolerance_m: float = option(0.12, "tolerance of a waypoint the path runs straight "
                                            "through (no stop needed there) [m]")
+    replan_robot_radius_m: float = option(0.52, "robot radius of the replans of a section (what is "
+                                          "left is the band along the walls: lanes closer than the "
+                                          "in-place turning radius, 0.58 m; the local planner's "
+                                          "escapes do the turns); 0 = the robot's circumscribed radius")
     pass_through_turn_rad: float = option(0.35, "heading change below which a waypoint is passed through")
     excursion_tolerance_m: float = option(0.08, "tolerance of wall-reach excursion waypoints [m]")
     goal_timeout_s: float = option(60.0, "per-waypoint timeout [sim s]")

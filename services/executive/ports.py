@@ -62,10 +62,12 @@ class BusPorts:
         pose = self.pose.peek()
         return pose if pose is not None and pose.valid else None
 
-    def request_plan(self, section: np.ndarray, start: m.PoseEstimate) -> Future:
-        return self.node.submit(self._plan, section, start)
+    def request_plan(self, section: np.ndarray, start: m.PoseEstimate,
+                     robot_radius_m: float | None = None) -> Future:
+        return self.node.submit(self._plan, section, start, robot_radius_m)
 
-    def _plan(self, section: np.ndarray, start: m.PoseEstimate) -> m.CoveragePlanReply:
+    def _plan(self, section: np.ndarray, start: m.PoseEstimate,
+              robot_radius_m: float | None) -> m.CoveragePlanReply:
         status = self.node.request("coverage_cmd", m.CoverageCommand(
             stamp=self.now(), action="uncovered", region_png=encode_png(section)), timeout_s=5.0)
         assert isinstance(status, m.CoverageStatus)
@@ -78,7 +80,8 @@ class BusPorts:
         req = m.CoveragePlanRequest(
             stamp=self.now(), free_png=self.free_png, target_png=encode_png(target),
             resolution_m=spec.resolution_m, origin_x_m=spec.origin_x_m, origin_y_m=spec.origin_y_m,
-            robot_radius_m=PANTHER.robot_radius_m, coverage_radius_m=PANTHER.coverage_radius_m,
+            robot_radius_m=robot_radius_m or PANTHER.robot_radius_m,
+            coverage_radius_m=PANTHER.coverage_radius_m,
             footprint_length_m=PANTHER.length_m if self.cfg.wall_reach else 0.0,
             footprint_width_m=PANTHER.width_m if self.cfg.wall_reach else 0.0,
             start_x_m=start.x_m, start_y_m=start.y_m, start_yaw_rad=start.yaw_rad,

@@ -37,8 +37,10 @@ class Ports(Protocol):
     def now(self) -> float: ...
     def known_map(self) -> KnownMap | None: ...
     def robot_pose(self) -> m.PoseEstimate | None: ...
-    def request_plan(self, section: np.ndarray, start: m.PoseEstimate) -> Future:
-        """Plan for what the tracker shows still uncovered in ``section`` (future reply)."""
+    def request_plan(self, section: np.ndarray, start: m.PoseEstimate,
+                     robot_radius_m: float | None = None) -> Future:
+        """Plan for what the tracker shows still uncovered in ``section`` (future reply);
+        ``robot_radius_m`` overrides the robot's circumscribed radius for this plan."""
         ...
     def send_goal(self, goal: m.Goal) -> None: ...
     def goal_status(self, goal_id: str) -> m.GoalStatus | None: ...
@@ -146,7 +148,10 @@ class ComputePlan(py_trees.behaviour.Behaviour):
         pose = self.ports.robot_pose()
         if pose is None:
             return
-        self.pending = self.ports.request_plan(mission.sections[mission.section], pose)
+        replan = mission.plans_in_section > 0 and self.cfg.replan_robot_radius_m > 0
+        self.pending = self.ports.request_plan(
+            mission.sections[mission.section], pose,
+            robot_radius_m=self.cfg.replan_robot_radius_m if replan else None)
 
     def update(self) -> Status:
         mission = self.mission

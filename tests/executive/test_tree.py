@@ -30,6 +30,7 @@ class FakePorts:
                               np.ones((40, 60), bool))
         self.plans = list(plans)
         self.plan_requests: list[np.ndarray] = []
+        self.plan_radii: list[float | None] = []
         self.sent: list[m.Goal] = []
         self.status: dict[str, m.GoalStatus] = {}
         self.fail_goals = fail_goals
@@ -45,8 +46,9 @@ class FakePorts:
     def robot_pose(self):
         return m.PoseEstimate(stamp=self.t, x_m=1.0, y_m=1.0, yaw_rad=0.0, covariance=np.eye(3))
 
-    def request_plan(self, section, start):
+    def request_plan(self, section, start, robot_radius_m=None):
         self.plan_requests.append(section)
+        self.plan_radii.append(robot_radius_m)
         return done(self.plans.pop(0))
 
     def send_goal(self, goal: m.Goal) -> None:
@@ -101,6 +103,9 @@ def test_each_section_is_planned_until_done():
     assert len(mission.sections) == 2 and mission.section == 2
     first, _, third, _ = ports.plan_requests
     assert not (first & third).any()  # the second section's requests cover other cells
+    # each section's first plan uses the robot's own radius, its replans the wall-band radius
+    replan = ExecutiveConfig().replan_robot_radius_m
+    assert ports.plan_radii == [None, replan, None, replan]
 
 
 def test_a_failed_waypoint_is_counted_and_skipped():
