@@ -9,10 +9,11 @@ grid count as outside.
 
 The virtual scan is merged with the real obstacle cloud bin by bin: a virtual return is kept only
 where the real cloud has nothing nearer in the same angular bin, so the planner sees the nearer of
-the two, as if one lidar saw both. Virtual returns inside the footprint (grown by
-``drop_margin_m``) are dropped: a robot that already overlaps the edge must be able to drive
-back in, not freeze. With the robot's centre outside the area the boundary is off (there is no
-inside to keep to) and ``outside`` says so.
+the two, as if one lidar saw both (a real return up to ``merge_tolerance_m`` beyond the virtual
+one also hides it, so a wall on the area's edge is not seen twice). Virtual returns inside the
+footprint (grown by ``drop_margin_m``) are dropped: a robot that already overlaps the edge must
+be able to drive back in, not freeze. With the robot's centre outside the area the boundary is
+off (there is no inside to keep to) and ``outside`` says so.
 
 Pure: no bus, no clock. Poses in the map frame, points in the base frame (x forward, y left).
 """
@@ -36,6 +37,7 @@ class VirtualBoundaryConfig:
     max_range_m: float = 5.0  # as the perception's range crop
     max_steps: int = 64  # sphere-tracing iterations per ray
     drop_margin_m: float = 0.02  # virtual returns this close to the footprint are dropped
+    merge_tolerance_m: float = 0.05  # a real return at most this far beyond hides the virtual one
 
 
 @dataclass(frozen=True)
@@ -109,8 +111,10 @@ class VirtualBoundary:
 def merge_with_cloud(scan: VirtualScan, cloud_base: np.ndarray, *,
                      half_length_m: float = PANTHER.length_m / 2,
                      half_width_m: float = PANTHER.width_m / 2,
-                     drop_margin_m: float = VirtualBoundaryConfig.drop_margin_m) -> np.ndarray:
-    """The real cloud plus the virtual returns that are nearer than the real ones in their bin."""
+                     drop_margin_m: float = VirtualBoundaryConfig.drop_margin_m,
+                     merge_tolerance_m: float = VirtualBoundaryConfig.merge_tolerance_m) -> np.ndarray:
+    """The real cloud plus the virtual returns that are nearer than the real ones in their bin
+    (by more than ``merge_tolerance_m``: a wall on the edge is not doubled)."""
     virtual = scan.points()
     if virtual.size == 0:
         return cloud_base
@@ -123,7 +127,7 @@ def merge_with_cloud(scan: VirtualScan, cloud_base: np.ndarray, *,
         bins_r = np.floor((angle + math.pi) / (2 * math.pi) * beams + 0.5).astype(np.int64) % beams
         nearest = np.full(beams, np.inf)
         np.minimum.at(nearest, bins_r, np.hypot(real[:, 0], real[:, 1]))
-        hidden = nearest[bins_v] < scan.ranges_m[bins_v]
+        hidden = nearest[bins_v] <= scan.ranges_m[bins_v] + merge_tolerance_m
         virtual = virtual[~hidden]
     inside = (np.abs(virtual[:, 0]) <= half_length_m + drop_margin_m) & (
         np.abs(virtual[:, 1]) <= half_width_m + drop_margin_m)
@@ -184,4 +188,6 @@ class AreaBoundary:
             return cloud_base, None
         assert self.boundary is not None
         scan = self.boundary.scan(x_m, y_m, yaw_rad)
-        return merge_with_cloud(scan, cloud_base, drop_margin_m=self.cfg.drop_margin_m), scan
+        merged = merge_with_cloud(scan, cloud_base, drop_margin_m=self.cfg.drop_margin_m,
+                                  merge_tolerance_m=self.cfg.merge_tolerance_m)
+        return merged, scan
