@@ -26,6 +26,7 @@ import numpy as np
 
 from services.localizer import synthetic as syn
 from services.localizer.amcl import AmclConfig, ParticleFilter
+from services.localizer.config import RECOVERY_PROFILE
 
 DT_S = 0.1
 LANES_Y_M = (1.0, 1.8, 2.6, 3.4, 4.2)
@@ -52,6 +53,8 @@ def main(argv: list[str] | None = None) -> None:
                         help="live stack: teleport the driving robot, time amcl's recovery")
     parser.add_argument("--kidnap-period", type=float, default=30.0, help="sim s between kidnaps")
     parser.add_argument("--kidnap-distance", type=float, default=3.0, help="teleport distance [m]")
+    parser.add_argument("--recovery-profile", action="store_true",
+                        help="live stack: the localizer with RECOVERY_PROFILE (kidnap tuning)")
     parser.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                         help="live stack: extra service env override (repeatable)")
     parser.add_argument("--out", default="", help="also write the results here (markdown)")
@@ -77,7 +80,8 @@ def live_report(args: argparse.Namespace, argv: list[str] | None) -> None:
 
     methods = [m for m in args.methods.split(",") if m]
     mission_methods = [m for m in args.mission_methods.split(",") if m]
-    extra_env = dict(kv.split("=", 1) for kv in args.env)
+    extra_env = {**(RECOVERY_PROFILE if args.recovery_profile else {}),
+                 **dict(kv.split("=", 1) for kv in args.env)}
     command = "covnav bench localizer " + " ".join(argv if argv is not None else sys.argv[1:])
     texts = {}
     for world in [w for w in args.world.split(",") if w]:
@@ -113,7 +117,7 @@ def kidnap_section(world: str, args: argparse.Namespace, extra_env: dict[str, st
     from services.localizer import kidnap_bench as kb
     from services.localizer import mission_bench as mb
 
-    runs = kb.run_kidnap(world=world, seed=args.seed, period_s=args.kidnap_period,
+    runs, filtered = kb.run_kidnap(world=world, seed=args.seed, period_s=args.kidnap_period,
                          distance_m=args.kidnap_distance, timeout_s=args.drive_timeout,
                          extra_env=extra_env)
     rows = [k.row() for k in runs]
@@ -123,7 +127,7 @@ def kidnap_section(world: str, args: argparse.Namespace, extra_env: dict[str, st
     summary = (f"recovered (< 0.2 m, held 2 s) within {RECOVER_WITHIN_S:.0f} s sim: "
                f"**{len(ok)}/{len(runs)}**; median time to recover {med}, max "
                f"{max(ok) if ok else '-'} s; not recovered within their window: "
-               f"{sum(h is None for h in held)}")
+               f"{sum(h is None for h in held)}; scans filtered {filtered:.1%} (paced)")
     columns = ("t_s", "jump_m", "turn_deg", "err_before_m", "first_below_s", "held_below_s",
                "window_s")
     return [f"## Kidnapped robot (sim teleport every {args.kidnap_period:.0f} s sim, "

@@ -1,14 +1,17 @@
 """Kidnapped robot on the live stack: the sim teleports the robot while the amcl localizer runs.
 
-sim + perception + localizer (amcl with ``RECOVERY_PROFILE``, initial pose = the world's start) in a private
-Zenoh group. The robot is steered on ground truth along the world's lawnmower route
-(``mission_bench.WORLDS``). Every ``period_s`` of sim time — once the robot is mid-lane, heading
-along it, with at least ``distance_m`` of the lane behind it — the sim teleports it
+sim + perception + localizer (amcl with the service config plus ``extra_env``, initial pose =
+the world's start) in a private Zenoh group. The robot is steered on ground truth along the
+world's lawnmower route (``mission_bench.WORLDS``). Every ``period_s`` of sim time — once the
+robot is mid-lane, heading along it, with at least ``distance_m`` of the lane behind it — the sim teleports it
 ``distance_m`` back along the lane (so it stays on the obstacle-free route), its heading turned
 by the next of ``TURNS_RAD``; the wheels (and odometry) do not notice. Per kidnapping: the
 localizer's error just before it, and the sim seconds until the error is below ``recovered_m``
 (first time, and first time it then stays below for ``hold_s``), within the time left before
-the next kidnapping. Time is sim time throughout (message stamps).
+the next kidnapping. Time is sim time throughout (message stamps). The drive is paced on the
+localizer (``drive_eval.ScanPacer``): cmd_vel carries the stamp of its newest filtered scan, so
+the sim waits for it and it filters every scan whatever the load (unpaced it dropped ~80 % of
+the scans on the loaded 2-core machine).
 
 Run: ``covnav bench localizer --kidnap [--world outdoor_open] [--kidnap-period 30]``.
 """
@@ -22,11 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from common import messages as m
-from common.bus import Fifo, Latest, Node, bus_from_env
+from common.bus import Fifo, Node, bus_from_env
 from common.demo import private_group
 from common.launcher import Stack, load_compose
-from services.localizer.config import RECOVERY_PROFILE
-from services.localizer.drive_eval import steer
+from services.localizer.drive_eval import ScanPacer, steer
 
 TURNS_RAD = (0.0, math.pi / 2, math.pi, -math.pi / 2)
 SERVICES = ("sim", "perception", "localizer")
@@ -53,14 +55,14 @@ class Kidnapping:
 
 def run_kidnap(*, world: str, seed: int, period_s: float, distance_m: float,
                recovered_m: float = 0.2, hold_s: float = 2.0, timeout_s: float = 900.0,
-               extra_env: dict[str, str] | None = None) -> list[Kidnapping]:
+               extra_env: dict[str, str] | None = None) -> tuple[list[Kidnapping], float]:
+    """The kidnappings of one paced drive, and the share of scans the localizer filtered."""
     from services.localizer import mission_bench as mb
 
     group = private_group()
     env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": world, "COVNAV_SIM_SPEED": "max",
            "COVNAV_SIM_SEED": str(seed), "COVNAV_LOCALIZER_METHOD": "amcl",
-           "COVNAV_LOCALIZER_SEED": str(seed), **mb.start_env(world), **RECOVERY_PROFILE,
-           **(extra_env or {})}
+           "COVNAV_LOCALIZER_SEED": str(seed), **mb.start_env(world), **(extra_env or {})}
     specs = [s for s in load_compose("compose.yaml") if s.name in SERVICES]
     stack = Stack(specs, env=env, quiet=True, log_stream=sys.stderr)
     stack.start()
@@ -70,11 +72,13 @@ def run_kidnap(*, world: str, seed: int, period_s: float, distance_m: float,
             route = mb.WORLDS[world]
             waypoints = mb.lawnmower(list(route.lanes_y_m), x0_m=route.x_range_m[0],
                                      x1_m=route.x_range_m[1])
-            log = _drive_and_kidnap(node, waypoints, period_s=period_s, distance_m=distance_m,
-                                    timeout_s=timeout_s)
+            pacer = ScanPacer(node)
+            log = _drive_and_kidnap(node, pacer, waypoints, period_s=period_s,
+                                    distance_m=distance_m, timeout_s=timeout_s)
+            filtered = float(pacer.summary()["scans_filtered"])
     finally:
         stack.stop()
-    return score(log, recovered_m=recovered_m, hold_s=hold_s)
+    return score(log, recovered_m=recovered_m, hold_s=hold_s), filtered
 
 
 @dataclass
@@ -85,16 +89,16 @@ class DriveLog:
     end_s: float = 0.0
 
 
-def _drive_and_kidnap(node: Node, waypoints: list[tuple[float, float]], *, period_s: float,
-                      distance_m: float, timeout_s: float) -> DriveLog:
-    truth = node.subscribe("ground_truth", Latest[m.GroundTruth]())
+def _drive_and_kidnap(node: Node, pacer: ScanPacer, waypoints: list[tuple[float, float]], *,
+                      period_s: float, distance_m: float, timeout_s: float) -> DriveLog:
     all_truth = node.subscribe("ground_truth", Fifo[m.GroundTruth](100_000))
     poses = node.subscribe("pose", Fifo[m.PoseEstimate](100_000))
     cmd = node.publisher("cmd_vel")
     log = DriveLog([], [], [])
     target, t_start, next_kidnap_s, turn_i = 1, None, None, 0
+    pacer.wait_for_localizer()
     while target < len(waypoints):
-        gt = truth.take_new(5.0)
+        gt = pacer.wait(5.0)
         if gt is None:
             raise SystemExit("kidnap bench: no ground truth for 5 s (is the sim running?)")
         t_start = gt.stamp if t_start is None else t_start
@@ -108,7 +112,8 @@ def _drive_and_kidnap(node: Node, waypoints: list[tuple[float, float]], *, perio
                 stamp=gt.stamp, action="teleport", x_m=to[0], y_m=to[1], yaw_rad=to[2]),
                 timeout_s=10.0)
             if isinstance(reply, m.Reply) and reply.ok:
-                log.kidnaps.append((gt.stamp, (gt.x_m, gt.y_m), to, TURNS_RAD[turn_i % 4]))
+                # the sim's stamp when it served the teleport (gt may be a tick or two older)
+                log.kidnaps.append((reply.stamp, (gt.x_m, gt.y_m), to, TURNS_RAD[turn_i % 4]))
                 turn_i += 1
                 next_kidnap_s = gt.stamp + period_s
             else:
@@ -116,7 +121,7 @@ def _drive_and_kidnap(node: Node, waypoints: list[tuple[float, float]], *, perio
                 next_kidnap_s = gt.stamp + 1.0
         v, w, arrived = steer(gt, goal, speed_mps=0.6, turn_radps=1.0)
         target += arrived
-        cmd.put(m.CmdVel(stamp=gt.stamp, v_mps=v, w_radps=w))
+        cmd.put(m.CmdVel(stamp=pacer.cmd_stamp(gt), v_mps=v, w_radps=w))
         _collect(log, all_truth, poses)
     cmd.put(m.CmdVel(stamp=0.0, v_mps=0.0, w_radps=0.0))
     _collect(log, all_truth, poses)

@@ -27,7 +27,7 @@ from common.bus import Fifo, Node, bus_from_env
 from common.demo import DemoOptions, localizer_start_env, private_group, run_demo
 from common.launcher import Stack, load_compose
 from common.loc_eval import LocalizationErrors
-from services.localizer.drive_eval import drive, lawnmower
+from services.localizer.drive_eval import ScanPacer, drive, lawnmower
 
 DRIVE_SERVICES = ("sim", "perception", "localizer")
 SERVICES_UP_TIMEOUT_S = 60.0
@@ -55,7 +55,9 @@ start_env = localizer_start_env  # the world's start pose as the localizer's ini
 
 def run_drive(method: str, *, world: str, speed: str, timeout_s: float, seed: int,
               extra_env: dict[str, str] | None = None) -> dict:
-    """One lawnmower drive with ``method`` as the localizer; the LocalizationErrors summary."""
+    """One lawnmower drive with ``method`` as the localizer; the LocalizationErrors summary.
+    amcl is paced (``ScanPacer``: the sim waits for the localizer, so it filters every scan);
+    odometry is cheap and runs unpaced."""
     route = WORLDS[world]
     group = private_group()
     env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": world, "COVNAV_SIM_SPEED": speed,
@@ -70,10 +72,13 @@ def run_drive(method: str, *, world: str, speed: str, timeout_s: float, seed: in
             wait_for(node, DRIVE_SERVICES)
             waypoints = lawnmower(list(route.lanes_y_m), x0_m=route.x_range_m[0],
                                   x1_m=route.x_range_m[1])
-            errors = drive(node, waypoints, speed_mps=0.6, turn_radps=1.0, timeout_s=timeout_s)
+            pacer = ScanPacer(node) if method == "amcl" else None
+            errors = drive(node, waypoints, speed_mps=0.6, turn_radps=1.0, timeout_s=timeout_s,
+                           pacer=pacer)
+            paced = pacer.summary() if pacer else {}
     finally:
         stack.stop()
-    return {"localizer": method, **errors.summary(),
+    return {"localizer": method, **errors.summary(), **paced,
             "wall_time_s": round(time.monotonic() - wall_t0, 1)}
 
 
@@ -140,7 +145,8 @@ def wait_for(node: Node, names: tuple[str, ...]) -> None:
 
 DRIVE_COLUMNS = ("localizer", "loc_err_mean_m", "loc_err_p95_m", "loc_err_max_m",
                  "loc_yaw_err_mean_deg", "loc_lost_fraction", "loc_poses_scored",
-                 "odom_err_mean_m", "odom_err_max_m", "odom_yaw_err_mean_deg", "wall_time_s")
+                 "odom_err_mean_m", "odom_err_max_m", "odom_yaw_err_mean_deg", "scans_filtered",
+                 "wall_time_s")
 MISSION_COLUMNS = ("localizer", "mission_state", "coverage", "coverage_reachable",
                    "loc_err_mean_m", "loc_err_p95_m", "loc_err_max_m", "loc_yaw_err_mean_deg",
                    "loc_lost_fraction", "odom_err_mean_m", "odom_err_max_m",
