@@ -576,6 +576,8 @@ def start_pixel(problem: CoverageProblem) -> np.ndarray:
     r, c = (int(round(v)) for v in problem.start_rc)
     if not (0 <= r < h and 0 <= c < w):
         raise StartUnreachable(f"start {problem.start_rc} lies outside the grid")
+    if centre_free[r, c]:
+        return np.array([r, c])  # its own nearest pixel: no labelled distance transform needed
     snapped, dist_px = snap_into(centre_free, np.array([[r, c]]))
     if dist_px[0] > max(problem.robot_radius_m / problem.resolution_m, 1.5):
         raise StartUnreachable(f"start {problem.start_rc} is {dist_px[0]:.0f} px from free space")
