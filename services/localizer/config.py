@@ -68,6 +68,8 @@ class LocalizerConfig:
                                                "particle (0 = uniform injection as AMCL)")
     amcl_injection_refine: int = option(0, "amcl: jittered copies that refine each injected "
                                            "candidate against the scan (0 = off)")
+    amcl_injection_min_p: float = option(0.0, "amcl: inject only when 1 - w_fast/w_slow "
+                                             "exceeds this (0 = whenever positive, as AMCL)")
     amcl_global_candidates: int = option(100_000, "amcl: global localisation keeps the best "
                                                   "max_particles of this many scored candidates")
 

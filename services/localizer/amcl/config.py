@@ -56,6 +56,10 @@ class AmclConfig:
     injection_refine: int = 0
     injection_refine_xy_m: float = 0.2
     injection_refine_yaw_rad: float = 0.03
+    # ours: inject only when p_random = 1 - w_fast / w_slow exceeds this (0 = whenever it is
+    # positive, as AMCL). While tracking, p_random dips to ~0.07 indoors; in a symmetric room
+    # scored candidates then land on the mirror poses and can win (a false relocalisation)
+    injection_min_p: float = 0.0
     # ours: global localisation. 0 = max_particles uniform particles weighed by the next scan
     # (AMCL). N > 0 = the next scan picks the max_particles best of N uniform candidates.
     global_candidates: int = 0
@@ -77,5 +81,7 @@ class AmclConfig:
                 or self.injection_max_candidates < 1 or self.injection_refine < 0 \
                 or min(self.injection_refine_xy_m, self.injection_refine_yaw_rad) < 0:
             raise ValueError("AmclConfig: injection_candidates >= 0, injection_beams >= 2")
+        if not 0 <= self.injection_min_p < 1:
+            raise ValueError("AmclConfig: need 0 <= injection_min_p < 1")
         if not 0 <= self.recovery_alpha_slow < self.recovery_alpha_fast <= 1:
             raise ValueError("AmclConfig: need 0 <= recovery_alpha_slow < recovery_alpha_fast <= 1")

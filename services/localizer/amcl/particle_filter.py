@@ -253,7 +253,7 @@ class ParticleFilter:
         picks = low_variance_indices(self._weights, cfg.max_particles, rng=rng)
         candidates = self._particles[rng.permutation(picks)]
         p_random = max(0.0, 1.0 - self._w_fast / self._w_slow) if cfg.use_recovery else 0.0
-        if p_random > 0.0:
+        if p_random > max(0.0, cfg.injection_min_p):
             inject = rng.random(cfg.max_particles) < p_random
             candidates[inject] = self._inject(int(inject.sum()))
         n = kld_sample_count(
