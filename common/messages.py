@@ -294,6 +294,7 @@ class Goal(Message):
     prev_x_m: float = math.nan  # previous waypoint, for segment alignment (NaN = none)
     prev_y_m: float = math.nan
     reverse: bool = False  # drive there backwards, heading yaw_rad (a wall-reach excursion)
+    pass_through: bool = False  # the path runs straight on through it: cross it at speed
     cancel: bool = False
     finite_fields: ClassVar[tuple[str, ...]] = (
         "x_m", "y_m", "yaw_rad", "tolerance_m", "yaw_tolerance_rad", "timeout_s",

@@ -259,9 +259,10 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
         excursion = reverse or (i + 1 < len(mission.plan) and _is_reverse(mission.plan[i],
                                                                            mission.plan[i + 1]))
         self.counter += 1
+        passing = not excursion and _passes_through(mission.plan, i, cfg.pass_through_turn_rad)
         if excursion:
             tolerance = cfg.excursion_tolerance_m
-        elif _passes_through(mission.plan, i, cfg.pass_through_turn_rad):
+        elif passing:
             tolerance = cfg.pass_through_tolerance_m
         else:
             tolerance = cfg.goal_tolerance_m
@@ -269,7 +270,8 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
                       yaw_rad=yaw, tolerance_m=tolerance,
                       yaw_tolerance_rad=0.15 if reverse else -1.0, timeout_s=cfg.goal_timeout_s,
                       prev_x_m=float(prev[0]) if prev is not None else math.nan,
-                      prev_y_m=float(prev[1]) if prev is not None else math.nan, reverse=reverse)
+                      prev_y_m=float(prev[1]) if prev is not None else math.nan, reverse=reverse,
+                      pass_through=passing)
 
 
 def _passes_through(plan: np.ndarray, i: int, max_turn_rad: float) -> bool:

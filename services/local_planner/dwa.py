@@ -168,21 +168,23 @@ def _reverse_to_goal(
         return None
     kin = cfg.kinematics
     speed = min(
-        kin.max_reverse_v_mps, _approach_speed_mps(frame.goal_distance_m, goal.xy_tolerance_m, cfg)
+        kin.max_reverse_v_mps, _approach_speed_mps(frame.goal_distance_m, goal, cfg)
     )
     back_error_rad = float(wrap_angle_rad(frame.goal_bearing_rad - math.pi))
     w = cfg.reverse_heading_gain * back_error_rad
     return limited_command(state, -speed, w, reason=Reason.REVERSE_TO_GOAL, kin=kin)
 
 
-def _approach_speed_mps(distance_m: float, tolerance_m: float, cfg: DwaConfig) -> float:
+def _approach_speed_mps(distance_m: float, goal: GoalPose, cfg: DwaConfig) -> float:
     """Highest speed that still slows to the arrival speed on the goal's tolerance circle.
 
-    A goal with a pass-through tolerance is crossed faster: the next waypoint continues the run.
+    A pass-through goal (flagged, or with a pass-through tolerance) is crossed faster: the next
+    waypoint continues the run.
     """
+    tolerance_m = goal.xy_tolerance_m
     arrive_mps = (
         cfg.pass_through_speed_mps
-        if tolerance_m >= cfg.pass_through_tolerance_m
+        if goal.pass_through or tolerance_m >= cfg.pass_through_tolerance_m
         else cfg.arrival_speed_mps
     )
     to_go_m = max(distance_m - tolerance_m, 0.0)
@@ -317,7 +319,7 @@ def _trajectory_costs(
         wrap_angle_rad(np.arctan2(to_goal_y[:, -1], to_goal_x[:, -1]) - travel_yaw)
     )
     heading_error = np.where(closest_m <= goal.xy_tolerance_m, 0.0, heading_error)
-    approach_mps = _approach_speed_mps(frame.goal_distance_m, goal.xy_tolerance_m, cfg)
+    approach_mps = _approach_speed_mps(frame.goal_distance_m, goal, cfg)
     clearance_cost = np.clip(
         (cfg.clearance_cap_m - clearances.min(axis=1)) / cfg.clearance_cap_m, 0, 1
     )

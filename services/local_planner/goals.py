@@ -97,6 +97,7 @@ class GoalRunner:
             yaw,
             max(goal.yaw_tolerance_rad, 0.0) or 0.25,
             reverse=goal.reverse and not self.forward_only,
+            pass_through=goal.pass_through,
         )
         self.active = ActiveGoal(goal.goal_id, pose, prev, stamp_s, goal.timeout_s)
         if state is not None:

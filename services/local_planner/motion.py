@@ -66,7 +66,8 @@ class GoalPose:
     """A goal pose in the map frame; ``yaw_rad=None`` means position only.
 
     ``reverse`` asks to drive there backwards keeping the heading (a lane-end excursion toward a
-    wall); the forward-only planner ignores it.
+    wall); the forward-only planner ignores it. ``pass_through``: the path runs straight on, so
+    the goal is crossed at the planners' pass-through speed instead of the arrival speed.
     """
 
     x_m: float
@@ -75,6 +76,7 @@ class GoalPose:
     yaw_rad: float | None = None
     yaw_tolerance_rad: float = 0.25
     reverse: bool = False
+    pass_through: bool = False
 
 
 @dataclass(frozen=True)

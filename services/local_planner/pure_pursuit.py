@@ -58,6 +58,7 @@ class PurePursuitConfig:
     min_regulated_v_mps: float = 0.25
     approach_decel_mps2: float = 0.8  # approach speed √(v_arrive² + 2·a·(distance − tolerance))
     arrival_speed_mps: float = 0.15  # (instead of RPP's linear scaling over the last 0.6 m)
+    pass_through_speed_mps: float = 0.6  # arrival speed of a pass-through goal
     slow_near_obstacle_m: float = 0.3  # clearance below which speed scales down linearly
     collision_horizon_s: float = 1.0
     collision_dt_s: float = 0.05
@@ -91,7 +92,9 @@ def pure_pursuit_control(
     rotation = _rotate_to_heading(state, carrot_x, carrot_y, points, cfg)
     if rotation is not None:
         return _forward_only(rotation)
-    v, w = _regulated_velocity(carrot_x, carrot_y, distance_m - goal.xy_tolerance_m, points, cfg)
+    arrive_mps = cfg.pass_through_speed_mps if goal.pass_through else cfg.arrival_speed_mps
+    v, w = _regulated_velocity(carrot_x, carrot_y, distance_m - goal.xy_tolerance_m, points, cfg,
+                               arrive_mps)
     command = _forward_only(
         limited_command(state, v, w, reason=Reason.TRACKING, kin=cfg.kinematics)
     )
@@ -161,9 +164,11 @@ def _rotate_to_heading(
 
 
 def _regulated_velocity(
-    carrot_x: float, carrot_y: float, distance_m: float, points: np.ndarray, cfg: PurePursuitConfig
+    carrot_x: float, carrot_y: float, distance_m: float, points: np.ndarray, cfg: PurePursuitConfig,
+    arrive_mps: float,
 ) -> tuple[float, float]:
-    """Pure-pursuit curvature 2y/L² and the speed regulated by curvature, obstacles and goal."""
+    """Pure-pursuit curvature 2y/L² and the speed regulated by curvature, obstacles and goal
+    (slowing to ``arrive_mps`` on the goal's tolerance circle)."""
     curvature = 2.0 * carrot_y / max(carrot_x * carrot_x + carrot_y * carrot_y, 1e-9)
     v = cfg.desired_v_mps
     radius_m = 1.0 / max(abs(curvature), 1e-9)
@@ -177,7 +182,7 @@ def _regulated_velocity(
     if clearance_m < cfg.slow_near_obstacle_m:
         v = max(cfg.min_regulated_v_mps, v * max(clearance_m, 0.0) / cfg.slow_near_obstacle_m)
     to_go_m = max(distance_m, 0.0)
-    v = min(v, math.sqrt(cfg.arrival_speed_mps**2 + 2.0 * cfg.approach_decel_mps2 * to_go_m))
+    v = min(v, math.sqrt(arrive_mps**2 + 2.0 * cfg.approach_decel_mps2 * to_go_m))
     w = v * curvature
     max_w = cfg.kinematics.max_w_radps
     if abs(w) > max_w:

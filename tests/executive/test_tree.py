@@ -94,6 +94,12 @@ def test_plans_executes_and_replans_until_nothing_is_left():
     assert run(ports, mission) == Status.SUCCESS
     assert mission.plans == 2 and mission.waypoints_reached == 6 and mission.waypoints_total == 6
     assert [g.goal_id for g in ports.sent] == [f"m1-{i}" for i in range(1, 7)]
+    # a straight plan of 4: the inner two waypoints are crossed at speed, with the looser tolerance
+    first_plan = ports.sent[:4]
+    assert [g.pass_through for g in first_plan] == [False, True, True, False]
+    cfg = ExecutiveConfig()
+    assert [g.tolerance_m for g in first_plan] == [cfg.goal_tolerance_m, cfg.pass_through_tolerance_m,
+                                                   cfg.pass_through_tolerance_m, cfg.goal_tolerance_m]
 
 
 def test_each_section_is_planned_until_done():

@@ -130,3 +130,15 @@ def test_forward_only_runner_leaves_a_corner_waypoint():
                 break
             state = move(state, command)
     assert finals == ["succeeded", "succeeded"]
+
+
+def test_a_pass_through_goal_is_crossed_at_speed():
+    start = RobotState(1.0, 3.0, 0.0, 0.8, 0.0)
+
+    def speed_entering_tolerance(goal: GoalPose) -> float:
+        run = _drive(start, goal, steps=100)
+        return next(s.v_mps for s in run.states if math.hypot(s.x_m - 2.0, s.y_m - 3.0) < 0.15)
+
+    stopping = speed_entering_tolerance(GoalPose(2.0, 3.0, xy_tolerance_m=0.1))
+    crossing = speed_entering_tolerance(GoalPose(2.0, 3.0, xy_tolerance_m=0.1, pass_through=True))
+    assert stopping < 0.45 and crossing > stopping + 0.15
