@@ -13,16 +13,15 @@ from common.config import option
 from services.localizer.amcl import AmclConfig
 
 METHODS = ("ground_truth", "amcl", "odometry")
-# env overrides that restore the plain-AMCL recovery of the defaults before 2026-12-15 (uniform
-# injection, Nav2's update thresholds, ROS1's alphas): the comparison baseline of the benches
-# (``covnav bench localizer --plain-amcl``); it recovered 1/14 live kidnaps outdoors.
-PLAIN_AMCL_PROFILE = {"COVNAV_LOCALIZER_AMCL_UPDATE_MIN_D_M": "0.25",
-                      "COVNAV_LOCALIZER_AMCL_UPDATE_MIN_A_RAD": "0.2",
-                      "COVNAV_LOCALIZER_AMCL_RECOVERY_ALPHA_SLOW": "0.001",
-                      "COVNAV_LOCALIZER_AMCL_RECOVERY_ALPHA_FAST": "0.1",
-                      "COVNAV_LOCALIZER_AMCL_INJECTION_CANDIDATES": "0",
-                      "COVNAV_LOCALIZER_AMCL_INJECTION_REFINE": "0",
-                      "COVNAV_LOCALIZER_AMCL_INJECTION_MIN_P": "0"}
+# env overrides of the kidnap-recovery profile (see LocalizerConfig's amcl_* comment)
+RECOVERY_PROFILE = {"COVNAV_LOCALIZER_AMCL_UPDATE_MIN_D_M": "0.15",
+                    "COVNAV_LOCALIZER_AMCL_UPDATE_MIN_A_RAD": "0.1",
+                    "COVNAV_LOCALIZER_AMCL_RECOVERY_ALPHA_SLOW": "0.01",
+                    "COVNAV_LOCALIZER_AMCL_RECOVERY_ALPHA_FAST": "0.3",
+                    "COVNAV_LOCALIZER_AMCL_INJECTION_CANDIDATES": "100",
+                    "COVNAV_LOCALIZER_AMCL_INJECTION_REFINE": "20",
+                    "COVNAV_LOCALIZER_AMCL_INJECTION_MIN_P": "0.1"}
+
 
 
 @dataclass(frozen=True)
@@ -55,22 +54,22 @@ class LocalizerConfig:
     amcl_alpha4: float = option(0.01, "amcl: translation noise from rotation (Nav2 0.2)")
     amcl_sigma_hit_m: float = option(0.1, "amcl: likelihood-field std-dev [m] (Nav2 0.2)")
     amcl_max_beams: int = option(60, "amcl: beams used per update (Nav2 60)")
-    # Kidnap recovery (docs/results_localizer.md, live benches paced so every scan is filtered):
-    # scored injection (best of 100 uniform candidates under the scan, each refined by 20
-    # jitters), faster averages and filter updates, and no injection for small likelihood dips
-    # (injection_min_p 0.1: without it the indoor drive made false jumps to the square room's
-    # mirror poses, mean 42 cm, max 5.5 m). Outdoors 14/14 kidnaps recovered within 10 s
-    # (median 0.7 s; plain AMCL 1/14); tracking drives 1.4 cm outdoors, 0.5 cm indoors.
-    amcl_update_min_d_m: float = option(0.15, "amcl: filter after this much travel [m] (Nav2 0.25)")
-    amcl_update_min_a_rad: float = option(0.1, "amcl: filter after this much turn [rad] (Nav2 0.2)")
-    amcl_recovery_alpha_slow: float = option(0.01, "amcl: long-term likelihood average rate")
-    amcl_recovery_alpha_fast: float = option(0.3, "amcl: short-term likelihood average rate")
-    amcl_injection_candidates: int = option(100, "amcl: scored uniform candidates per injected "
-                                                 "particle (0 = uniform injection as AMCL)")
-    amcl_injection_refine: int = option(20, "amcl: jittered copies that refine each injected "
-                                            "candidate against the scan (0 = off)")
-    amcl_injection_min_p: float = option(0.1, "amcl: inject only when 1 - w_fast/w_slow "
-                                              "exceeds this (0 = whenever positive, as AMCL)")
+    # Kidnap-recovery profile (RECOVERY_PROFILE above; docs/results_localizer.md, 2026-12-15,
+    # live benches paced so every scan is filtered): outdoors 14/14 kidnaps recovered within
+    # 10 s (these defaults 1/14) and the drives tracked as well as with these defaults, but in
+    # indoor_square's full coverage missions it made false relocalisations to the symmetric
+    # room's mirror poses (max error 4.5 m, mean 2.8-6.7 cm) that these defaults do not
+    # (mean 0.8 cm, max 4.8 cm). Tracking in missions comes first, so the defaults stay.
+    amcl_update_min_d_m: float = option(0.25, "amcl: filter after this much travel [m] (Nav2)")
+    amcl_update_min_a_rad: float = option(0.2, "amcl: filter after this much turn [rad] (Nav2)")
+    amcl_recovery_alpha_slow: float = option(0.001, "amcl: long-term likelihood average rate")
+    amcl_recovery_alpha_fast: float = option(0.1, "amcl: short-term likelihood average rate")
+    amcl_injection_candidates: int = option(0, "amcl: scored uniform candidates per injected "
+                                               "particle (0 = uniform injection as AMCL)")
+    amcl_injection_refine: int = option(0, "amcl: jittered copies that refine each injected "
+                                           "candidate against the scan (0 = off)")
+    amcl_injection_min_p: float = option(0.0, "amcl: inject only when 1 - w_fast/w_slow "
+                                             "exceeds this (0 = whenever positive, as AMCL)")
     amcl_global_candidates: int = option(100_000, "amcl: global localisation keeps the best "
                                                   "max_particles of this many scored candidates")
 

@@ -1,7 +1,7 @@
 """End to end: real sim, perception and amcl localizer processes in a private Zenoh group. The
 robot turns on the spot in outdoor_open, the sim teleports it 3 m (a kidnapping its wheels do not
 see), and the localizer — recovery by scored random-particle injection with refinement (the
-service defaults) — must find it again.
+recovery profile) — must find it again.
 
 Deterministic pacing: this test is the robot's controller, and it stamps each cmd_vel with the
 stamp of the newest scan the localizer has filtered (its map_from_odom). The sim's controller
@@ -35,6 +35,7 @@ from common.bus import Fifo, Latest, Node, bus_from_env
 from common.demo import private_group
 from common.launcher import Stack, load_compose
 from services.localizer import mission_bench as mb
+from services.localizer.config import RECOVERY_PROFILE
 
 SERVICES = ("sim", "perception", "localizer")
 RECOVER_WITHIN_SIM_S = 20.0  # target 10 s; see the module docstring for the measured times
@@ -50,7 +51,7 @@ def stack():
     env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": "outdoor_open",
            "COVNAV_SIM_SPEED": "max", "COVNAV_SIM_SEED": "3", "COVNAV_LOCALIZER_METHOD": "amcl",
            "COVNAV_LOCALIZER_SEED": "0", "COVNAV_LOG_LEVEL": "WARNING",
-           **mb.start_env("outdoor_open")}
+           **mb.start_env("outdoor_open"), **RECOVERY_PROFILE}
     specs = [s for s in load_compose("compose.yaml") if s.name in SERVICES]
     st = Stack(specs, env=env, quiet=True, log_stream=sys.stderr)
     st.start()
