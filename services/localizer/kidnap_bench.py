@@ -25,13 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from common import messages as m
-from common.bus import Fifo, Node, bus_from_env
-from common.demo import private_group
-from common.launcher import Stack, load_compose
+from common.bus import Fifo, Node
 from services.localizer.drive_eval import ScanPacer, steer
 
 TURNS_RAD = (0.0, math.pi / 2, math.pi, -math.pi / 2)
-SERVICES = ("sim", "perception", "localizer")
 
 
 @dataclass(frozen=True)
@@ -59,25 +56,15 @@ def run_kidnap(*, world: str, seed: int, period_s: float, distance_m: float,
     """The kidnappings of one paced drive, and the share of scans the localizer filtered."""
     from services.localizer import mission_bench as mb
 
-    group = private_group()
-    env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": world, "COVNAV_SIM_SPEED": "max",
-           "COVNAV_SIM_SEED": str(seed), "COVNAV_LOCALIZER_METHOD": "amcl",
-           "COVNAV_LOCALIZER_SEED": str(seed), **mb.start_env(world), **(extra_env or {})}
-    specs = [s for s in load_compose("compose.yaml") if s.name in SERVICES]
-    stack = Stack(specs, env=env, quiet=True, log_stream=sys.stderr)
-    stack.start()
-    try:
-        with Node("kidnap_bench", bus_from_env(group=group)) as node:
-            mb.wait_for(node, SERVICES)
-            route = mb.WORLDS[world]
-            waypoints = mb.lawnmower(list(route.lanes_y_m), x0_m=route.x_range_m[0],
-                                     x1_m=route.x_range_m[1])
-            pacer = ScanPacer(node)
-            log = _drive_and_kidnap(node, pacer, waypoints, period_s=period_s,
-                                    distance_m=distance_m, timeout_s=timeout_s)
-            filtered = float(pacer.summary()["scans_filtered"])
-    finally:
-        stack.stop()
+    env = {"COVNAV_LOCALIZER_SEED": str(seed), **(extra_env or {})}
+    with mb.localizer_stack(world, "amcl", seed=seed, extra_env=env, name="kidnap_bench") as node:
+        route = mb.WORLDS[world]
+        waypoints = mb.lawnmower(list(route.lanes_y_m), x0_m=route.x_range_m[0],
+                                 x1_m=route.x_range_m[1])
+        pacer = ScanPacer(node)
+        log = _drive_and_kidnap(node, pacer, waypoints, period_s=period_s,
+                                distance_m=distance_m, timeout_s=timeout_s)
+        filtered = float(pacer.summary()["scans_filtered"])
     return score(log, recovered_m=recovered_m, hold_s=hold_s), filtered
 
 

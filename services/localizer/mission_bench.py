@@ -20,6 +20,8 @@ from __future__ import annotations
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 from common import messages as m
@@ -53,31 +55,41 @@ WORLDS: dict[str, DriveRoute] = {
 start_env = localizer_start_env  # the world's start pose as the localizer's initial pose
 
 
-def run_drive(method: str, *, world: str, speed: str, timeout_s: float, seed: int,
-              extra_env: dict[str, str] | None = None) -> dict:
-    """One lawnmower drive with ``method`` as the localizer; the LocalizationErrors summary.
-    amcl is paced (``ScanPacer``: the sim waits for the localizer, so it filters every scan);
-    odometry is cheap and runs unpaced."""
-    route = WORLDS[world]
+@contextmanager
+def localizer_stack(world: str, method: str, *, speed: str = "max", seed: int = 0,
+                    extra_env: dict[str, str] | None = None,
+                    name: str = "localizer_bench") -> Iterator[Node]:
+    """sim + perception + localizer (``method``) in ``world`` on a private Zenoh group, the
+    localizer starting at the world's start pose; yields a Node on that group once all are up."""
     group = private_group()
     env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": world, "COVNAV_SIM_SPEED": speed,
            "COVNAV_SIM_SEED": str(seed), "COVNAV_LOCALIZER_METHOD": method,
            **start_env(world), **(extra_env or {})}
     specs = [s for s in load_compose("compose.yaml") if s.name in DRIVE_SERVICES]
     stack = Stack(specs, env=env, quiet=True, log_stream=sys.stderr)
-    wall_t0 = time.monotonic()
     stack.start()
     try:
-        with Node("localizer_bench", bus_from_env(group=group)) as node:
+        with Node(name, bus_from_env(group=group)) as node:
             wait_for(node, DRIVE_SERVICES)
-            waypoints = lawnmower(list(route.lanes_y_m), x0_m=route.x_range_m[0],
-                                  x1_m=route.x_range_m[1])
-            pacer = ScanPacer(node) if method == "amcl" else None
-            errors = drive(node, waypoints, speed_mps=0.6, turn_radps=1.0, timeout_s=timeout_s,
-                           pacer=pacer)
-            paced = pacer.summary() if pacer else {}
+            yield node
     finally:
         stack.stop()
+
+
+def run_drive(method: str, *, world: str, speed: str, timeout_s: float, seed: int,
+              extra_env: dict[str, str] | None = None) -> dict:
+    """One lawnmower drive with ``method`` as the localizer; the LocalizationErrors summary.
+    amcl is paced (``ScanPacer``: the sim waits for the localizer, so it filters every scan);
+    odometry is cheap and runs unpaced."""
+    route = WORLDS[world]
+    wall_t0 = time.monotonic()
+    with localizer_stack(world, method, speed=speed, seed=seed, extra_env=extra_env) as node:
+        waypoints = lawnmower(list(route.lanes_y_m), x0_m=route.x_range_m[0],
+                              x1_m=route.x_range_m[1])
+        pacer = ScanPacer(node) if method == "amcl" else None
+        errors = drive(node, waypoints, speed_mps=0.6, turn_radps=1.0, timeout_s=timeout_s,
+                       pacer=pacer)
+        paced = pacer.summary() if pacer else {}
     return {"localizer": method, **errors.summary(), **paced,
             "wall_time_s": round(time.monotonic() - wall_t0, 1)}
 

@@ -24,20 +24,16 @@ off) reports a few cm; only recovery bounds the time it is confidently wrong."""
 from __future__ import annotations
 
 import math
-import sys
 import time
 
 import numpy as np
 import pytest
 
 from common import messages as m
-from common.bus import Fifo, Latest, Node, bus_from_env
-from common.demo import private_group
-from common.launcher import Stack, load_compose
+from common.bus import Fifo, Latest, Node
 from services.localizer import mission_bench as mb
 from services.localizer.config import RECOVERY_PROFILE
 
-SERVICES = ("sim", "perception", "localizer")
 RECOVER_WITHIN_SIM_S = 20.0  # target 10 s; see the module docstring for the measured times
 HOLD_SIM_S = 2.0
 SETTLE_SIM_S = 8.0
@@ -47,20 +43,10 @@ SCAN_PERIOD_S = 0.1  # the sim's lidar at 10 Hz
 
 @pytest.fixture(scope="module")
 def stack():
-    group = private_group()
-    env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": "outdoor_open",
-           "COVNAV_SIM_SPEED": "max", "COVNAV_SIM_SEED": "3", "COVNAV_LOCALIZER_METHOD": "amcl",
-           "COVNAV_LOCALIZER_SEED": "0", "COVNAV_LOG_LEVEL": "WARNING",
-           **mb.start_env("outdoor_open"), **RECOVERY_PROFILE}
-    specs = [s for s in load_compose("compose.yaml") if s.name in SERVICES]
-    st = Stack(specs, env=env, quiet=True, log_stream=sys.stderr)
-    st.start()
-    try:
-        with Node("kidnap_e2e", bus_from_env(group=group)) as node:
-            mb.wait_for(node, SERVICES)
-            yield node
-    finally:
-        st.stop()
+    env = {"COVNAV_LOCALIZER_SEED": "0", "COVNAV_LOG_LEVEL": "WARNING", **RECOVERY_PROFILE}
+    with mb.localizer_stack("outdoor_open", "amcl", seed=3, extra_env=env,
+                            name="kidnap_e2e") as node:
+        yield node
 
 
 def _turn_until(node: Node, truth: Latest, filtered: Latest, until_s: float) -> None:
