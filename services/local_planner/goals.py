@@ -113,8 +113,7 @@ class GoalRunner:
         that a re-sent copy gets the same answer."""
         if goal.goal_id in self.finished:
             return self.finished[goal.goal_id]
-        status = m.GoalStatus(stamp=stamp_s, goal_id=goal.goal_id, state=m.GoalState.ABORTED.value,
-                              reason=reason, planner=self.planner_name)
+        status = self._status(stamp_s, m.GoalState.ABORTED, reason, goal_id=goal.goal_id)
         self._remember(status)
         return status
 
