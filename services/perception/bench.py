@@ -55,7 +55,8 @@ def _time_stages(
     keep &= z_band_mask(base, z_min_m=cfg.z_min_m, z_max_m=cfg.z_max_m)
     keep &= radial_mask(base, max_range_m=cfg.max_range_m)
     xy = base[keep, :2]
-    scan = points_to_scan(xy, n_bins=cfg.n_scan_bins)
+    window_m = cfg.scan_surface_window_m
+    scan = points_to_scan(xy, n_bins=cfg.n_scan_bins, surface_window_m=window_m)
     hits = scan.winners_xy_m[np.isfinite(scan.ranges_m)]
     stages: dict[str, Callable[[], object]] = {
         "to_base": lambda: sensor_to_base(points, sensor_in_base=mount),
@@ -64,7 +65,7 @@ def _time_stages(
         "z": lambda: z_band_mask(base, z_min_m=cfg.z_min_m, z_max_m=cfg.z_max_m),
         "radial": lambda: radial_mask(base, max_range_m=cfg.max_range_m),
         "compact": lambda: base[keep, :2],
-        "scan": lambda: points_to_scan(xy, n_bins=cfg.n_scan_bins),
+        "scan": lambda: points_to_scan(xy, n_bins=cfg.n_scan_bins, surface_window_m=window_m),
         "outliers": lambda: statistical_inlier_mask(
             hits, k=cfg.outlier_k, std_mul=cfg.outlier_std_mul
         ),

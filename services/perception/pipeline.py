@@ -5,7 +5,7 @@ Stages, each switchable in ``PerceptionConfig``:
   1. box filter: the robot's own body and sensor mount;
   2. z crop: the ground and whatever is too high to be an obstacle (heights in the base frame);
   3. radial crop to ``max_range_m`` (the thesis used 5 m), horizontal distance from the base;
-  4. 3D → 2D scan: the closest point per azimuth bin (``scan.points_to_scan``);
+  4. 3D → 2D scan: the closest surface per azimuth bin, de-noised (``scan.points_to_scan``);
   5. statistical outlier filter on the scan points (``outliers.statistical_inlier_mask``);
   6. 2D cloud from the surviving scan points, voxel-downsampled (``voxel.voxel_downsample``).
 
@@ -58,6 +58,9 @@ class PerceptionConfig:
     max_range_m: float = 5.0  # thesis Fig. 5.4c: the 2D cloud's range (local planner)
     scan_max_range_m: float = 20.0  # ours: the scan's range (localizer); see the module doc
     scan_angle_increment_rad: float = 2.0 * math.pi / 720
+    # ours: a bin's range = mean of its returns within this of its closest (0 = the raw minimum,
+    # ~2σ short of the surface; 4σ of the OS0's 1.5 cm noise); see scan.py's module doc
+    scan_surface_window_m: float = 0.06
     use_outlier_filter: bool = True
     outlier_k: int = 8
     outlier_std_mul: float = 2.0
@@ -73,6 +76,8 @@ class PerceptionConfig:
             raise ValueError("PerceptionConfig: max_range_m, voxel_leaf_m, outlier_k must be > 0")
         if not self.scan_max_range_m > 0:
             raise ValueError("PerceptionConfig: scan_max_range_m must be > 0")
+        if not self.scan_surface_window_m >= 0:
+            raise ValueError("PerceptionConfig: scan_surface_window_m must be >= 0")
         if not 0 < self.scan_angle_increment_rad <= math.pi:
             raise ValueError("PerceptionConfig: scan_angle_increment_rad must be in (0, π]")
 
@@ -117,7 +122,10 @@ def process(
     _check_cloud(points_sensor)
     points_base = sensor_to_base(points_sensor, sensor_in_base=sensor_in_base)
     keep, crop_counts = _crop_mask(points_base, cfg=cfg)
-    scan = points_to_scan(points_base[keep, :2], n_bins=cfg.n_scan_bins)
+    scan = points_to_scan(
+        points_base[keep, :2], n_bins=cfg.n_scan_bins, surface_window_m=cfg.scan_surface_window_m,
+        inner_range_m=cfg.max_range_m if cfg.use_radial_crop else np.inf,
+    )  # fmt: skip
     hit = np.isfinite(scan.ranges_m)
     ranges = scan.ranges_m.copy()
     near = hit & (ranges <= cfg.max_range_m) if cfg.use_radial_crop else hit

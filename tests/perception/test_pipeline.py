@@ -203,3 +203,26 @@ def test_bad_clouds_are_rejected(bad):
 def test_inconsistent_config_is_rejected():
     with pytest.raises(ValueError):
         PerceptionConfig(z_min_m=1.0, z_max_m=0.5)
+
+
+def test_noisy_wall_scan_sits_on_the_wall_not_two_sigma_in_front_of_it():
+    """A bin's raw minimum over ~30 noisy returns of one wall is ~2σ short; the surface mean is not."""
+    scene = Scene(half_x_m=1.0, furniture=())
+    points = _cloud(scene, range_noise_m=0.015)
+    mid = slice(355, 365)  # bins around azimuth 0, facing the wall at x = 1.0
+    raw = process(points, sensor_in_base=MOUNT, cfg=PerceptionConfig(scan_surface_window_m=0.0))
+    surface = process(points, sensor_in_base=MOUNT, cfg=PerceptionConfig())
+    expected = 1.0 / np.cos(raw.angle_min_rad + raw.angle_increment_rad * np.arange(720)[mid])
+    assert np.mean(expected - raw.scan_ranges_m[mid]) > 0.02
+    assert abs(np.mean(expected - surface.scan_ranges_m[mid])) < 0.005
+    cloud = surface.cloud2d_m
+    wall_points = cloud[(np.abs(cloud[:, 1]) < 0.3) & (cloud[:, 0] > 0.5)]
+    assert abs(np.mean(wall_points[:, 0]) - 1.0) < 0.005
+
+
+def test_surface_window_keeps_a_table_top_in_front_of_the_wall():
+    table = Scene().furniture[0]
+    cfg = PerceptionConfig(scan_surface_window_m=0.06)
+    points = _cloud(Scene(furniture=(table,)), range_noise_m=0.015)
+    result = process(points, sensor_in_base=MOUNT, cfg=cfg)
+    assert _range_at(result, 0.0) == pytest.approx(table.min_m[0], abs=0.03)
