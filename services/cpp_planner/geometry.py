@@ -30,7 +30,6 @@ import cv2
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
-from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from common.grid import image_yaw_to_world
@@ -44,7 +43,8 @@ from services.cpp_planner.problem import (
 
 P = TypeVar("P")
 
-_NEIGHBOURS_8 = ((0, 1), (1, -1), (1, 0), (1, 1))  # half the 8-neighbourhood: edges are undirected
+_STEPS_8 = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))  # raster order
+_STEP_LENGTHS = np.hypot(*np.array(_STEPS_8, float).T)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -161,14 +161,48 @@ def cell_lattice(
     centres = np.zeros((len(r0), len(c0), 2))
     centres[..., 0], centres[..., 1] = mid_r[:, None], mid_c[None, :]
     counts = np.add.reduceat(np.add.reduceat(mask.astype(np.int32), r0, axis=0), c0, axis=1)
-    any_free = counts > 0
-    for i, j in np.argwhere(any_free & ~free):
-        cell = mask[row_edges[i] : row_edges[i + 1], col_edges[j] : col_edges[j + 1]]
-        centre = _cell_centre(cell)
-        if centre is not None:
-            centres[i, j] = (row_edges[i] + centre[0], col_edges[j] + centre[1])
-            free[i, j] = True
+    blocked = np.argwhere((counts > 0) & ~free)
+    if len(blocked):
+        centres[blocked[:, 0], blocked[:, 1]] = _blocked_cell_centres(mask, row_edges, col_edges,
+                                                                      blocked)
+        free[blocked[:, 0], blocked[:, 1]] = True
     return CellLattice(centres, free)
+
+
+def _blocked_cell_centres(mask: np.ndarray, row_edges: np.ndarray, col_edges: np.ndarray,
+                          blocked: np.ndarray) -> np.ndarray:
+    """(K, 2) ``_cell_centre`` of the (K, 2) (i, j) cells, which hold a mask pixel but not at
+    their centre, in mask pixels: with one distance transform for all cells.
+
+    Every cell is copied into its own tile of a canvas, tiles one zero pixel apart and zero
+    beyond the cell's own size: the exact Euclidean distance of a cell pixel to the nearest zero
+    is then the one ``_cell_centre`` computes on the cell padded by one zero pixel (the zero
+    ring around a cell is nearer than any zero beyond it). Ties are broken alike: the first
+    maximum in the cell's raster order.
+    """
+    h, w = mask.shape
+    heights = np.minimum(row_edges[1:], h) - row_edges[:-1]
+    widths = np.minimum(col_edges[1:], w) - col_edges[:-1]
+    tile_h, tile_w = int(heights.max()) + 1, int(widths.max()) + 1
+    rows = np.arange(row_edges[0], min(int(row_edges[-1]), h))
+    cols = np.arange(col_edges[0], min(int(col_edges[-1]), w))
+    cell_r = np.searchsorted(row_edges, rows, side="right") - 1
+    cell_c = np.searchsorted(col_edges, cols, side="right") - 1
+    canvas = np.zeros((len(heights) * tile_h + 1, len(widths) * tile_w + 1), np.uint8)
+    canvas[np.ix_(1 + cell_r * tile_h + rows - row_edges[cell_r],
+                  1 + cell_c * tile_w + cols - col_edges[cell_c])] = mask[np.ix_(rows, cols)]
+    dist = cv2.distanceTransform(canvas, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    i, j = blocked[:, 0], blocked[:, 1]
+    local_r, local_c = np.arange(tile_h - 1), np.arange(tile_w - 1)
+    tiles = dist[(1 + i * tile_h)[:, None, None] + local_r[None, :, None],
+                 (1 + j * tile_w)[:, None, None] + local_c[None, None, :]]  # (K, th, tw)
+    off_centre = np.hypot(local_r[None, :, None] - (heights[i] // 2)[:, None, None],
+                          local_c[None, None, :] - (widths[j] // 2)[:, None, None])
+    inside = ((local_r[None, :, None] < heights[i][:, None, None])
+              & (local_c[None, None, :] < widths[j][:, None, None]))
+    score = np.where(inside, tiles - 1e-3 * off_centre, -np.inf).reshape(len(blocked), -1)
+    r, c = np.divmod(np.argmax(score, axis=1), tile_w - 1)
+    return np.stack([row_edges[i] + r, col_edges[j] + c], axis=1).astype(float)
 
 
 def _cell_edges(lo: int, hi: int, spacing_px: float) -> np.ndarray:
@@ -270,32 +304,40 @@ def _grid_graph(mask: np.ndarray, *, step_px: float = 1.0) -> tuple[csr_matrix, 
     """8-connected symmetric graph over True pixels: (graph, node index image with −1 = none).
 
     Diagonal steps are kept only where both pixels beside them are True, so that every step is a
-    free straight segment for ``lines_free``.
+    free straight segment for ``lines_free``. Both directions of every edge are stored (Dijkstra
+    then runs with directed=True, which spares scipy the transpose it makes of an undirected
+    graph at every call). The CSR arrays are built directly, each row's columns ascending (the
+    steps in raster order): the canonical form a COO → CSR conversion would sort into.
     """
-    index = np.full(mask.shape, -1, np.int64)
-    index[mask] = np.arange(int(mask.sum()))
-    heads, tails, weights = [], [], []
+    mask = np.asarray(mask, bool)
     h, w = mask.shape
-    for dr, dc in _NEIGHBOURS_8:
-        src = index[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)]
-        dst = index[max(0, dr) : h + min(0, dr) or None, max(0, dc) : w + min(0, dc) or None]
-        both = (src >= 0) & (dst >= 0)
+    padded = np.zeros((h + 2, w + 2), bool)
+    padded[1:-1, 1:-1] = mask
+    flat_padded = padded.reshape(-1)
+    nodes = np.flatnonzero(flat_padded)  # raster order = node order
+    n = len(nodes)
+    index = np.full((h + 2) * (w + 2), -1, np.int32)
+    index[nodes] = np.arange(n, dtype=np.int32)
+    offsets = [dr * (w + 2) + dc for dr, dc in _STEPS_8]
+    valid = np.empty((n, 8), bool)
+    for k, (dr, dc) in enumerate(_STEPS_8):
+        valid[:, k] = flat_padded.take(nodes + offsets[k])
         if dr and dc:  # no corner cutting: a diagonal step needs both orthogonal pixels free
-            rows = slice(max(0, -dr), h - max(0, dr))
-            both &= mask[rows, max(0, dc) : w + min(0, dc) or None]
-            both &= mask[max(0, dr) : h + min(0, dr) or None, max(0, -dc) : w - max(0, dc)]
-        heads.append(src[both])
-        tails.append(dst[both])
-        weights.append(np.full(int(both.sum()), step_px * math.hypot(dr, dc)))
-    n = int(mask.sum())
-    # both directions stored: Dijkstra then runs with directed=True, which spares scipy the
-    # transpose it makes of an undirected graph at every call
-    head, tail, weight = np.concatenate(heads), np.concatenate(tails), np.concatenate(weights)
-    graph = csr_matrix(
-        (np.concatenate([weight, weight]), (np.concatenate([head, tail]),
-                                            np.concatenate([tail, head]))), shape=(n, n)
-    )
-    return graph, index
+            valid[:, k] &= flat_padded.take(nodes + dr * (w + 2)) & flat_padded.take(nodes + dc)
+    edges = np.flatnonzero(valid.reshape(-1))  # node · 8 + step, ascending
+    tails = index.take(nodes.take(edges >> 3) + np.take(offsets, edges & 7))
+    indptr = np.zeros(n + 1, np.int32)
+    np.cumsum(_count_true_rows(valid), out=indptr[1:])
+    graph = csr_matrix((step_px * _STEP_LENGTHS.take(edges & 7), tails, indptr), shape=(n, n))
+    graph.has_sorted_indices = True
+    return graph, index.reshape(h + 2, w + 2)[1:-1, 1:-1]
+
+
+def _count_true_rows(flags: np.ndarray) -> np.ndarray:
+    """Number of True values in each row of an (n, 8) C-contiguous bool array."""
+    if hasattr(np, "bitwise_count"):  # numpy ≥ 2: one popcount per row's 8 bytes
+        return np.bitwise_count(flags.view(np.uint64).reshape(-1))
+    return np.count_nonzero(flags, axis=1)
 
 
 class GridPaths:
@@ -725,7 +767,9 @@ class GridSetup:
             if len(samples):
                 added = np.unique(self.snap(samples), axis=0)
                 extra.append(added)
-                dist, _ = cKDTree(added).query(missed, distance_upper_bound=reach)
+                # one exact distance transform from the added pixels: cheaper than a k-d tree
+                # query of the thousands of missed cells
+                dist = self._distance_to(added)[missed[:, 0], missed[:, 1]]
                 missed = missed[dist > reach]
         return np.concatenate(extra)
 
