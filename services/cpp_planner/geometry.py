@@ -355,12 +355,17 @@ class GridPaths:
     """
 
     def __init__(
-        self, traversable: np.ndarray, *, coarse_factor: int = 4, sight_px: float = math.inf
+        self, traversable: np.ndarray, *, coarse_factor: int = 4, sight_px: float = math.inf,
+        is_one_piece: bool = False,
     ) -> None:
+        """``is_one_piece``: the caller knows the mask is one 4-connected piece (label 1)."""
         self.mask = np.asarray(traversable, bool)
         self.coarse_factor = int(coarse_factor)
         self.sight_px = float(sight_px)  # ``distances`` tests straight links only up to this
-        _, labels = cv2.connectedComponents(self.mask.astype(np.uint8), connectivity=4)
+        if is_one_piece:
+            labels = self.mask.astype(np.int32)
+        else:
+            _, labels = cv2.connectedComponents(self.mask.astype(np.uint8), connectivity=4)
         self.labels = np.where(self.mask, labels, -1)
 
     @cached_property
@@ -510,11 +515,13 @@ def _string_pull(mask: np.ndarray, pixels: np.ndarray, *, probes: int = 16) -> n
     pixel ahead. On a shortest pixel chain what a pixel sees ahead is nearly always one run.
     """
     kept, i, n = [0], 0, len(pixels)
+    chain = np.asarray(pixels, float)
+    flat_mask, width = np.ascontiguousarray(mask).reshape(-1), mask.shape[1]
     while i < n - 1:
         lo, hi = i + 1, n  # chain[i] sees chain[lo] (a neighbour); chain[hi] unknown/blocked
         while hi - lo > 1:
             cand = np.unique(np.linspace(lo + 1, hi - 1, min(probes, hi - lo - 1)).astype(int))
-            free = lines_free(mask, np.repeat(pixels[i : i + 1], len(cand), axis=0), pixels[cand])
+            free = _sees_from(flat_mask, width, chain[i], chain[cand])
             blocked = np.flatnonzero(~free)
             if len(blocked) == 0:
                 lo = int(cand[-1])
@@ -527,6 +534,18 @@ def _string_pull(mask: np.ndarray, pixels: np.ndarray, *, probes: int = 16) -> n
         kept.append(lo)
         i = lo
     return pixels[kept]
+
+
+def _sees_from(flat_mask: np.ndarray, width: int, origin: np.ndarray, targets: np.ndarray,
+               *, step_px: float = 0.25) -> np.ndarray:
+    """``lines_free`` from one origin to (K, 2) targets, all pixels of the mask (no grid check,
+    no length buckets: the few probes of ``_string_pull``); the same samples, the same answer."""
+    step = targets - origin
+    steps = np.ceil(np.abs(step).max(axis=1) / step_px).astype(int) + 1
+    t = np.minimum(np.arange(int(steps.max()))[None, :] / np.maximum(steps[:, None] - 1, 1), 1.0)
+    rows = (origin[0] + t * step[:, 0, None] + 0.5).astype(np.intp)
+    cols = (origin[1] + t * step[:, 1, None] + 0.5).astype(np.intp)
+    return flat_mask[rows * width + cols].all(axis=1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -698,17 +717,21 @@ class GridSetup:
         """Plan only within the start's connected piece of ``centre_free``: the rest is
         unreachable, and points placed there could not be joined to the walk."""
         start = start_pixel(problem)
+        target = checked_target(problem)
         piece = start_piece(problem.centre_free, start)
         reach_px = problem.coverage_radius_m / problem.resolution_m
-        coverable = checked_target(problem) & (_distance_to_mask(piece) <= reach_px)
-        if not coverable.any():
+        if np.count_nonzero(piece) < np.count_nonzero(problem.centre_free):
+            target = target & (_distance_to_mask(piece) <= reach_px)
+        # else the piece is all of ``centre_free``: ``coverable_target`` already kept just the
+        # cells within reach of it
+        if not target.any():
             raise StartUnreachable("no coverable target cell can be reached from the start")
         angle = main_direction_rad(problem.free, resolution_m=problem.resolution_m)
         return cls(
-            coverable=coverable,
+            coverable=target,
             start_rc=start,
             paths=GridPaths(piece, sight_px=4 * problem.grid_spacing_px,
-                            coarse_factor=coarse_factor_for(piece, problem)),
+                            coarse_factor=coarse_factor_for(piece, problem), is_one_piece=True),
             rotation=RotatedGrid.of(piece, angle),
             reach_px=reach_px,
         )
@@ -804,7 +827,21 @@ class GridSetup:
         return _distance_to_mask(self.paths.mask) <= self.reach_px
 
     def nearest_to_start(self, points_rc: np.ndarray) -> int:
-        """Index of the point nearest the start along grid paths (StartUnreachable if none)."""
+        """Index of the point nearest the start along grid paths (StartUnreachable if none).
+
+        Shortcut, same answer: a path is never shorter than the straight distance, so when the
+        straight-nearest point is the only one at that distance and ``distances`` would take
+        the straight link to it (seen within ``sight_px``, same piece), it is the answer.
+        """
+        pts = np.asarray(points_rc, float).reshape(-1, 2)
+        if len(pts):
+            straight = np.hypot(*(pts - self.start_rc).T)
+            k = int(np.argmin(straight))
+            paths = self.paths
+            if (np.count_nonzero(straight <= straight[k]) == 1 and straight[k] <= paths.sight_px
+                    and paths.label_of(pts[k])[0] == paths.label_of(self.start_rc)[0] >= 0
+                    and lines_free(paths.mask, self.start_rc[None], pts[k : k + 1], step_px=1.0)[0]):
+                return k
         dist = self.paths.distances(self.start_rc, points_rc)[0]
         if len(dist) == 0 or not np.isfinite(dist).any():
             raise StartUnreachable("no coverage point can be reached from the start")
