@@ -12,7 +12,6 @@ raises ``MessageError`` with a one-line reason; callers drop the payload and cou
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import typing
 from dataclasses import dataclass, field
@@ -448,9 +447,14 @@ def decode(payload: bytes, expected: type[M]) -> M:
     return msg
 
 
-@functools.cache  # get_type_hints re-evaluates every annotation: ~95 % of a decode's CPU uncached
+_HINTS: dict[type, dict[str, Any]] = {}  # get_type_hints re-evaluates every annotation: cached
+
+
 def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
+    hints = _HINTS.get(cls)
+    if hints is None:
+        hints = _HINTS[cls] = typing.get_type_hints(cls)
+    return hints
 
 
 def _pack_value(value: Any) -> Any:
