@@ -135,6 +135,7 @@ def run_demo(opts: DemoOptions) -> dict:
         stack.stop()
     summary["wall_time_s"] = round(time.monotonic() - wall_t0, 2)
     summary["services_died"] = stack.unexpected
+    summary["service_cpu_s"] = {name: round(s, 2) for name, s in stack.cpu_s.items()}
     return summary
 
 
@@ -257,6 +258,11 @@ def print_summary(summary: dict, *, as_json: bool) -> None:
         f"  waypoints {summary['waypoints_reached']}/{summary['waypoints_total']} reached "
         f"({summary['waypoints_failed']} failed) over {summary['plans']} plan(s)",
     ]
+    if summary.get("service_cpu_s"):
+        cpu = summary["service_cpu_s"]
+        lines.append("  CPU s per service: " + ", ".join(
+            f"{name} {seconds:.1f}" for name, seconds in sorted(cpu.items(), key=lambda kv: -kv[1]))
+            + f" (total {sum(cpu.values()):.1f} s over {summary['wall_time_s']} s wall)")
     if summary.get("rrd"):
         lines.append(f"  recording: {summary['rrd']}  (view: rerun {summary['rrd']})")
     print("\n".join(lines), file=sys.stderr if as_json else sys.stdout)

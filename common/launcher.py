@@ -90,6 +90,7 @@ class Stack:
         self.quiet = quiet
         self.procs: dict[str, subprocess.Popen] = {}
         self.unexpected: dict[str, int] = {}
+        self.cpu_s: dict[str, float] = {}  # CPU seconds per service, read by stop()
         self.stopping = False
         self._lock = threading.Lock()
         self._width = max(len(s.name) for s in specs)
@@ -121,7 +122,18 @@ class Stack:
     def running(self) -> list[str]:
         return [n for n, p in self.procs.items() if p.poll() is None]
 
+    def cpu_seconds(self) -> dict[str, float]:
+        """User + system CPU seconds each running service has used so far (Linux /proc)."""
+        out = {}
+        for name, proc in self.procs.items():
+            seconds = process_cpu_s(proc.pid) if proc.poll() is None else None
+            if seconds is not None:
+                out[name] = seconds
+        return out
+
     def stop(self) -> None:
+        if not self.stopping:
+            self.cpu_s = {**self.cpu_s, **self.cpu_seconds()}
         self.stopping = True
         for proc in self.procs.values():
             _signal_group(proc, signal.SIGTERM)
@@ -132,6 +144,16 @@ class Stack:
             except subprocess.TimeoutExpired:
                 _signal_group(proc, signal.SIGKILL)
                 proc.wait()
+
+
+def process_cpu_s(pid: int) -> float | None:
+    """utime + stime of a process from /proc/<pid>/stat [s]; None where it cannot be read."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = stat[stat.rindex(")") + 2:].split()  # after the command name, which may hold spaces
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _signal_group(proc: subprocess.Popen, sig: int) -> None:

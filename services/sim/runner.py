@@ -48,7 +48,7 @@ def make_loop(node: Node, cfg: SimConfig):
     map_msg = m.MapMsg(stamp=0.0, name=world.name, image_png=encode_png(occ.image),
                        region_png=encode_png(region), resolution_m=occ.spec.resolution_m,
                        origin_x_m=occ.spec.origin_x_m, origin_y_m=occ.spec.origin_y_m)
-    return SimLoop(node, cfg, sim, map_msg).step
+    return SimLoop(node, cfg, sim, map_msg)
 
 
 class SimLoop:
@@ -71,6 +71,9 @@ class SimLoop:
         self.sim_t0 = 0.0
         self.rtf_window = (time.monotonic(), 0.0)
         self.rtf = 0.0
+        self.held_ticks = 0  # ticks the sim waited for the controller
+        self.stale_ticks = 0  # ... of which the wait ran out (ticked on with a stale command)
+        self.held_wall_s = 0.0
 
     def step(self, timeout_s: float) -> bool:
         self._serve()
@@ -120,11 +123,24 @@ class SimLoop:
         bound = self.cfg.max_control_lag_s
         if bound <= 0 or self.sim.sim_t - self.last_cmd_stamp > 1.0:
             return
-        deadline = time.monotonic() + self.cfg.max_wait_per_tick_s
+        if self.sim.sim_t - self.cmd_data_stamp <= bound:
+            return
+        start = time.monotonic()
+        deadline = start + self.cfg.max_wait_per_tick_s
         while self.sim.sim_t - self.cmd_data_stamp > bound and time.monotonic() < deadline:
             cmd = self.cmd.take_new(0.005)
             if cmd is not None:
                 self._apply_command(cmd)
+        self.held_ticks += 1
+        self.held_wall_s += time.monotonic() - start
+        if self.sim.sim_t - self.cmd_data_stamp > bound:
+            self.stale_ticks += 1
+
+    def close(self) -> None:
+        log.info("stopped at t=%.2f s sim after %d ticks: held %d ticks for the controller "
+                 "(%.1f s wall), %d of them ran out of wait (ticked with a command older than "
+                 "%.2f s sim)", self.sim.sim_t, self.sim.ticks, self.held_ticks, self.held_wall_s,
+                 self.stale_ticks, self.cfg.max_control_lag_s)
 
     def _pace(self) -> None:
         now = time.monotonic()

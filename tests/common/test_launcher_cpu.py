@@ -1,0 +1,26 @@
+"""Per-service CPU seconds read from /proc (the demo's summary line)."""
+
+import os
+import subprocess
+import sys
+import time
+
+from common.launcher import process_cpu_s
+
+
+def test_process_cpu_s_counts_a_busy_child_and_refuses_a_missing_pid():
+    child = subprocess.Popen([sys.executable, "-c",
+                              "import time\nt = time.process_time()\n"
+                              "while time.process_time() - t < 0.3: pass\ntime.sleep(30)"])
+    try:
+        deadline = time.monotonic() + 20.0
+        seconds = process_cpu_s(child.pid)
+        while (seconds is None or seconds < 0.3) and time.monotonic() < deadline:
+            time.sleep(0.05)
+            seconds = process_cpu_s(child.pid)
+        assert seconds is not None and seconds >= 0.3
+    finally:
+        child.kill()
+        child.wait()
+    assert process_cpu_s(child.pid) is None  # reaped: no /proc entry
+    assert process_cpu_s(os.getpid()) is not None
