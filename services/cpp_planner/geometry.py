@@ -395,22 +395,25 @@ class GridPaths:
         src = np.asarray(sources_rc, float).reshape(-1, 2)
         dst = np.asarray(targets_rc, float).reshape(-1, 2)
         src_nodes, dst_nodes = self._coarse_nodes(src), self._coarse_nodes(dst)
-        unique_src, inverse = np.unique(src_nodes, return_inverse=True)
-        # in chunks of sources, keeping only the target columns: a full (sources × coarse
-        # nodes) table of a building map would take hundreds of MB
-        coarse_unique = np.empty((len(unique_src), len(dst_nodes)))
-        for lo in range(0, len(unique_src), 256):
-            rows = dijkstra(self._coarse[0], directed=True, indices=unique_src[lo : lo + 256])
-            coarse_unique[lo : lo + 256] = rows[:, dst_nodes]
-        coarse = coarse_unique[inverse]
-        straight = cdist(src, dst)  # no (S, T, 2) temporary
-        result = np.maximum(coarse, straight)
-        pairs = np.argwhere(np.isfinite(result) & (straight <= self.sight_px))
-        visible = lines_free(self.mask, src[pairs[:, 0]], dst[pairs[:, 1]], step_px=1.0)
-        rows, cols = pairs[visible, 0], pairs[visible, 1]
-        result[rows, cols] = straight[rows, cols]
-        same = self.label_of(src)[:, None] == self.label_of(dst)[None, :]
-        return np.where(same & (self.label_of(src)[:, None] >= 0), result, np.inf)
+        src_label, dst_label = self.label_of(src), self.label_of(dst)
+        result = np.empty((len(src), len(dst)))
+        # in chunks of sources, each chunk's whole computation at once: no (sources × coarse
+        # nodes) table and no (S, T) temporaries, which on a building map (S = T ≈ 8000) would
+        # take hundreds of MB each
+        for lo in range(0, len(src), 256):
+            rows = slice(lo, lo + 256)
+            unique_src, inverse = np.unique(src_nodes[rows], return_inverse=True)
+            coarse = dijkstra(self._coarse[0], directed=True, indices=unique_src)[:, dst_nodes]
+            straight = cdist(src[rows], dst)
+            chunk = np.maximum(coarse[inverse], straight)
+            pairs = np.argwhere(np.isfinite(chunk) & (straight <= self.sight_px))
+            visible = lines_free(self.mask, src[rows][pairs[:, 0]], dst[pairs[:, 1]], step_px=1.0)
+            seen_r, seen_c = pairs[visible, 0], pairs[visible, 1]
+            chunk[seen_r, seen_c] = straight[seen_r, seen_c]
+            same = (src_label[rows, None] == dst_label[None, :]) & (src_label[rows, None] >= 0)
+            chunk[~same] = np.inf
+            result[rows] = chunk
+        return result
 
     def distance(self, a_rc, b_rc) -> float:
         return float(self.distances(np.reshape(a_rc, (1, 2)), np.reshape(b_rc, (1, 2)))[0, 0])

@@ -60,6 +60,7 @@ from services.cpp_planner.geometry import (
     poses_from_points,
     start_pixel,
 )
+from services.cpp_planner.metrics import _stamp_segment as stamp_segment
 from services.cpp_planner.metrics import swept_disc_mask
 from services.cpp_planner.problem import CoverageProblem, InvalidRequest, StartUnreachable
 
@@ -408,12 +409,15 @@ def cover_leftovers(points: np.ndarray, *, scope: SweepScope, min_area_px: float
         if not big:
             break
         for blob in big:
-            cells = np.argwhere(blobs == blob)
+            # the blob's cells within its bounding box (same raster order as the whole image):
+            # thousands of slivers on a building map, each a scan of the whole image otherwise
+            col, row, width, height = stats[blob, :4]
+            box = blobs[row : row + height, col : col + width] == blob
+            cells = np.argwhere(box) + (row, col)
             seed = cells[np.argmin(np.sum((cells - centroids[blob][::-1]) ** 2, axis=1))]
             p = scope.nearest_rc[:, seed[0], seed[1]].astype(float)
             at = excursion_anchor(points, p, free=scope.paths.mask)
-            covered |= swept_disc_mask(covered.shape, np.stack([points[at], p]),
-                                       radius_px=scope.reach_px, is_swept=True)
+            stamp_segment(covered, points[at], p, radius_px=scope.reach_px)  # in place
             covered[seed[0], seed[1]] = True  # always progress, whatever the rounding
             anchors.append(at)
             extra.append(p)

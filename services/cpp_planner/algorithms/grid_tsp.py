@@ -10,8 +10,8 @@ map downsampled by 4); the tour starts at the grid point nearest the start.
 
 Defects of ipa fixed here:
 - ipa's default TSP solver is nearest neighbour ("often 10-15 % longer than Concorde"); here the
-  nearest-neighbour path is improved by 2-opt and Or-opt moves until no move shortens it (Or-opt
-  with neighbour lists beyond 600 points, building maps).
+  nearest-neighbour path is improved by 2-opt and Or-opt moves until no move shortens it (both
+  with 16-nearest-neighbour lists beyond 600 points, building maps).
 - ipa plans a closed tour back to the start; a coverage path need not return, so this plans an
   open path from the start (the last edge costs nothing).
 - ipa drops reachable cells of the wall band between grid points; extra points are added wherever a
@@ -86,7 +86,10 @@ def improve_open_path(order: np.ndarray, dist: np.ndarray, *, rounds: int) -> np
     tour = np.append(np.asarray(order, int), n)
     near = _neighbour_lists(with_end)
     for _ in range(rounds):
-        improved = _two_opt_sweep(tour, with_end)
+        if near is None:
+            improved = _two_opt_sweep(tour, with_end)
+        else:
+            improved = _two_opt_sweep_near(tour, with_end, near=near)
         improved |= _or_opt_sweep(tour, with_end, near=near)
         if not improved:
             break
@@ -123,6 +126,31 @@ def _two_opt_sweep(tour: np.ndarray, dist: np.ndarray) -> bool:
         if gain[best] > 1e-9:
             j = i + 2 + best
             tour[i + 1 : j + 1] = tour[i + 1 : j + 1][::-1].copy()
+            improved = True
+    return improved
+
+
+def _two_opt_sweep_near(tour: np.ndarray, dist: np.ndarray, *, near: np.ndarray) -> bool:
+    """``_two_opt_sweep`` with neighbour lists (large tours): for the edge (a, b) at i, only
+    the edges (c, d) whose c is one of a's nearest nodes are tried (the usual restriction of
+    2-opt: a sweep costs O(n·k), not O(n²)); the best of them is applied, as in the full sweep."""
+    improved = False
+    n = len(tour)
+    pos = np.empty(n, int)
+    pos[tour] = np.arange(n)
+    for i in range(n - 3):
+        a, b = tour[i], tour[i + 1]
+        j = pos[near[a]]
+        j = j[(j >= i + 2) & (j <= n - 2)]
+        if len(j) == 0:
+            continue
+        c, d = tour[j], tour[j + 1]
+        gain = dist[a, b] + dist[c, d] - dist[a, c] - dist[b, d]
+        best = int(np.argmax(gain))
+        if gain[best] > 1e-9:
+            k = int(j[best])
+            tour[i + 1 : k + 1] = tour[i + 1 : k + 1][::-1].copy()
+            pos[tour[i + 1 : k + 1]] = np.arange(i + 1, k + 1)
             improved = True
     return improved
 
