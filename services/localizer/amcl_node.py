@@ -43,6 +43,7 @@ from services.localizer.amcl import (
     ScanInputError,
     points_from_ranges,
 )
+from services.localizer.amcl.particle_filter import RecoveryStats
 from services.localizer.amcl.pose2d import compose
 from services.localizer.config import LocalizerConfig
 from services.localizer.odom_history import OdomHistory
@@ -158,6 +159,11 @@ class AmclLocalizer:
         return not (self._has_belief or self._initial_pose_refused)
 
     @property
+    def last_recovery(self) -> RecoveryStats | None:
+        """The particle filter's recovery at its last resampling (w_slow, w_fast, injected)."""
+        return self._pf.last_recovery
+
+    @property
     def latest_stamp(self) -> float:
         return max(0.0, self._odom.latest_stamp)
 
@@ -206,7 +212,12 @@ class AmclLocalizer:
         points = scan_points(scan) if scan.valid else np.zeros((0, 2))
         if not self._has_belief:
             return Outputs(_pose_msg(scan.stamp, odom, UNKNOWN_COV, valid=False), None)
+        before = self._pf.last_recovery
         self._pf.update(odom, points, stamp=scan.stamp)
+        if (rec := self._pf.last_recovery) is not before and rec is not None and rec.injected:
+            log.info("amcl: injected %d particles at %.2f s (p_random %.2f; best drawn %.3f vs "
+                     "belief %.3f log-likelihood per beam)", rec.injected, rec.stamp,
+                     rec.p_random, rec.candidate_ll, rec.best_ll)
         map_from_odom = self._pf.map_from_odom
         estimate = self._pf.estimate
         if map_from_odom is None or estimate is None:  # first scan after (re)initialisation

@@ -26,7 +26,7 @@ import numpy as np
 
 from services.localizer import synthetic as syn
 from services.localizer.amcl import AmclConfig, ParticleFilter
-from services.localizer.config import RECOVERY_PROFILE
+from services.localizer.config import PLAIN_AMCL_PROFILE
 
 DT_S = 0.1
 LANES_Y_M = (1.0, 1.8, 2.6, 3.4, 4.2)
@@ -53,8 +53,9 @@ def main(argv: list[str] | None = None) -> None:
                         help="live stack: teleport the driving robot, time amcl's recovery")
     parser.add_argument("--kidnap-period", type=float, default=30.0, help="sim s between kidnaps")
     parser.add_argument("--kidnap-distance", type=float, default=3.0, help="teleport distance [m]")
-    parser.add_argument("--recovery-profile", action="store_true",
-                        help="live stack: the localizer with RECOVERY_PROFILE (kidnap tuning)")
+    parser.add_argument("--plain-amcl", action="store_true",
+                        help="live stack: the localizer with PLAIN_AMCL_PROFILE (AMCL's uniform "
+                             "injection, no evidence gate; the defaults before the gate)")
     parser.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                         help="live stack: extra service env override (repeatable)")
     parser.add_argument("--out", default="", help="also write the results here (markdown)")
@@ -80,7 +81,7 @@ def live_report(args: argparse.Namespace, argv: list[str] | None) -> None:
 
     methods = [m for m in args.methods.split(",") if m]
     mission_methods = [m for m in args.mission_methods.split(",") if m]
-    extra_env = {**(RECOVERY_PROFILE if args.recovery_profile else {}),
+    extra_env = {**(PLAIN_AMCL_PROFILE if args.plain_amcl else {}),
                  **dict(kv.split("=", 1) for kv in args.env)}
     command = "covnav bench localizer " + " ".join(argv if argv is not None else sys.argv[1:])
     texts = {}

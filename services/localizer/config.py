@@ -13,15 +13,16 @@ from common.config import option
 from services.localizer.amcl import AmclConfig
 
 METHODS = ("ground_truth", "amcl", "odometry")
-# env overrides of the kidnap-recovery profile (see LocalizerConfig's amcl_* comment)
-RECOVERY_PROFILE = {"COVNAV_LOCALIZER_AMCL_UPDATE_MIN_D_M": "0.15",
-                    "COVNAV_LOCALIZER_AMCL_UPDATE_MIN_A_RAD": "0.1",
-                    "COVNAV_LOCALIZER_AMCL_RECOVERY_ALPHA_SLOW": "0.01",
-                    "COVNAV_LOCALIZER_AMCL_RECOVERY_ALPHA_FAST": "0.3",
-                    "COVNAV_LOCALIZER_AMCL_INJECTION_CANDIDATES": "100",
-                    "COVNAV_LOCALIZER_AMCL_INJECTION_REFINE": "20",
-                    "COVNAV_LOCALIZER_AMCL_INJECTION_MIN_P": "0.1"}
-
+# env overrides that restore plain AMCL recovery (the defaults before 2026-12-15's evidence
+# gate: Nav2's update thresholds, uniform injection whenever w_fast < w_slow); for comparisons
+PLAIN_AMCL_PROFILE = {"COVNAV_LOCALIZER_AMCL_UPDATE_MIN_D_M": "0.25",
+                      "COVNAV_LOCALIZER_AMCL_UPDATE_MIN_A_RAD": "0.2",
+                      "COVNAV_LOCALIZER_AMCL_RECOVERY_ALPHA_SLOW": "0.001",
+                      "COVNAV_LOCALIZER_AMCL_RECOVERY_ALPHA_FAST": "0.1",
+                      "COVNAV_LOCALIZER_AMCL_INJECTION_CANDIDATES": "0",
+                      "COVNAV_LOCALIZER_AMCL_INJECTION_REFINE": "0",
+                      "COVNAV_LOCALIZER_AMCL_INJECTION_MIN_P": "0.0",
+                      "COVNAV_LOCALIZER_AMCL_INJECTION_GATE_MARGIN": "0.0"}
 
 
 @dataclass(frozen=True)
@@ -54,22 +55,34 @@ class LocalizerConfig:
     amcl_alpha4: float = option(0.01, "amcl: translation noise from rotation (Nav2 0.2)")
     amcl_sigma_hit_m: float = option(0.1, "amcl: likelihood-field std-dev [m] (Nav2 0.2)")
     amcl_max_beams: int = option(60, "amcl: beams used per update (Nav2 60)")
-    # Kidnap-recovery profile (RECOVERY_PROFILE above; docs/results_localizer.md, 2026-12-15,
-    # live benches paced so every scan is filtered): outdoors 14/14 kidnaps recovered within
-    # 10 s (these defaults 1/14) and the drives tracked as well as with these defaults, but in
-    # indoor_square's full coverage missions it made false relocalisations to the symmetric
-    # room's mirror poses (max error 4.5 m, mean 2.8-6.7 cm) that these defaults do not
-    # (mean 0.8 cm, max 4.8 cm). Tracking in missions comes first, so the defaults stay.
-    amcl_update_min_d_m: float = option(0.25, "amcl: filter after this much travel [m] (Nav2)")
-    amcl_update_min_a_rad: float = option(0.2, "amcl: filter after this much turn [rad] (Nav2)")
-    amcl_recovery_alpha_slow: float = option(0.001, "amcl: long-term likelihood average rate")
-    amcl_recovery_alpha_fast: float = option(0.1, "amcl: short-term likelihood average rate")
-    amcl_injection_candidates: int = option(0, "amcl: scored uniform candidates per injected "
-                                               "particle (0 = uniform injection as AMCL)")
-    amcl_injection_refine: int = option(0, "amcl: jittered copies that refine each injected "
-                                           "candidate against the scan (0 = off)")
-    amcl_injection_min_p: float = option(0.0, "amcl: inject only when 1 - w_fast/w_slow "
-                                             "exceeds this (0 = whenever positive, as AMCL)")
+    # Kidnap recovery (docs/results_localizer.md): faster filter updates and averages, scored and
+    # refined injection (plain AMCL's uniform draw over outdoor_open's ~1700 m² almost never
+    # lands near the robot: 1/14 live kidnaps recovered within 10 s), injection only for dips
+    # deeper than injection_min_p, and the evidence gate: the drawn particles enter only when
+    # the best of them explains the scan better than the belief's best particle by
+    # injection_gate_margin nats per beam. Without the gate, the dips of a correctly localised
+    # coverage mission (the particle cloud spread by on-the-spot turns, its best particle
+    # still fitting every beam) injected indoor_square's mirror poses, which fit as well, and
+    # the estimate jumped to them (max error 4.5 m); with it no particle is injected in such a
+    # mission (replayed: 0 of 981 drawn), while after a kidnap the gap is 0.3-2.3 nats/beam.
+    amcl_update_min_d_m: float = option(0.15, "amcl: filter after this much travel [m] "
+                                              "(Nav2 0.25)")
+    amcl_update_min_a_rad: float = option(0.1, "amcl: filter after this much turn [rad] "
+                                               "(Nav2 0.2)")
+    amcl_recovery_alpha_slow: float = option(0.01, "amcl: long-term likelihood average rate "
+                                                   "(ROS1 suggestion 0.001)")
+    amcl_recovery_alpha_fast: float = option(0.3, "amcl: short-term likelihood average rate "
+                                                  "(ROS1 suggestion 0.1)")
+    amcl_injection_candidates: int = option(100, "amcl: scored uniform candidates per injected "
+                                                 "particle (0 = uniform injection as AMCL)")
+    amcl_injection_refine: int = option(20, "amcl: jittered copies that refine each injected "
+                                            "candidate against the scan (0 = off)")
+    amcl_injection_min_p: float = option(0.1, "amcl: inject only when 1 - w_fast/w_slow "
+                                              "exceeds this (0 = whenever positive, as AMCL)")
+    amcl_injection_gate_margin: float = option(0.05, "amcl: evidence gate: inject only when the "
+                                                     "best drawn particle beats the belief's "
+                                                     "best by this log-likelihood per beam "
+                                                     "(0 = off, as AMCL)")
     amcl_global_candidates: int = option(100_000, "amcl: global localisation keeps the best "
                                                   "max_particles of this many scored candidates")
 

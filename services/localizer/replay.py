@@ -57,7 +57,53 @@ def record(world: str, path: str, *, scan_range_m: float, seed: int, timeout_s: 
             scan_list, gt_list, odom_list = scans.drain(), truth.drain(), odom.drain()
     finally:
         stack.stop()
-    scan_list = [s for s in scan_list if s.valid]
+    _save(path, world, scan_list, odom_list, gt_list)
+
+
+def record_mission(world: str, path: str, *, localizer: str, seed: int, timeout_s: float,
+                   env: dict[str, str] | None = None) -> dict:
+    """Record a full coverage mission (``covnav demo --localizer <localizer>``): a listener in
+    the demo's Zenoh group saves every scan, odometry and ground-truth message, so the filter
+    can be replayed offline over a real mission's trajectory (on-the-spot turns near the
+    walls), not only over the lawnmower drive. Returns the demo's summary."""
+    import threading
+
+    from common.bus import Fifo, Node, bus_from_env
+    from common.demo import DemoOptions, private_group, run_demo
+
+    group = private_group()
+    got: dict[str, list] = {"scan": [], "odom": [], "ground_truth": []}
+    stop = threading.Event()
+
+    def listen() -> None:
+        with Node("localizer_record_mission", bus_from_env(group=group)) as node:
+            subs: dict[str, Fifo] = {
+                "scan": node.subscribe("scan", Fifo[m.LaserScan](100_000)),
+                "odom": node.subscribe("odom", Fifo[m.Odometry](200_000)),
+                "ground_truth": node.subscribe("ground_truth", Fifo[m.GroundTruth](200_000))}
+            while True:
+                stopping = stop.wait(0.5)
+                for key, sub in subs.items():
+                    got[key] += sub.drain()
+                if stopping:
+                    return
+
+    thread = threading.Thread(target=listen, daemon=True)
+    thread.start()
+    try:
+        summary = run_demo(DemoOptions(world=world, localizer=localizer, timeout_s=timeout_s,
+                                       seed=seed, group=group, env=dict(env or {})))
+    finally:
+        stop.set()
+        thread.join(timeout=10.0)
+    _save(path, world, got["scan"], got["odom"], got["ground_truth"])
+    return summary
+
+
+def _save(path: str, world: str, scan_list: list, odom_list: list, gt_list: list) -> None:
+    scan_list = sorted((s for s in scan_list if s.valid), key=lambda s: s.stamp)
+    odom_list = sorted(odom_list, key=lambda o: o.stamp)
+    gt_list = sorted(gt_list, key=lambda g: g.stamp)
     width = max(s.ranges.size for s in scan_list)
     ranges = np.full((len(scan_list), width), np.inf, np.float32)
     for i, s in enumerate(scan_list):
@@ -94,13 +140,15 @@ class Recording:
 
 def replay(rec: Recording, cfg: LocalizerConfig, pf_cfg: AmclConfig | None = None, *,
            scan_range_m: float | None = None, window_s: tuple[float, float] | None = None,
-           kidnaps: tuple[tuple[float, float, float], ...] = ()) -> LocalizationErrors:
+           kidnaps: tuple[tuple[float, float, float], ...] = (),
+           trace: list[tuple] | None = None) -> LocalizationErrors:
     """Feed the recording through the amcl localizer (initial pose from ``cfg``);
     ``scan_range_m`` crops the scans again. Every pose at every odometry sample is scored.
     ``kidnaps``: (stamp, distance_m, turn_rad) — from that stamp on, odometry is moved rigidly so
     that it jumps ``distance_m`` back along its heading and turns by ``turn_rad``: the filter's
     belief is carried that far off the truth with its likelihood averages intact, which is what
-    a teleport does to it (the robot moves, the wheels do not notice)."""
+    a teleport does to it (the robot moves, the wheels do not notice). ``trace``: gets one
+    (RecoveryStats, estimate x, y, yaw) per resampling (w_slow / w_fast, injection, gate)."""
     from services.localizer.amcl import AmclInputError  # noqa: I001
     from services.localizer.amcl_node import AmclLocalizer
 
@@ -139,10 +187,13 @@ def replay(rec: Recording, cfg: LocalizerConfig, pf_cfg: AmclConfig | None = Non
             pose = loc.pose_at_latest_odom()
             if pose is not None:
                 errors.add_pose(pose)
+        before = loc.last_recovery
         try:
-            loc.on_scan(scan)
+            out = loc.on_scan(scan)
         except AmclInputError:  # e.g. a scan before the first odometry: the service drops it
             continue
+        if trace is not None and (rec_stats := loc.last_recovery) is not before:
+            trace.append((rec_stats, out.pose.x_m, out.pose.y_m, out.pose.yaw_rad))
     return errors
 
 
@@ -162,6 +213,13 @@ def main(argv: list[str] | None = None) -> int:
     rec.add_argument("--scan-range-m", type=float, default=30.0)
     rec.add_argument("--seed", type=int, default=0)
     rec.add_argument("--timeout-s", type=float, default=900.0, help="sim seconds")
+    recm = sub.add_parser("record-mission", help="record a covnav demo coverage mission")
+    recm.add_argument("world")
+    recm.add_argument("path")
+    recm.add_argument("--localizer", default="amcl")
+    recm.add_argument("--seed", type=int, default=0)
+    recm.add_argument("--timeout-s", type=float, default=1800.0, help="wall seconds")
+    recm.add_argument("--env", action="append", default=[], metavar="KEY=VALUE")
     rep = sub.add_parser("replay")
     rep.add_argument("path")
     rep.add_argument("--scan-range-m", type=float, default=5.0)
@@ -172,10 +230,18 @@ def main(argv: list[str] | None = None) -> int:
                      help="global localisation trials starting every S sim s, 20 s each")
     rep.add_argument("--kidnap-every", type=float, default=0.0,
                      help="sim s between kidnaps (odometry jumps 3 m back, turns 0/90/180/-90)")
+    rep.add_argument("--trace", default="", metavar="CSV",
+                     help="write the recovery at every resampling (w_slow, w_fast, p_random, "
+                          "drawn / injected particles, gate log-likelihoods, error) here")
     args = parser.parse_args(argv)
     if args.cmd == "record":
         record(args.world, args.path, scan_range_m=args.scan_range_m, seed=args.seed,
                timeout_s=args.timeout_s)
+        return 0
+    if args.cmd == "record-mission":
+        print(json.dumps(record_mission(args.world, args.path, localizer=args.localizer,
+                                        seed=args.seed, timeout_s=args.timeout_s,
+                                        env=dict(kv.split("=", 1) for kv in args.env))))
         return 0
     recording = Recording.load(args.path)
     cfg, pf_cfg = config_for(recording.world, args.set)
@@ -184,7 +250,11 @@ def main(argv: list[str] | None = None) -> int:
                                        scan_range_m=args.scan_range_m)))
         return 0
     kidnaps = kidnap_schedule(recording, args.kidnap_every) if args.kidnap_every > 0 else ()
-    errors = replay(recording, cfg, pf_cfg, scan_range_m=args.scan_range_m, kidnaps=kidnaps)
+    trace: list[tuple] | None = [] if args.trace else None
+    errors = replay(recording, cfg, pf_cfg, scan_range_m=args.scan_range_m, kidnaps=kidnaps,
+                    trace=trace)
+    if trace is not None:
+        write_trace(args.trace, trace, recording)
     if not kidnaps:
         print(json.dumps(errors.summary()))
         return 0
@@ -194,6 +264,21 @@ def main(argv: list[str] | None = None) -> int:
                       "median_s": float(np.median(within)) if within else None,
                       "times_s": [None if t is None else round(t, 2) for t in times]}))
     return 0
+
+
+def write_trace(path: str, trace: list[tuple], rec: Recording) -> None:
+    """The recovery trace as CSV, with the estimate's error against the nearest ground truth."""
+    t = rec.truth[:, 0]
+    lines = ["stamp,w_slow,w_fast,p_random,drawn,injected,best_ll,candidate_ll,err_m"]
+    for st, x, y, _yaw in trace:
+        i = min(int(np.searchsorted(t, st.stamp)), len(t) - 1)
+        err = math.hypot(x - rec.truth[i, 1], y - rec.truth[i, 2])
+        lines.append(f"{st.stamp:.2f},{st.w_slow:.4f},{st.w_fast:.4f},{st.p_random:.3f},"
+                     f"{st.drawn},{st.injected},{st.best_ll:.3f},{st.candidate_ll:.3f},{err:.3f}")
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text("\n".join(lines) + "\n")
+    n_inj = sum(1 for st, *_ in trace if st.injected)
+    print(f"trace: {len(trace)} resamplings, {n_inj} with injection, to {path}", file=sys.stderr)
 
 
 GLOBAL_RUN_S = 20.0

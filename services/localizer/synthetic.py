@@ -17,9 +17,11 @@ from services.localizer.amcl import ParticleFilter
 from services.localizer.amcl.pose2d import compose, relative, wrap_rad
 
 
-def room_map(*, size_m: float = 6.0, resolution_m: float = 0.05) -> OccupancyMap:
+def room_map(*, size_m: float = 6.0, resolution_m: float = 0.05,
+             furniture: bool = True) -> OccupancyMap:
     """A size × size room (walls 0.1 m thick, inner corner at (0, 0)) with three asymmetric
-    pieces of furniture, so that no rotation or mirror of the room looks the same."""
+    pieces of furniture, so that no rotation or mirror of the room looks the same; without
+    ``furniture`` an empty square, 4-fold symmetric like the sim's indoor_square."""
     margin_m = 0.2
     n = int(round((size_m + 2 * margin_m) / resolution_m))
     spec = GridSpec(resolution_m, -margin_m, -margin_m, n, n)
@@ -27,10 +29,13 @@ def room_map(*, size_m: float = 6.0, resolution_m: float = 0.05) -> OccupancyMap
     boxes = [
         (-0.1, -0.1, size_m + 0.1, 0.0), (-0.1, size_m, size_m + 0.1, size_m + 0.1),
         (-0.1, -0.1, 0.0, size_m + 0.1), (size_m, -0.1, size_m + 0.1, size_m + 0.1),
-        (5.4, 2.5, 6.0, 3.1),  # cabinet on the east wall
-        (0.9, 4.9, 1.2, 5.2),  # pillar
-        (2.0, 5.6, 3.2, 6.0),  # shelf on the north wall
     ]  # fmt: skip
+    if furniture:
+        boxes += [
+            (5.4, 2.5, 6.0, 3.1),  # cabinet on the east wall
+            (0.9, 4.9, 1.2, 5.2),  # pillar
+            (2.0, 5.6, 3.2, 6.0),  # shelf on the north wall
+        ]  # fmt: skip
     for x0, y0, x1, y1 in boxes:
         r0, c0 = spec.world_to_index(x0, y1)
         r1, c1 = spec.world_to_index(x1, y0)

@@ -1,7 +1,7 @@
 """End to end: real sim, perception and amcl localizer processes in a private Zenoh group. The
 robot turns on the spot in outdoor_open, the sim teleports it 3 m (a kidnapping its wheels do not
-see), and the localizer — recovery by scored random-particle injection with refinement (the
-recovery profile) — must find it again.
+see), and the localizer with its defaults — recovery by scored random-particle injection with
+refinement, behind the evidence gate — must find it again.
 
 Deterministic pacing: this test is the robot's controller, and it stamps each cmd_vel with the
 stamp of the newest scan the localizer has filtered (its map_from_odom). The sim's controller
@@ -32,7 +32,6 @@ import pytest
 from common import messages as m
 from common.bus import Fifo, Latest, Node
 from services.localizer import mission_bench as mb
-from services.localizer.config import RECOVERY_PROFILE
 
 RECOVER_WITHIN_SIM_S = 20.0  # target 10 s; see the module docstring for the measured times
 HOLD_SIM_S = 2.0
@@ -43,7 +42,7 @@ SCAN_PERIOD_S = 0.1  # the sim's lidar at 10 Hz
 
 @pytest.fixture(scope="module")
 def stack():
-    env = {"COVNAV_LOCALIZER_SEED": "0", "COVNAV_LOG_LEVEL": "WARNING", **RECOVERY_PROFILE}
+    env = {"COVNAV_LOCALIZER_SEED": "0", "COVNAV_LOG_LEVEL": "WARNING"}
     with mb.localizer_stack("outdoor_open", "amcl", seed=3, extra_env=env,
                             name="kidnap_e2e") as node:
         yield node

@@ -60,6 +60,15 @@ class AmclConfig:
     # positive, as AMCL). While tracking, p_random dips to ~0.07 indoors; in a symmetric room
     # scored candidates then land on the mirror poses and can win (a false relocalisation)
     injection_min_p: float = 0.0
+    # ours: the evidence gate. The drawn particles enter the set only when the best of them
+    # explains the current scan clearly better than the belief's best particle: mean
+    # log-likelihood per beam (the update's beams, the filter's field) higher by more than this
+    # margin (0 = off: drawn particles always enter, as AMCL). w_fast / w_slow dip whenever the
+    # cloud spreads (turns on the spot), even while its best particle fits every beam; in a
+    # symmetric room mirror poses then fit exactly as well and must never enter. A kidnapped
+    # belief fits badly, so candidates near the true pose pass (all of them: recovery needs the
+    # mediocre ones too, the filter refines them over the next updates).
+    injection_gate_margin: float = 0.0
     # ours: global localisation. 0 = max_particles uniform particles weighed by the next scan
     # (AMCL). N > 0 = the next scan picks the max_particles best of N uniform candidates.
     global_candidates: int = 0
@@ -81,6 +90,8 @@ class AmclConfig:
                 or self.injection_max_candidates < 1 or self.injection_refine < 0 \
                 or min(self.injection_refine_xy_m, self.injection_refine_yaw_rad) < 0:
             raise ValueError("AmclConfig: injection_candidates >= 0, injection_beams >= 2")
+        if self.injection_gate_margin < 0:
+            raise ValueError("AmclConfig: need injection_gate_margin >= 0")
         if not 0 <= self.injection_min_p < 1:
             raise ValueError("AmclConfig: need 0 <= injection_min_p < 1")
         if not 0 <= self.recovery_alpha_slow < self.recovery_alpha_fast <= 1:

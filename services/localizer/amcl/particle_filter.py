@@ -10,7 +10,13 @@ Fox 2003 (KLD-sampling), as in ROS/Nav2 ``amcl``. Per filter update:
   4. every ``resample_interval`` updates: low-variance resampling, random free-space particles
      with probability max(0, 1 − w_fast / w_slow), then KLD trimming to the needed count.
      With ``injection_candidates`` > 0 the random particles are the best-scoring of that many
-     uniform candidates each, scored against the current scan (``_inject``).
+     uniform candidates each, scored against the current scan (``_inject``). Two guards
+     (ours): no injection while p_random ≤ ``injection_min_p``, and the evidence gate
+     (``injection_gate_margin``): the drawn particles enter only when the best of them fits
+     the scan better than the belief's best particle by that log-likelihood per beam. The
+     averages dip whenever the cloud spreads, also while it is right; in a symmetric room the
+     mirror poses then fit as well as the belief and, without the gate, won (false
+     relocalisations). ``last_recovery`` / ``injected_total`` / ``gated_total`` report it.
 
 The average likelihood that drives recovery is the weighted mean over particles of the per-beam
 geometric-mean likelihood exp(log L / K), so it does not depend on the beam or particle count
@@ -22,6 +28,7 @@ anything changes.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -43,6 +50,23 @@ from services.localizer.amcl.pose2d import compose, invert, relative
 from services.localizer.amcl.resampling import low_variance_indices
 
 INJECTION_CHUNK = 8192
+
+
+@dataclass(frozen=True)
+class RecoveryStats:
+    """What the recovery did at one resampling (``ParticleFilter.last_recovery``).
+
+    ``best_ll`` / ``candidate_ll``: mean log-likelihood per beam of the best current particle
+    and of the best injection candidate (NaN when none was drawn), on the update's beams."""
+
+    stamp: float
+    w_slow: float
+    w_fast: float
+    p_random: float
+    drawn: int  # injection candidates drawn at this resampling
+    injected: int  # of them, put into the particle set (all of them without the gate)
+    best_ll: float
+    candidate_ll: float
 
 
 class ParticleFilter:
@@ -72,6 +96,10 @@ class ParticleFilter:
         self._estimate: Estimate | None = None
         self._map_from_odom: np.ndarray | None = None
         self._beams = np.zeros((0, 2))  # the last update's beams, for scored injection
+        self._best_ll = math.nan  # the last sensor update's best log-likelihood per beam
+        self.last_recovery: RecoveryStats | None = None  # the last resampling's recovery
+        self.injected_total = 0  # particles injected since construction
+        self.gated_total = 0  # injection candidates the evidence gate refused
         self._global_pending = False  # global_localise(): the next scan picks the candidates
 
     # --- state --------------------------------------------------------------------------------
@@ -123,6 +151,7 @@ class ParticleFilter:
         self._w_slow = self._w_fast = 0.0
         self._n_weighed = 0  # sensor updates averaged into w_slow / w_fast since the reset
         self._updates_since_resample = 0
+        self._best_ll = math.nan
 
     # --- the filter ---------------------------------------------------------------------------
 
@@ -193,6 +222,7 @@ class ParticleFilter:
                                  n=self._n_weighed)
         self._w_fast = _smoothed(self._w_fast, w_avg, alpha=self._cfg.recovery_alpha_fast,
                                  n=self._n_weighed)
+        self._best_ll = float(log_l.max()) / beams.shape[0]
         log_w = np.log(np.maximum(self._weights, 1e-300)) + log_l
         w = np.exp(log_w - log_w.max())
         self._weights = w / w.sum()
@@ -253,9 +283,27 @@ class ParticleFilter:
         picks = low_variance_indices(self._weights, cfg.max_particles, rng=rng)
         candidates = self._particles[rng.permutation(picks)]
         p_random = max(0.0, 1.0 - self._w_fast / self._w_slow) if cfg.use_recovery else 0.0
+        drawn = injected = 0
+        best_ll, cand_ll = self._best_ll, math.nan
+        k = self._beams.shape[0]
         if p_random > max(0.0, cfg.injection_min_p):
             inject = rng.random(cfg.max_particles) < p_random
-            candidates[inject] = self._inject(int(inject.sum()))
+            drawn = int(inject.sum())
+            poses = self._inject(drawn)
+            if drawn and k > 0:
+                ll = self._field.log_weights(poses, self._beams,
+                                             combination=cfg.beam_combination) / k
+                cand_ll = float(ll.max())
+                if cfg.injection_gate_margin > 0 \
+                        and not cand_ll > best_ll + cfg.injection_gate_margin:  # NaN: closed
+                    inject[:] = False
+                    poses = poses[:0]
+            candidates[inject] = poses
+            injected = int(inject.sum())
+        self.injected_total += injected
+        self.gated_total += drawn - injected
+        self.last_recovery = RecoveryStats(self._last_stamp, self._w_slow, self._w_fast,
+                                           p_random, drawn, injected, best_ll, cand_ll)
         n = kld_sample_count(
             candidates, bin_xy_m=cfg.kld_bin_xy_m, bin_yaw_rad=cfg.kld_bin_yaw_rad,
             err=cfg.kld_err, z=cfg.kld_z, n_min=cfg.min_particles,
