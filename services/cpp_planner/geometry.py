@@ -362,6 +362,7 @@ class GridPaths:
         self.mask = np.asarray(traversable, bool)
         self.coarse_factor = int(coarse_factor)
         self.sight_px = float(sight_px)  # ``distances`` tests straight links only up to this
+        labels: np.ndarray
         if is_one_piece:
             labels = self.mask.astype(np.int32)
         else:
