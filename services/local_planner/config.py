@@ -31,6 +31,14 @@ class LocalPlannerConfig:
         metadata={"help": "stop when the pose or the obstacle cloud is older than this [sim s]"},
     )
 
+    collision_margin_m: float = field(
+        default=0.015,
+        metadata={
+            "help": "clearance the planners keep between the footprint and the obstacle cloud [m] "
+            "(what stops the robot short of a wall; the cloud is within ~5 mm of the real surface)"
+        },
+    )
+
     virtual_boundary: bool = field(
         default=True,
         metadata={
@@ -50,5 +58,7 @@ class LocalPlannerConfig:
     def __post_init__(self) -> None:
         if self.planner not in ("dwa", "pure_pursuit"):
             raise ValueError(f"unknown planner {self.planner!r} (dwa | pure_pursuit)")
+        if not 0.0 <= self.collision_margin_m < 0.5:
+            raise ValueError("collision_margin_m must be in [0, 0.5) m")
         if self.virtual_beams < 8 or self.virtual_range_m <= 0:
             raise ValueError("virtual_beams must be >= 8 and virtual_range_m > 0")

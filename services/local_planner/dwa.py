@@ -63,7 +63,7 @@ class DwaConfig:
     sim_time_s: float = 1.5
     sim_dt_s: float = 0.1
     allow_reversing: bool = True
-    collision_margin_m: float = 0.03
+    collision_margin_m: float = 0.015  # the cloud sits within ~5 mm of the surface (perception/scan.py)
     collision_tolerance_m: float = 0.005
     clearance_cap_m: float = 0.30
     goal_weight: float = 1.0  # per metre of closest approach to the goal

@@ -43,13 +43,17 @@ PlannerFn = Callable[[RobotState, GoalPose, np.ndarray, "tuple[float, float] | N
 FINISHED_MEMORY = 64
 
 
-def make_planner(name: str) -> PlannerFn:
-    """The control function of planner ``name`` (dwa | pure_pursuit) with its default config."""
+def make_planner(name: str, *, collision_margin_m: float | None = None) -> PlannerFn:
+    """The control function of planner ``name`` (dwa | pure_pursuit); None = its default margin."""
     if name == "dwa":
         dwa_cfg = DwaConfig()
+        if collision_margin_m is not None:
+            dwa_cfg = replace(dwa_cfg, collision_margin_m=collision_margin_m)
         return lambda s, g, o, prev: dwa_control(s, g, o, prev_waypoint=prev, cfg=dwa_cfg)
     if name == "pure_pursuit":
         pp_cfg = PurePursuitConfig()
+        if collision_margin_m is not None:
+            pp_cfg = replace(pp_cfg, collision_margin_m=collision_margin_m)
         return lambda s, g, o, prev: pure_pursuit_control(s, g, o, prev_waypoint=prev, cfg=pp_cfg)
     raise ValueError(f"unknown local planner {name!r} (dwa | pure_pursuit)")
 
@@ -64,9 +68,11 @@ class ActiveGoal:
 
 
 class GoalRunner:
-    def __init__(self, planner_name: str, *, forward_only: bool) -> None:
+    def __init__(
+        self, planner_name: str, *, forward_only: bool, collision_margin_m: float | None = None
+    ) -> None:
         self.planner_name = planner_name
-        self.plan = make_planner(planner_name)
+        self.plan = make_planner(planner_name, collision_margin_m=collision_margin_m)
         self.forward_only = forward_only
         behaviours = ("rotate", "wait") if forward_only else ProgressConfig.behaviours
         self.guard = ProgressGuard(ProgressConfig(behaviours=behaviours))

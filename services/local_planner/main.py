@@ -41,7 +41,8 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
         VirtualBoundaryConfig(beams=cfg.virtual_beams, max_range_m=cfg.virtual_range_m),
         enabled=cfg.virtual_boundary,
     )
-    runner = GoalRunner(cfg.planner, forward_only=cfg.planner == "pure_pursuit")
+    runner = GoalRunner(cfg.planner, forward_only=cfg.planner == "pure_pursuit",
+                        collision_margin_m=cfg.collision_margin_m)
     clock = {"next_control": -np.inf, "next_status": -np.inf, "next_vscan": -np.inf,
              "stale_warned": False, "outside_warned": False}
     last_cmd: dict[str, m.CmdVel | None] = {"cmd": None}

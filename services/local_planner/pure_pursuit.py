@@ -62,7 +62,7 @@ class PurePursuitConfig:
     slow_near_obstacle_m: float = 0.3  # clearance below which speed scales down linearly
     collision_horizon_s: float = 1.0
     collision_dt_s: float = 0.05
-    collision_margin_m: float = 0.03
+    collision_margin_m: float = 0.015  # as the DWA's
     collision_tolerance_m: float = 0.005
     rotate_margin_m: float = 0.01  # in-place turns: the only way out for a forward-only base
     escape: EscapeConfig = EscapeConfig(

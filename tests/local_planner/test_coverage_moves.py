@@ -6,7 +6,7 @@ a forward-only runner that never commands v < 0, not even in recovery."""
 import math
 
 import numpy as np
-from local_planner_sim import drive_dwa, move, room_points, to_base
+from local_planner_sim import drive_dwa, move, room_points, to_base, true_clearance_m
 
 from common import messages as m
 from services.local_planner.dwa import DwaConfig
@@ -142,3 +142,21 @@ def test_a_pass_through_goal_is_crossed_at_speed():
     stopping = speed_entering_tolerance(GoalPose(2.0, 3.0, xy_tolerance_m=0.1))
     crossing = speed_entering_tolerance(GoalPose(2.0, 3.0, xy_tolerance_m=0.1, pass_through=True))
     assert stopping < 0.45 and crossing > stopping + 0.15
+
+
+def _gap_left_to_a_wall(collision_margin_m: float) -> float:
+    """Drive a GoalRunner head-on at a goal inside the south wall; the front's final gap."""
+    runner = GoalRunner("dwa", forward_only=False, collision_margin_m=collision_margin_m)
+    state, stamp_s, status = RobotState(3.0, 1.2, -math.pi / 2), 0.0, None
+    goal = m.Goal(stamp=0.0, goal_id="wall", x_m=3.0, y_m=0.40, tolerance_m=0.005, timeout_s=8.0)
+    runner.offer(goal, 0.0, state)
+    while status is None:
+        command, status = runner.step(stamp_s, state, to_base(ROOM, state))
+        state, stamp_s = move(state, command), stamp_s + 0.05
+    return true_clearance_m(ROOM, state, CFG.footprint)
+
+
+def test_the_collision_margin_option_sets_how_close_the_robot_gets():
+    # LocalPlannerConfig.collision_margin_m reaches the planner: a smaller margin, a closer stop.
+    tight, wide = _gap_left_to_a_wall(0.015), _gap_left_to_a_wall(0.06)
+    assert 0.015 <= tight < wide - 0.03
