@@ -150,11 +150,11 @@ def swept_disc_mask(shape: tuple[int, int], points_rc: np.ndarray, *, radius_px:
     starts = points_rc[:-1] if is_swept and len(points_rc) > 1 else points_rc
     ends = points_rc[1:] if is_swept and len(points_rc) > 1 else points_rc
     for a_rc, b_rc in zip(starts, ends, strict=True):
-        _stamp_segment(covered, a_rc, b_rc, radius_px=radius_px)
+        stamp_segment(covered, a_rc, b_rc, radius_px=radius_px)
     return covered
 
 
-def _stamp_segment(covered: np.ndarray, a_rc: np.ndarray, b_rc: np.ndarray, *,
+def stamp_segment(covered: np.ndarray, a_rc: np.ndarray, b_rc: np.ndarray, *,
                    radius_px: float) -> None:
     """Set the cells whose centre is within ``radius_px`` of segment a–b (exact distance)."""
     height, width = covered.shape

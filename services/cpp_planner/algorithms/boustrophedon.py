@@ -60,8 +60,7 @@ from services.cpp_planner.geometry import (
     poses_from_points,
     start_pixel,
 )
-from services.cpp_planner.metrics import _stamp_segment as stamp_segment
-from services.cpp_planner.metrics import swept_disc_mask
+from services.cpp_planner.metrics import stamp_segment, swept_disc_mask
 from services.cpp_planner.problem import CoverageProblem, InvalidRequest, StartUnreachable
 
 LEFT_TO_RIGHT = 2
