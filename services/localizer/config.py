@@ -22,7 +22,8 @@ PLAIN_AMCL_PROFILE = {"COVNAV_LOCALIZER_AMCL_UPDATE_MIN_D_M": "0.25",
                       "COVNAV_LOCALIZER_AMCL_INJECTION_CANDIDATES": "0",
                       "COVNAV_LOCALIZER_AMCL_INJECTION_REFINE": "0",
                       "COVNAV_LOCALIZER_AMCL_INJECTION_MIN_P": "0.0",
-                      "COVNAV_LOCALIZER_AMCL_INJECTION_GATE_MARGIN": "0.0"}
+                      "COVNAV_LOCALIZER_AMCL_INJECTION_GATE_MARGIN": "0.0",
+                      "COVNAV_LOCALIZER_AMCL_INJECTION_POOR_FIT_NATS": "0.0"}
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,10 @@ class LocalizerConfig:
     # still fitting every beam) injected indoor_square's mirror poses, which fit as well, and
     # the estimate jumped to them (max error 4.5 m); with it no particle is injected in such a
     # mission (replayed: 0 of 981 drawn), while after a kidnap the gap is 0.3-2.3 nats/beam.
+    # The gate's second way open (poor fit: the belief's best particle 0.2 nats/beam below its
+    # usual level for 3 updates in a row) keeps candidates flowing while a kidnapped filter
+    # sits on a mediocre wrong pose (replayed outdoor kidnaps, 4 seeds: worst recovery 7.6 s
+    # -> 3.3-6.7 s); outdoor tracking stays below it (longest run 1), indoor never reaches it.
     amcl_update_min_d_m: float = option(0.15, "amcl: filter after this much travel [m] "
                                               "(Nav2 0.25)")
     amcl_update_min_a_rad: float = option(0.1, "amcl: filter after this much turn [rad] "
@@ -83,6 +88,10 @@ class LocalizerConfig:
                                                      "best drawn particle beats the belief's "
                                                      "best by this log-likelihood per beam "
                                                      "(0 = off, as AMCL)")
+    amcl_injection_poor_fit_nats: float = option(0.2, "amcl: the gate also opens when the "
+                                                      "belief's best particle fits this much "
+                                                      "below its usual level per beam ...")
+    amcl_injection_poor_fit_updates: int = option(3, "amcl: ... for this many updates in a row")
     amcl_global_candidates: int = option(100_000, "amcl: global localisation keeps the best "
                                                   "max_particles of this many scored candidates")
 

@@ -7,7 +7,7 @@ particle filter with the service's defaults (scored, refined injection behind th
 - The same room, turns on the spot then straight lanes (the mission's dips, reproduced): without
   the gate the estimate jumps to a mirror pose, with it nothing is injected and it stays.
 - A kidnapping in the furnished room: the belief fits badly, the gate lets the candidates in and
-  the filter recovers within 10 s sim.
+  the filter recovers within 10 s sim; a persistently poor fit opens the gate too.
 Everything is seeded and simulated; nothing reads a clock."""
 
 from __future__ import annotations
@@ -132,6 +132,31 @@ def test_a_kidnapped_robot_passes_the_gate_and_recovers():
     assert pf.injected_total > 0
 
 
+def test_a_persistently_poor_fit_opens_the_gate(square):
+    """The gate's second way open: the belief's best particle fitting well below its usual
+    level for injection_poor_fit_updates updates in a row (a kidnapped filter sitting on a
+    mediocre pose), even when no candidate is clearly better than it."""
+    cfg = _defaults()
+    pf = _tracking_filter(square, cfg, 0)
+    rng = np.random.default_rng(3)
+    elsewhere = np.array([3.0, 3.0, 1.0])  # the robot is here, the belief at TRUE_POSE
+    runs = []
+    for i in range(1, cfg.injection_poor_fit_updates + 1):  # turns in place: updates are due
+        pf.update(np.array([0.0, 0.0, 0.2 * i]), _scan(square, elsewhere, rng), stamp=0.1 * i)
+        runs.append(pf._poor_fit_run)
+    assert runs == list(range(1, cfg.injection_poor_fit_updates + 1))
+    # and once it is open, drawn particles enter even with a candidate no better than the belief
+    pf = _tracking_filter(square, cfg, 0)
+    pf._w_slow, pf._w_fast = 1.0, 0.7
+    pf._poor_fit_run = cfg.injection_poor_fit_updates
+    pf._resample()
+    stats = pf.last_recovery
+    assert stats is not None and stats.candidate_ll <= stats.best_ll + cfg.injection_gate_margin
+    assert stats.injected == stats.drawn > 100
+
+
 def test_gate_margin_is_validated():
     with pytest.raises(ValueError):
         AmclConfig(injection_gate_margin=-0.1)
+    with pytest.raises(ValueError):
+        AmclConfig(injection_poor_fit_updates=0)

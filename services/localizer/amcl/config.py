@@ -69,6 +69,13 @@ class AmclConfig:
     # belief fits badly, so candidates near the true pose pass (all of them: recovery needs the
     # mediocre ones too, the filter refines them over the next updates).
     injection_gate_margin: float = 0.0
+    # ours: the gate's second way open: the belief's best particle has fitted worse than its
+    # usual level (a slow average of it, rate recovery_alpha_slow) by more than this many nats
+    # per beam for ``injection_poor_fit_updates`` consecutive updates (0 = off). After a
+    # kidnapping the filter can settle on a wrong pose that fits mediocrely while no candidate
+    # is yet clearly better; a correct belief keeps its usual fit (symmetric room or not).
+    injection_poor_fit_nats: float = 0.0
+    injection_poor_fit_updates: int = 3
     # ours: global localisation. 0 = max_particles uniform particles weighed by the next scan
     # (AMCL). N > 0 = the next scan picks the max_particles best of N uniform candidates.
     global_candidates: int = 0
@@ -90,6 +97,8 @@ class AmclConfig:
                 or self.injection_max_candidates < 1 or self.injection_refine < 0 \
                 or min(self.injection_refine_xy_m, self.injection_refine_yaw_rad) < 0:
             raise ValueError("AmclConfig: injection_candidates >= 0, injection_beams >= 2")
+        if self.injection_poor_fit_nats < 0 or self.injection_poor_fit_updates < 1:
+            raise ValueError("AmclConfig: need injection_poor_fit_nats >= 0, _updates >= 1")
         if self.injection_gate_margin < 0:
             raise ValueError("AmclConfig: need injection_gate_margin >= 0")
         if not 0 <= self.injection_min_p < 1:

@@ -13,7 +13,9 @@ Fox 2003 (KLD-sampling), as in ROS/Nav2 ``amcl``. Per filter update:
      uniform candidates each, scored against the current scan (``_inject``). Two guards
      (ours): no injection while p_random ≤ ``injection_min_p``, and the evidence gate
      (``injection_gate_margin``): the drawn particles enter only when the best of them fits
-     the scan better than the belief's best particle by that log-likelihood per beam. The
+     the scan better than the belief's best particle by that log-likelihood per beam, or
+     when that best particle has fitted ``injection_poor_fit_nats`` below its usual level for
+     ``injection_poor_fit_updates`` updates in a row (a kidnapped belief on a mediocre pose). The
      averages dip whenever the cloud spreads, also while it is right; in a symmetric room the
      mirror poses then fit as well as the belief and, without the gate, won (false
      relocalisations). ``last_recovery`` / ``injected_total`` / ``gated_total`` report it.
@@ -97,6 +99,8 @@ class ParticleFilter:
         self._map_from_odom: np.ndarray | None = None
         self._beams = np.zeros((0, 2))  # the last update's beams, for scored injection
         self._best_ll = math.nan  # the last sensor update's best log-likelihood per beam
+        self._fit_level = 0.0  # slow average of _best_ll: the belief's usual fit
+        self._poor_fit_run = 0  # consecutive updates with _best_ll below it by poor_fit_nats
         self.last_recovery: RecoveryStats | None = None  # the last resampling's recovery
         self.injected_total = 0  # particles injected since construction
         self.gated_total = 0  # injection candidates the evidence gate refused
@@ -152,6 +156,7 @@ class ParticleFilter:
         self._n_weighed = 0  # sensor updates averaged into w_slow / w_fast since the reset
         self._updates_since_resample = 0
         self._best_ll = math.nan
+        self._fit_level, self._poor_fit_run = 0.0, 0
 
     # --- the filter ---------------------------------------------------------------------------
 
@@ -223,6 +228,12 @@ class ParticleFilter:
         self._w_fast = _smoothed(self._w_fast, w_avg, alpha=self._cfg.recovery_alpha_fast,
                                  n=self._n_weighed)
         self._best_ll = float(log_l.max()) / beams.shape[0]
+        cfg = self._cfg
+        poor = self._n_weighed > 1 and cfg.injection_poor_fit_nats > 0 \
+            and self._best_ll < self._fit_level - cfg.injection_poor_fit_nats
+        self._poor_fit_run = self._poor_fit_run + 1 if poor else 0
+        self._fit_level = _smoothed(self._fit_level, self._best_ll,
+                                    alpha=cfg.recovery_alpha_slow, n=self._n_weighed)
         log_w = np.log(np.maximum(self._weights, 1e-300)) + log_l
         w = np.exp(log_w - log_w.max())
         self._weights = w / w.sum()
@@ -294,7 +305,9 @@ class ParticleFilter:
                 ll = self._field.log_weights(poses, self._beams,
                                              combination=cfg.beam_combination) / k
                 cand_ll = float(ll.max())
-                if cfg.injection_gate_margin > 0 \
+                poor_fit = cfg.injection_poor_fit_nats > 0 \
+                    and self._poor_fit_run >= cfg.injection_poor_fit_updates
+                if cfg.injection_gate_margin > 0 and not poor_fit \
                         and not cand_ll > best_ll + cfg.injection_gate_margin:  # NaN: closed
                     inject[:] = False
                     poses = poses[:0]
