@@ -41,7 +41,7 @@ class EscapeConfig:
     kinematics: Kinematics = Kinematics()
     footprint: Footprint = Footprint()
     allow_reversing: bool = True
-    collision_margin_m: float = 0.03
+    collision_margin_m: float = 0.015  # as the DWA's
     collision_tolerance_m: float = 0.005
     clearance_cap_m: float = 0.30
     decel_mps2: float = 0.8  # speed along the move √(2·a·remaining) + creep
@@ -64,20 +64,9 @@ def escape_to_turn(
     """The first control period of the preferred escape toward the base-frame goal, or None."""
     lead_m, distance_m, sign, curvature = _candidates(cfg)
     paths = _paths(lead_m, distance_m, sign, curvature, samples=cfg.path_samples)
-    clear = pose_clearances_m(points, paths, footprint=cfg.footprint, cap_m=cfg.clearance_cap_m)
-    path_ok = motion_is_free(
-        clear[:, 1:],
-        current_clearance_m=float(clear[0, 0]),
-        margin_m=cfg.collision_margin_m,
-        tolerance_m=cfg.collision_tolerance_m,
-    )
-    candidates = np.flatnonzero(path_ok)
-    if len(candidates) == 0:
+    best = _first_escape(paths, goal_x_m, goal_y_m, points, cfg)
+    if best is None:
         return None
-    turn_ok = _turns_are_free(paths[candidates, -1], goal_x_m, goal_y_m, points, cfg)
-    if not turn_ok.any():
-        return None
-    best = int(candidates[np.argmax(turn_ok)])
     if lead_m[best] > 0.0:
         first_m, first_sign, first_curvature = float(lead_m[best]), -1.0, 0.0
     else:
@@ -123,30 +112,41 @@ def _paths(
     return np.concatenate([lead, arcs], axis=1)
 
 
-def _turns_are_free(
-    end_poses: np.ndarray, goal_x_m: float, goal_y_m: float, points: np.ndarray, cfg: EscapeConfig
-) -> np.ndarray:
-    """For end poses (C, 3) in the base frame: is the in-place turn toward the goal free there?"""
+def _first_escape(
+    paths: np.ndarray, goal_x_m: float, goal_y_m: float, points: np.ndarray, cfg: EscapeConfig,
+    *, chunk: int = 16,
+) -> int | None:
+    """Index of the first path (C, S, 3), base frame, that keeps the margin and from whose end the
+    in-place turn toward the goal is free; None if none does.
+
+    Checked a chunk of paths at a time in preference order, so that a robot stuck at a wall,
+    where this runs every control cycle, does not test all ~180 candidates when an early one will
+    do. Every turn is sampled as finely as the largest turn among all candidates, so the answer
+    does not depend on the chunking."""
+    ends = paths[:, -1]
     to_goal_rad = np.asarray(
-        wrap_angle_rad(
-            np.arctan2(goal_y_m - end_poses[:, 1], goal_x_m - end_poses[:, 0]) - end_poses[:, 2]
-        )
+        wrap_angle_rad(np.arctan2(goal_y_m - ends[:, 1], goal_x_m - ends[:, 0]) - ends[:, 2])
     )
     sweep_m = float(np.abs(to_goal_rad).max()) * cfg.footprint.circumscribed_radius_m
-    steps = max(1, math.ceil(sweep_m / cfg.corner_step_m))
-    fractions = np.linspace(0.0, 1.0, steps + 1)
-    sweeps = np.repeat(end_poses[:, None, :], steps + 1, axis=1)
-    sweeps[..., 2] += to_goal_rad[:, None] * fractions[None, :]
-    clear = pose_clearances_m(points, sweeps, footprint=cfg.footprint, cap_m=cfg.clearance_cap_m)
-    free = [
-        bool(
-            motion_is_free(
-                row[1:],
-                current_clearance_m=float(row[0]),
-                margin_m=cfg.collision_margin_m,
-                tolerance_m=cfg.collision_tolerance_m,
-            )
+    fractions = np.linspace(0.0, 1.0, max(1, math.ceil(sweep_m / cfg.corner_step_m)) + 1)
+    current_m = float(
+        pose_clearances_m(points, paths[:1, 0], footprint=cfg.footprint, cap_m=cfg.clearance_cap_m)[0]
+    )
+    for start in range(0, len(paths), chunk):
+        clear = pose_clearances_m(
+            points, paths[start:start + chunk], footprint=cfg.footprint, cap_m=cfg.clearance_cap_m
         )
-        for row in clear
-    ]
-    return np.array(free, dtype=bool)
+        path_ok = motion_is_free(
+            clear[:, 1:], current_clearance_m=current_m, margin_m=cfg.collision_margin_m,
+            tolerance_m=cfg.collision_tolerance_m,
+        )  # fmt: skip
+        for index in start + np.flatnonzero(path_ok):
+            sweep = np.repeat(ends[index][None, :], len(fractions), axis=0)
+            sweep[:, 2] += to_goal_rad[index] * fractions
+            turn = pose_clearances_m(points, sweep, footprint=cfg.footprint, cap_m=cfg.clearance_cap_m)
+            if motion_is_free(
+                turn[1:], current_clearance_m=float(turn[0]), margin_m=cfg.collision_margin_m,
+                tolerance_m=cfg.collision_tolerance_m,
+            ):  # fmt: skip
+                return int(index)
+    return None

@@ -57,7 +57,7 @@ class ProgressConfig:
     wait_s: float = 2.0
     behaviour_timeout_s: float = 8.0
     behaviours: tuple[str, ...] = ("rotate", "backup", "wait")
-    collision_margin_m: float = 0.03
+    collision_margin_m: float = 0.015  # as the DWA's
 
 
 class GuardAction(str, Enum):
