@@ -112,6 +112,7 @@ def _run_goals(node: Node, timeout_s: float) -> None:
         goal = m.Goal(
             stamp=_now(clock), goal_id=f"b{index}", x_m=x_m, y_m=y_m,
             tolerance_m=tolerance_m, timeout_s=timeout_s, reverse=reverse,
+            pass_through=tolerance_m >= 0.3,  # the long straight runs, as the executive flags them
             prev_x_m=prev[0] if prev else math.nan, prev_y_m=prev[1] if prev else math.nan,
         )
         sim_s, wall_s, final, timing = _run_one(node, pub, goal, status, clock, cmds)

@@ -74,8 +74,7 @@ class DwaConfig:
     reverse_weight: float = 0.5  # per max_reverse_v_mps of reversing in the sampled case
     approach_decel_mps2: float = 0.8  # approach speed √(v_arrive² + 2·a·(distance − tolerance))
     arrival_speed_mps: float = 0.15  # speed allowed on the tolerance circle of a goal
-    pass_through_speed_mps: float = 0.6  # … of a goal with a tolerance of at least:
-    pass_through_tolerance_m: float = 0.3  # (the executive's straight pass-through waypoints)
+    pass_through_speed_mps: float = 0.6  # … of a goal flagged pass_through (straight runs)
     rotate_in_place_above_rad: float = 0.785  # Nav2 RPP rotate_to_heading_min_angle
     rotate_until_rad: float = 0.1  # an in-place turn under way continues down to this error
     rotate_decel_radps2: float = 1.5  # in-place turns brake as if this were the limit (lag)
@@ -178,15 +177,11 @@ def _reverse_to_goal(
 def _approach_speed_mps(distance_m: float, goal: GoalPose, cfg: DwaConfig) -> float:
     """Highest speed that still slows to the arrival speed on the goal's tolerance circle.
 
-    A pass-through goal (flagged, or with a pass-through tolerance) is crossed faster: the next
-    waypoint continues the run.
+    A goal flagged ``pass_through`` is crossed faster: the next waypoint continues the run. (The
+    flag alone says so, as for pure pursuit; a wide tolerance used to, too.)
     """
     tolerance_m = goal.xy_tolerance_m
-    arrive_mps = (
-        cfg.pass_through_speed_mps
-        if goal.pass_through or tolerance_m >= cfg.pass_through_tolerance_m
-        else cfg.arrival_speed_mps
-    )
+    arrive_mps = cfg.pass_through_speed_mps if goal.pass_through else cfg.arrival_speed_mps
     to_go_m = max(distance_m - tolerance_m, 0.0)
     speed = math.sqrt(arrive_mps * arrive_mps + 2.0 * cfg.approach_decel_mps2 * to_go_m)
     return min(cfg.kinematics.max_v_mps, speed)
