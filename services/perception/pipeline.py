@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.config import option
 from services.perception.filters import (
     SensorMount,
     finite_mask,
@@ -48,24 +49,28 @@ class PerceptionInputError(ValueError):
 class PerceptionConfig:
     """Every perception parameter, with its default in this one place."""
 
-    use_box_filter: bool = True
-    box_min_m: tuple[float, float, float] = (-0.45, -0.47, -0.10)  # body 0.80 × 0.84 + margin
-    box_max_m: tuple[float, float, float] = (0.45, 0.47, 0.75)  # up to above the sensor head
-    use_z_crop: bool = True
-    z_min_m: float = 0.10  # ground returns below this (base frame, ground at z = 0)
-    z_max_m: float = 1.00  # above the robot's height + margin: not an obstacle
-    use_radial_crop: bool = True
-    max_range_m: float = 5.0  # thesis Fig. 5.4c: the 2D cloud's range (local planner)
-    scan_max_range_m: float = 20.0  # ours: the scan's range (localizer); see the module doc
-    scan_angle_increment_rad: float = 2.0 * math.pi / 720
-    # ours: a bin's range = mean of its returns within this of its closest (0 = the raw minimum,
-    # ~2σ short of the surface; 4σ of the OS0's 1.5 cm noise); see scan.py's module doc
-    scan_surface_window_m: float = 0.06
-    use_outlier_filter: bool = True
-    outlier_k: int = 8
-    outlier_std_mul: float = 2.0
-    use_voxel_filter: bool = True
-    voxel_leaf_m: float = 0.05
+    use_box_filter: bool = option(True, "stage 1: drop the robot's own body and sensor mount")
+    box_min_m: tuple[float, float, float] = option(
+        (-0.45, -0.47, -0.10), "body box min corner, base frame [m] (0.80 x 0.84 body + margin)")
+    box_max_m: tuple[float, float, float] = option(
+        (0.45, 0.47, 0.75), "body box max corner, base frame [m] (up to above the sensor head)")
+    use_z_crop: bool = option(True, "stage 2: drop the ground and what is too high to hit")
+    z_min_m: float = option(0.10, "lowest obstacle height, base frame [m] (ground at z = 0)")
+    z_max_m: float = option(1.00, "highest obstacle height [m] (the robot's height + margin)")
+    use_radial_crop: bool = option(True, "stage 3: crop to a maximum horizontal range")
+    max_range_m: float = option(5.0, "range of the local planner's 2D cloud [m] (thesis Fig. 5.4c)")
+    scan_max_range_m: float = option(20.0, "range of the published scan, the localizer's input [m] "
+                                     "(ours: outdoors there is too little within 5 m)")
+    scan_angle_increment_rad: float = option(2.0 * math.pi / 720, "stage 4: scan bin width [rad]")
+    scan_surface_window_m: float = option(0.06, "a bin's range is the mean of its returns within "
+                                          "this of its closest [m]; 0 = the raw closest return, "
+                                          "~2 sigma of range noise short of the surface (scan.py)")
+    use_outlier_filter: bool = option(True, "stage 5: statistical outlier filter on the scan")
+    outlier_k: int = option(8, "neighbours of each scan point in the outlier filter")
+    outlier_std_mul: float = option(2.0, "outlier if its mean neighbour distance exceeds the mean "
+                                    "by this many std-devs")
+    use_voxel_filter: bool = option(True, "stage 6: voxel-downsample the 2D cloud")
+    voxel_leaf_m: float = option(0.05, "voxel leaf size of the 2D cloud [m]")
 
     def __post_init__(self) -> None:
         if not self.z_min_m < self.z_max_m:
