@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from common import messages as m
+from common.config import option
 from common.grid import GridSpec, decode_png
 from services.cpp_planner import algorithms
 from services.cpp_planner.problem import (
@@ -34,9 +35,12 @@ MAX_SIDE_PX = 10_000
 
 @dataclass(frozen=True)
 class HandlerConfig:
-    min_coverable_m2: float = 0.05  # less coverable area than this: NO_COVERABLE_AREA
-    wall_reach: bool = True  # add out-and-back excursions toward walls at turns
-    wall_clearance_m: float = 0.05
+    min_coverable_m2: float = option(0.05, "a region with less coverable area than this is "
+                                     "refused with NO_COVERABLE_AREA [m²]")
+    wall_reach: bool = option(True, "add out-and-back excursions toward the walls at the plan's "
+                              "turns when the request gives a footprint (the executive's wall_reach)")
+    wall_clearance_m: float = option(0.05, "gap the footprint keeps from a wall at the end of an "
+                                     "excursion [m]")
 
 
 def handle(req: m.CoveragePlanRequest, cfg: HandlerConfig) -> m.CoveragePlanReply:
