@@ -133,26 +133,51 @@ def _two_opt_sweep(tour: np.ndarray, dist: np.ndarray) -> bool:
 def _two_opt_sweep_near(tour: np.ndarray, dist: np.ndarray, *, near: np.ndarray) -> bool:
     """``_two_opt_sweep`` with neighbour lists (large tours): for the edge (a, b) at i, only
     the edges (c, d) whose c is one of a's nearest nodes are tried (the usual restriction of
-    2-opt: a sweep costs O(n·k), not O(n²)); the best of them is applied, as in the full sweep."""
+    2-opt: a sweep costs O(n·k), not O(n²)); the best of them is applied, as in the full sweep.
+
+    The positions are evaluated a block at a time with numpy (``_first_two_opt``): the first
+    position of the block with an improving move is the one a position-by-position sweep would
+    apply next, since nothing changes the tour before it; after the move the sweep goes on
+    from the next position, so the moves, their order and the tour are those of the plain loop.
+    """
     improved = False
     n = len(tour)
     pos = np.empty(n, int)
     pos[tour] = np.arange(n)
-    for i in range(n - 3):
-        a, b = tour[i], tour[i + 1]
-        j = pos[near[a]]
-        j = j[(j >= i + 2) & (j <= n - 2)]
-        if len(j) == 0:
+    i, block = 0, _BLOCK_MIN
+    while i < n - 3:
+        found = _first_two_opt(tour, dist, near, pos, i, min(n - 3, i + block))
+        if found is None:
+            i, block = i + block, min(2 * block, _BLOCK_MAX)
             continue
-        c, d = tour[j], tour[j + 1]
-        gain = dist[a, b] + dist[c, d] - dist[a, c] - dist[b, d]
-        best = int(np.argmax(gain))
-        if gain[best] > 1e-9:
-            k = int(j[best])
-            tour[i + 1 : k + 1] = tour[i + 1 : k + 1][::-1].copy()
-            pos[tour[i + 1 : k + 1]] = np.arange(i + 1, k + 1)
-            improved = True
+        i, k = found
+        tour[i + 1 : k + 1] = tour[i + 1 : k + 1][::-1].copy()
+        pos[tour[i + 1 : k + 1]] = np.arange(i + 1, k + 1)
+        improved = True
+        i, block = i + 1, _BLOCK_MIN
     return improved
+
+
+_BLOCK_MIN, _BLOCK_MAX = 16, 1024  # positions evaluated at once by the neighbour-list sweeps
+
+
+def _first_two_opt(tour, dist, near, pos, lo: int, hi: int) -> tuple[int, int] | None:
+    """The first i in [lo, hi) whose best neighbour-list 2-opt move gains > 1e-9, and that
+    move's k (reverse tour[i+1 : k+1]); the same arithmetic as one position at a time."""
+    n = len(tour)
+    at = np.arange(lo, hi)
+    a, b = tour[at], tour[at + 1]
+    j = pos[near[a]]  # (B, k+1)
+    valid = (j >= at[:, None] + 2) & (j <= n - 2)
+    jj = np.where(valid, j, 0)
+    c, d = tour[jj], tour[jj + 1]
+    gain = dist[a, b][:, None] + dist[c, d] - dist[a[:, None], c] - dist[b[:, None], d]
+    gain = np.where(valid, gain, -np.inf)
+    hit = np.flatnonzero(gain.max(axis=1) > 1e-9)
+    if len(hit) == 0:
+        return None
+    row = int(hit[0])
+    return lo + row, int(jj[row, int(np.argmax(gain[row]))])
 
 
 def _neighbour_lists(dist: np.ndarray) -> np.ndarray | None:
@@ -177,14 +202,45 @@ def _or_opt_sweep(tour: np.ndarray, dist: np.ndarray, *, near: np.ndarray | None
     pos = np.empty(n, int)
     pos[tour] = np.arange(n)
     for length in (1, 2, 3):
-        i = 1
+        i, block = 1, _BLOCK_MIN
         while i + length < len(tour):
+            if near is not None:  # skip, a block at a time, the positions with no move
+                hi = min(len(tour) - length, i + block)
+                first = _first_segment_move(tour, dist, near, pos, i, hi, length)
+                if first is None:
+                    i, block = hi, min(2 * block, _BLOCK_MAX)
+                    continue
+                i, block = first, _BLOCK_MIN
             moved = _move_segment(tour, dist, i, length, near=near, pos=pos)
             if moved:
                 pos[tour] = np.arange(n)
             improved |= moved
             i += 0 if moved else 1
     return improved
+
+
+def _first_segment_move(tour, dist, near, pos, lo: int, hi: int, length: int) -> int | None:
+    """The first i in [lo, hi) where ``_move_segment`` (neighbour lists) would move the segment
+    tour[i : i+length]: its arithmetic for a block of positions at once (numpy), so that the
+    sweep calls it only where it moves (the tour before i is what the plain loop would see)."""
+    n = len(tour)
+    at = np.arange(lo, hi)
+    head, tail = tour[at], tour[at + length - 1]
+    prev, nxt = tour[at - 1], tour[at + length]
+    saved = dist[prev, head] + dist[tail, nxt] - dist[prev, nxt]
+    near_at = pos[np.concatenate([near[head], near[tail]], axis=1)]
+    edges = np.concatenate([near_at - 1, near_at], axis=1)  # (B, 4(k+1))
+    valid = (edges >= 0) & (edges < n - 1)
+    valid &= (edges < at[:, None] - 1) | (edges >= at[:, None] + length)
+    edges = np.where(valid, edges, 0)
+    u, v = tour[edges], tour[edges + 1]
+    h, t = head[:, None], tail[:, None]
+    uv = dist[u, v]
+    forward = np.where(valid, dist[u, h] + dist[t, v] - uv, np.inf).min(axis=1)
+    backward = np.where(valid, dist[u, t] + dist[h, v] - uv, np.inf).min(axis=1)
+    cost = np.where(backward < forward, backward, forward)
+    hit = np.flatnonzero(saved - cost > 1e-9)
+    return lo + int(hit[0]) if len(hit) else None
 
 
 OR_OPT_FULL_SEARCH = 600  # nodes; larger tours use neighbour lists in Or-opt

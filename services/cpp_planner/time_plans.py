@@ -1,0 +1,65 @@
+"""Direct CPU timing of single plans on chosen maps (the scale benchmark's problem, no metrics).
+
+``python -m services.cpp_planner.time_plans --maps office_a lab_intel --algorithms grid_tsp
+[--profile OUT.prof]``: builds each problem exactly as ``bench --scale`` does (ipa map at
+0.05 m/px, map correction, start at the centroid's nearest admissible cell) and prints one line
+per plan: CPU seconds, wall seconds, pose count and the straight length of the pose chain (a
+quick check that a speed-up did not change the plan).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from services.cpp_planner import maps
+from services.cpp_planner.bench import _import_plan, start_cell
+from services.cpp_planner.map_correction import correct_free_space
+from services.cpp_planner.problem import CoverageProblem
+
+IPA_MAPS = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "ipa_maps"
+
+
+def problem_for(name: str, *, resolution_m: float = 0.05, radius_m: float = 0.3,
+                map_correction: int = 2) -> CoverageProblem:
+    path = Path(name) if Path(name).exists() else IPA_MAPS / f"{name}.png"
+    grid = maps.load_map(path, resolution_m=resolution_m)
+    grid = replace(grid, free=correct_free_space(grid.free,
+                                                 closing_neighborhood_size=map_correction))
+    start = start_cell(grid.free, robot_radius_px=radius_m / grid.resolution_m)
+    return CoverageProblem(free=grid.free, target=grid.free, resolution_m=grid.resolution_m,
+                           robot_radius_m=radius_m, coverage_radius_m=radius_m, start_rc=start)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m services.cpp_planner.time_plans")
+    p.add_argument("--maps", nargs="+", default=["lab_intel", "office_a"])
+    p.add_argument("--algorithms", default="grid_tsp,convex_spp")
+    p.add_argument("--profile", default=None, help="write a cProfile dump per plan (prefix)")
+    args = p.parse_args(argv)
+    for name in args.maps:
+        problem = problem_for(name)
+        for algorithm in args.algorithms.split(","):
+            plan = _import_plan(algorithm)
+            profiler = cProfile.Profile(time.process_time) if args.profile else None
+            t0, cpu0 = time.perf_counter(), time.process_time()
+            if profiler:
+                profiler.enable()
+            poses = np.asarray(plan(problem), float).reshape(-1, 3)
+            if profiler:
+                profiler.disable()
+                profiler.dump_stats(f"{args.profile}_{Path(name).stem}_{algorithm}.prof")
+            cpu, wall = time.process_time() - cpu0, time.perf_counter() - t0
+            length_m = float(np.hypot(*np.diff(poses[:, :2], axis=0).T).sum()) * problem.resolution_m
+            print(f"{Path(name).stem} {algorithm}: cpu {cpu:.2f} s wall {wall:.2f} s "
+                  f"poses {len(poses)} length {length_m:.2f} m", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
