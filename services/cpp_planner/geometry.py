@@ -30,6 +30,7 @@ import cv2
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
+from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from common.grid import image_yaw_to_world
@@ -391,28 +392,51 @@ class GridPaths:
         labels[inside] = self.labels[pts[inside, 0], pts[inside, 1]]
         return labels
 
-    def distances(self, sources_rc: np.ndarray, targets_rc: np.ndarray) -> np.ndarray:
-        """(S, T) path lengths in px; inf where unreachable or off the mask."""
+    def distances(self, sources_rc: np.ndarray, targets_rc: np.ndarray, *,
+                  out: np.ndarray | None = None) -> np.ndarray:
+        """(S, T) path lengths in px; inf where unreachable or off the mask.
+
+        ``out``: an (S, T) float array (a view is fine) to write them into."""
         src = np.asarray(sources_rc, float).reshape(-1, 2)
         dst = np.asarray(targets_rc, float).reshape(-1, 2)
         src_nodes, dst_nodes = self._coarse_nodes(src), self._coarse_nodes(dst)
         src_label, dst_label = self.label_of(src), self.label_of(dst)
-        result = np.empty((len(src), len(dst)))
+        result = np.empty((len(src), len(dst))) if out is None else out
+        one_piece = len(src_label) and len(dst_label) and src_label.min() >= 0 and (
+            src_label.min() == src_label.max() == dst_label.min() == dst_label.max())
+        # the pairs that may take the straight link: within sight (a k-d tree, not an (S, T)
+        # scan; the radius has a pixel of slack, the exact test is on cdist's value below)
+        near_pairs = cKDTree(src).sparse_distance_matrix(
+            cKDTree(dst), self.sight_px + 1.0, output_type="ndarray") if math.isfinite(
+            self.sight_px) and len(src) and len(dst) else None
+        # sources sorted by coarse node, so that each chunk runs Dijkstra once per node that
+        # the whole set of sources holds there (not once per chunk it appears in)
+        order = np.argsort(src_nodes, kind="stable")
         # in chunks of sources, each chunk's whole computation at once: no (sources × coarse
         # nodes) table and no (S, T) temporaries, which on a building map (S = T ≈ 8000) would
         # take hundreds of MB each
         for lo in range(0, len(src), 256):
-            rows = slice(lo, lo + 256)
+            rows = order[lo : lo + 256]
             unique_src, inverse = np.unique(src_nodes[rows], return_inverse=True)
             coarse = dijkstra(self._coarse[0], directed=True, indices=unique_src)[:, dst_nodes]
             straight = cdist(src[rows], dst)
             chunk = np.maximum(coarse[inverse], straight)
-            pairs = np.argwhere(np.isfinite(chunk) & (straight <= self.sight_px))
+            if near_pairs is None:
+                pairs = np.argwhere(np.isfinite(chunk) & (straight <= self.sight_px))
+            else:
+                local = np.full(len(src), -1)
+                local[rows] = np.arange(len(rows))
+                r = local[near_pairs["i"]]
+                pairs = np.stack([r, near_pairs["j"]], axis=1)[r >= 0]
+                keep = np.isfinite(chunk[pairs[:, 0], pairs[:, 1]]) & (
+                    straight[pairs[:, 0], pairs[:, 1]] <= self.sight_px)
+                pairs = pairs[keep]
             visible = lines_free(self.mask, src[rows][pairs[:, 0]], dst[pairs[:, 1]], step_px=1.0)
             seen_r, seen_c = pairs[visible, 0], pairs[visible, 1]
             chunk[seen_r, seen_c] = straight[seen_r, seen_c]
-            same = (src_label[rows, None] == dst_label[None, :]) & (src_label[rows, None] >= 0)
-            chunk[~same] = np.inf
+            if not one_piece:
+                same = (src_label[rows, None] == dst_label[None, :]) & (src_label[rows, None] >= 0)
+                chunk[~same] = np.inf
             result[rows] = chunk
         return result
 

@@ -37,7 +37,11 @@ from scipy.optimize import LinearConstraint, linprog, milp
 from scipy.sparse import csr_matrix
 from scipy.spatial import cKDTree
 
-from services.cpp_planner.algorithms.grid_tsp import improve_open_path, nearest_neighbour
+from services.cpp_planner.algorithms.grid_tsp import (
+    improve_open_path,
+    nearest_neighbour,
+    padded_matrix,
+)
 from services.cpp_planner.geometry import (
     GridSetup,
     grid_points,
@@ -143,15 +147,18 @@ def _set_cover(visibility: csr_matrix, relaxed: np.ndarray) -> np.ndarray:
 
 def _tour(problem, setup: GridSetup, chosen: np.ndarray, params: ConvexSppParams) -> np.ndarray:
     """Open visiting order: best repetitive-NN tour, from the pose nearest the start, improved."""
-    dist = setup.paths.distances(chosen, chosen)
+    n = len(chosen)
+    padded = padded_matrix(n)  # the tour improvement's dummy end node: no copy of the matrix
+    cost = padded[:-1, :-1]
+    setup.paths.distances(chosen, chosen, out=cost)
     axis_rad = main_direction_rad(problem.free, resolution_m=problem.resolution_m)
-    step = chosen[None, :, :] - chosen[:, None, :]
-    link_rad = np.arctan2(-step[..., 0], step[..., 1])
-    turn = np.abs(np.angle(np.exp(2j * (link_rad - axis_rad)))) / 2  # folded to [0, π/2]
-    cost = dist * (1.0 + turn / np.pi)
+    for lo in range(0, n, 512):  # cost = dist · (1 + turn/π), a block of rows at a time
+        step = chosen[None, :, :] - chosen[lo : lo + 512, None, :]
+        link_rad = np.arctan2(-step[..., 0], step[..., 1])
+        turn = np.abs(np.angle(np.exp(2j * (link_rad - axis_rad)))) / 2  # folded to [0, π/2]
+        cost[lo : lo + 512] *= 1.0 + turn / np.pi
     # ipa's repetitive nearest neighbour starts from every pose; beyond ``max_tour_starts``
     # poses (building maps) from that many, spread evenly: N tours of N² each would dominate
-    n = len(chosen)
     n_starts = min(n, params.max_tour_starts, max(8, int(TOUR_START_BUDGET // max(n * n, 1))))
     starts = np.unique(np.linspace(0, n - 1, n_starts).astype(int))
     tours = [nearest_neighbour(cost, s) for s in starts]
@@ -159,4 +166,5 @@ def _tour(problem, setup: GridSetup, chosen: np.ndarray, params: ConvexSppParams
     best = tours[int(np.argmin(closed))]
     first = setup.nearest_to_start(chosen)
     start_at = int(np.flatnonzero(best == first)[0])
-    return improve_open_path(np.roll(best, -start_at), cost, rounds=params.improvement_rounds)
+    return improve_open_path(np.roll(best, -start_at), padded, rounds=params.improvement_rounds,
+                             is_padded=True, points=chosen)  # cost ≥ dist ≥ straight

@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from services.cpp_planner.geometry import GridSetup, grid_points, params_from
 from services.cpp_planner.problem import CoverageProblem, StartUnreachable
@@ -44,10 +45,18 @@ def plan(problem: CoverageProblem) -> np.ndarray:
     setup = GridSetup.of(problem)
     points = _coverage_points(problem, setup, params)
     first = setup.nearest_to_start(points)
-    order = open_tour(
-        setup.paths.distances(points, points), first, rounds=params.improvement_rounds
-    )
+    padded = padded_matrix(len(points))
+    setup.paths.distances(points, points, out=padded[:-1, :-1])
+    order = open_tour(padded, first, rounds=params.improvement_rounds, is_padded=True,
+                      points=points)
     return setup.poses(points[order])
+
+
+def padded_matrix(n: int) -> np.ndarray:
+    """(n + 1, n + 1) zeros: an (n, n) distance matrix goes in ``[:-1, :-1]``; the last row and
+    column are the free dummy end node of ``improve_open_path`` (no copy of a building map's
+    hundreds of MB to add it)."""
+    return np.zeros((n + 1, n + 1))
 
 
 def _coverage_points(
@@ -69,22 +78,36 @@ def _coverage_points(
     return points
 
 
-def open_tour(dist: np.ndarray, first: int, *, rounds: int) -> np.ndarray:
+def open_tour(dist: np.ndarray, first: int, *, rounds: int, is_padded: bool = False,
+              points: np.ndarray | None = None) -> np.ndarray:
     """Visiting order of an open path through every node, starting at ``first``.
 
     Nearest neighbour, then up to ``rounds`` sweeps of 2-opt and Or-opt (segments of 1–3 nodes,
-    either orientation). ``dist`` is a symmetric (n, n) matrix of finite lengths.
+    either orientation). ``dist`` is a symmetric (n, n) matrix of finite lengths (with
+    ``is_padded``: ``padded_matrix`` holding it).
     """
-    return improve_open_path(nearest_neighbour(dist, first), dist, rounds=rounds)
+    core = dist[:-1, :-1] if is_padded else dist
+    return improve_open_path(nearest_neighbour(core, first), dist, rounds=rounds,
+                             is_padded=is_padded, points=points)
 
 
-def improve_open_path(order: np.ndarray, dist: np.ndarray, *, rounds: int) -> np.ndarray:
-    """2-opt and Or-opt sweeps on an open path; the first node stays first."""
-    n = len(dist)
-    with_end = np.zeros((n + 1, n + 1))  # a free dummy end node turns the open path into a tour
-    with_end[:n, :n] = dist
+def improve_open_path(order: np.ndarray, dist: np.ndarray, *, rounds: int,
+                      is_padded: bool = False, points: np.ndarray | None = None) -> np.ndarray:
+    """2-opt and Or-opt sweeps on an open path; the first node stays first.
+
+    ``is_padded``: ``dist`` is a ``padded_matrix`` (n + 1, n + 1) whose last row and column
+    are zeros, else it is (n, n) and is copied into one. ``points``: the nodes' (n, 2)
+    positions when no length is shorter than the straight distance between them (a faster
+    search of the neighbour lists, see ``_neighbour_lists``)."""
+    if is_padded:
+        with_end = dist
+    else:
+        n = len(dist)
+        with_end = padded_matrix(n)  # a free dummy end node turns the open path into a tour
+        with_end[:n, :n] = dist
+    n = len(with_end) - 1
     tour = np.append(np.asarray(order, int), n)
-    near = _neighbour_lists(with_end)
+    near = _neighbour_lists(with_end, points)
     for _ in range(rounds):
         if near is None:
             improved = _two_opt_sweep(tour, with_end)
@@ -180,14 +203,39 @@ def _first_two_opt(tour, dist, near, pos, lo: int, hi: int) -> tuple[int, int] |
     return lo + row, int(jj[row, int(np.argmax(gain[row]))])
 
 
-def _neighbour_lists(dist: np.ndarray) -> np.ndarray | None:
+def _neighbour_lists(dist: np.ndarray, points: np.ndarray | None = None) -> np.ndarray | None:
     """Each node's ``OR_OPT_NEIGHBOURS`` nearest nodes (and itself) for Or-opt on large tours;
-    None up to ``OR_OPT_FULL_SEARCH`` nodes (every edge is tried)."""
+    None up to ``OR_OPT_FULL_SEARCH`` nodes (every edge is tried).
+
+    With ``points`` (the (n − 1, 2) positions of the real nodes; the last node is the free
+    dummy end), and when every length is at least the straight distance (grid paths, and the
+    turn-weighted convex SPP costs), a row is searched among its ``NEIGHBOUR_CANDIDATES``
+    straight-nearest nodes only, and kept when its k-th smallest length is shorter than the
+    straight distance of the first node left out (so no node outside can be nearer); the other
+    rows take the whole row. The same neighbour sets, except which of several equally far
+    nodes fills the last places of a list.
+    """
     n = len(dist)
     if n <= OR_OPT_FULL_SEARCH:
         return None
     k = min(OR_OPT_NEIGHBOURS, n - 1)
-    return np.argpartition(dist, k, axis=1)[:, : k + 1]
+    real = n - 1
+    if points is None or len(points) != real or real <= NEIGHBOUR_CANDIDATES + 1:
+        return np.argpartition(dist, k, axis=1)[:, : k + 1]
+    m = NEIGHBOUR_CANDIDATES
+    straight, cand = cKDTree(np.asarray(points, float)).query(points, k=m + 1)
+    cols = np.concatenate([cand[:, :m], np.full((real, 1), real)], axis=1)  # + the dummy end
+    vals = dist[np.arange(real)[:, None], cols]
+    part = np.argpartition(vals, k, axis=1)[:, : k + 1]
+    near = np.take_along_axis(cols, part, axis=1)
+    kth = np.take_along_axis(vals, part, axis=1).max(axis=1)
+    whole = np.flatnonzero(~(kth < straight[:, m]))
+    if len(whole):
+        near[whole] = np.argpartition(dist[whole], k, axis=1)[:, : k + 1]
+    return np.vstack([near, np.argpartition(dist[real], k)[: k + 1]])
+
+
+NEIGHBOUR_CANDIDATES = 64  # straight-nearest nodes searched per row by ``_neighbour_lists``
 
 
 def _or_opt_sweep(tour: np.ndarray, dist: np.ndarray, *, near: np.ndarray | None = None) -> bool:
