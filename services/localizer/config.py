@@ -68,8 +68,9 @@ class LocalizerConfig:
     # mission (replayed: 0 of 981 drawn), while after a kidnap the gap is 0.3-2.3 nats/beam.
     # The gate's second way open (poor fit: the belief's best particle 0.2 nats/beam below its
     # usual level for 3 updates in a row) keeps candidates flowing while a kidnapped filter
-    # sits on a mediocre wrong pose (replayed outdoor kidnaps, 4 seeds: worst recovery 7.6 s
-    # -> 3.3-6.7 s); outdoor tracking stays below it (longest run 1), indoor never reaches it.
+    # sits on a mediocre wrong pose (replayed outdoor kidnaps, seeds 0-5, worst recovery per
+    # seed: gate alone 5.1-8.8 s, median 7.4 s; with it 2.7-8.8 s, median 4.7 s; live 12/14 ->
+    # 14/14 within 10 s); outdoor tracking stays below it (longest run 1), indoor never nears it.
     amcl_update_min_d_m: float = option(0.15, "amcl: filter after this much travel [m] "
                                               "(Nav2 0.25)")
     amcl_update_min_a_rad: float = option(0.1, "amcl: filter after this much turn [rad] "
