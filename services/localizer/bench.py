@@ -26,7 +26,7 @@ import numpy as np
 
 from services.localizer import synthetic as syn
 from services.localizer.amcl import AmclConfig, ParticleFilter
-from services.localizer.config import PLAIN_AMCL_PROFILE
+from services.localizer.config import PLAIN_AMCL_PROFILE, LocalizerConfig
 
 DT_S = 0.1
 LANES_Y_M = (1.0, 1.8, 2.6, 3.4, 4.2)
@@ -54,8 +54,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--kidnap-period", type=float, default=30.0, help="sim s between kidnaps")
     parser.add_argument("--kidnap-distance", type=float, default=3.0, help="teleport distance [m]")
     parser.add_argument("--plain-amcl", action="store_true",
-                        help="live stack: the localizer with PLAIN_AMCL_PROFILE (AMCL's uniform "
-                             "injection, no evidence gate; the defaults before the gate)")
+                        help="plain AMCL (uniform injection, no evidence gate; the defaults "
+                             "before the gate): PLAIN_AMCL_PROFILE on the live stack, AmclConfig's "
+                             "defaults offline; without it, the localizer service's defaults")
     parser.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                         help="live stack: extra service env override (repeatable)")
     parser.add_argument("--out", default="", help="also write the results here (markdown)")
@@ -69,8 +70,12 @@ def main(argv: list[str] | None = None) -> None:
         print(f"update time  {n_particles:>4} particles x {n_beams:>3} beams: median {ms:.2f} ms")
     truth = syn.lawnmower_truth(LANES_Y_M, x_range_m=(1.0, 4.6), speed_mps=0.5,
                                 turn_rate_radps=0.8, dt_s=DT_S)  # fmt: skip
-    report_accuracy(occ, truth, seed=args.seed)
-    report_kidnapping(occ, truth, seed=args.seed)
+    # the filter as the service runs it (recovery on), or plain AMCL with --plain-amcl
+    cfg = AmclConfig() if args.plain_amcl else LocalizerConfig().amcl()
+    print("filter config: " + ("plain AMCL (AmclConfig defaults)" if args.plain_amcl
+                               else "the localizer service's defaults (recovery on)"))
+    report_accuracy(occ, truth, cfg, seed=args.seed)
+    report_kidnapping(occ, truth, cfg, seed=args.seed)
     report_global(occ, truth, seed=args.seed)
 
 
@@ -169,10 +174,10 @@ def time_update_ms(occ, *, n_particles: int, n_beams: int, repeats: int) -> floa
     return 1e3 * float(np.median(samples[1:]))
 
 
-def report_accuracy(occ, truth: np.ndarray, *, seed: int) -> None:
+def report_accuracy(occ, truth: np.ndarray, cfg: AmclConfig, *, seed: int) -> None:
     rng = np.random.default_rng(seed)
     odom = syn.simulate_odometry(truth, noise=syn.OdometryNoiseModel(), rng=rng)
-    pf = ParticleFilter(occ, AmclConfig(), np.random.default_rng(seed + 1))
+    pf = ParticleFilter(occ, cfg, np.random.default_rng(seed + 1))
     pf.initialise(truth[0] + [0.3, -0.2, 0.1], np.diag([0.5**2, 0.5**2, (np.pi / 12) ** 2]))
     res = syn.run_filter(pf, occ, truth, odom, dt_s=DT_S, n_beams=720, rng=rng)
     s = res.stamps_s >= 5.0
@@ -185,7 +190,7 @@ def report_accuracy(occ, truth: np.ndarray, *, seed: int) -> None:
           f"{np.degrees(res.odom_yaw_error_rad[s]).mean():.2f} deg")  # fmt: skip
 
 
-def report_kidnapping(occ, truth: np.ndarray, *, seed: int) -> None:
+def report_kidnapping(occ, truth: np.ndarray, cfg: AmclConfig, *, seed: int) -> None:
     """Teleports at several times, each to the earlier trajectory pose closest to 3 m away."""
     for kidnap_s in KIDNAP_TIMES_S:
         kidnap_i = int(kidnap_s / DT_S)
@@ -196,7 +201,7 @@ def report_kidnapping(occ, truth: np.ndarray, *, seed: int) -> None:
         odom = syn.simulate_odometry(
             kidnapped, noise=syn.OdometryNoiseModel(), rng=rng, jumps=frozenset({kidnap_i})
         )
-        pf = ParticleFilter(occ, AmclConfig(), np.random.default_rng(seed))
+        pf = ParticleFilter(occ, cfg, np.random.default_rng(seed))
         pf.initialise(kidnapped[0], np.diag([0.1**2, 0.1**2, 0.05**2]))
         res = syn.run_filter(pf, occ, kidnapped, odom, dt_s=DT_S, n_beams=720, rng=rng)
         errors = res.position_error_m[kidnap_i:]
