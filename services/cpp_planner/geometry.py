@@ -412,22 +412,32 @@ class GridPaths:
         # sources sorted by coarse node, so that each chunk runs Dijkstra once per node that
         # the whole set of sources holds there (not once per chunk it appears in)
         order = np.argsort(src_nodes, kind="stable")
+        if near_pairs is not None:  # each pair's row within its chunk, the pairs by chunk
+            rank = np.empty(len(src), np.intp)
+            rank[order] = np.arange(len(src))
+            pair_rank = rank[near_pairs["i"]]
+            by_rank = np.argsort(pair_rank, kind="stable")
+            pair_rank, pair_dst = pair_rank[by_rank], near_pairs["j"][by_rank]
+            bounds = np.searchsorted(pair_rank, np.arange(0, len(src) + 256, 256))
         # in chunks of sources, each chunk's whole computation at once: no (sources × coarse
         # nodes) table and no (S, T) temporaries, which on a building map (S = T ≈ 8000) would
         # take hundreds of MB each
+        # buffers reused by every chunk: fresh ones would each be page-faulted in again
+        gather_buf, straight_buf, chunk_buf = (np.empty((min(256, len(src)), len(dst)))
+                                               for _ in range(3))
         for lo in range(0, len(src), 256):
             rows = order[lo : lo + 256]
             unique_src, inverse = np.unique(src_nodes[rows], return_inverse=True)
-            coarse = dijkstra(self._coarse[0], directed=True, indices=unique_src)[:, dst_nodes]
-            straight = cdist(src[rows], dst)
-            chunk = np.maximum(coarse[inverse], straight)
+            full = dijkstra(self._coarse[0], directed=True, indices=unique_src)
+            coarse = np.take(full, dst_nodes, axis=1, out=gather_buf[: len(unique_src)])
+            straight = cdist(src[rows], dst, out=straight_buf[: len(rows)])
+            chunk = np.take(coarse, inverse, axis=0, out=chunk_buf[: len(rows)])
+            np.maximum(chunk, straight, out=chunk)
             if near_pairs is None:
                 pairs = np.argwhere(np.isfinite(chunk) & (straight <= self.sight_px))
             else:
-                local = np.full(len(src), -1)
-                local[rows] = np.arange(len(rows))
-                r = local[near_pairs["i"]]
-                pairs = np.stack([r, near_pairs["j"]], axis=1)[r >= 0]
+                at = slice(bounds[lo // 256], bounds[lo // 256 + 1])
+                pairs = np.stack([pair_rank[at] - lo, pair_dst[at]], axis=1)
                 keep = np.isfinite(chunk[pairs[:, 0], pairs[:, 1]]) & (
                     straight[pairs[:, 0], pairs[:, 1]] <= self.sight_px)
                 pairs = pairs[keep]

@@ -23,6 +23,7 @@ Defects of ipa fixed here:
 from __future__ import annotations
 
 import math
+import mmap
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,8 +56,18 @@ def plan(problem: CoverageProblem) -> np.ndarray:
 def padded_matrix(n: int) -> np.ndarray:
     """(n + 1, n + 1) zeros: an (n, n) distance matrix goes in ``[:-1, :-1]``; the last row and
     column are the free dummy end node of ``improve_open_path`` (no copy of a building map's
-    hundreds of MB to add it)."""
-    return np.zeros((n + 1, n + 1))
+    hundreds of MB to add it). Large ones are anonymous memory maps that ask the kernel for
+    huge pages (``MADV_HUGEPAGE``; zero-filled like ``np.zeros``): writing a building map's
+    1-2 GB matrix otherwise costs a page fault per 4 kB."""
+    size = (n + 1) * (n + 1) * 8
+    if size < HUGE_PAGE_MIN_BYTES or not hasattr(mmap, "MADV_HUGEPAGE"):
+        return np.zeros((n + 1, n + 1))
+    buffer = mmap.mmap(-1, size)
+    buffer.madvise(mmap.MADV_HUGEPAGE)
+    return np.frombuffer(buffer, dtype=np.float64).reshape(n + 1, n + 1)
+
+
+HUGE_PAGE_MIN_BYTES = 64 << 20
 
 
 def _coverage_points(
