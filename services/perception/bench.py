@@ -1,13 +1,16 @@
 """Benchmark: median milliseconds per perception stage on synthetic OS0-like clouds.
 
-Run: ``python -m services.perception.bench [--repeats N]``. Each stage is timed alone on the
-output of the previous one (the same calls ``pipeline.process`` makes); ``process`` is also
-timed end to end, which is the figure the ≤ 5 ms target is about.
+Run: ``covnav bench perception [--repeats N] [--out docs/results_perception.md]``. Each stage is
+timed alone on the output of the previous one (the same calls ``pipeline.process`` makes);
+``process`` is also timed end to end, which is the figure the ≤ 5 ms target (64 × 1024) is about.
+``--out`` also writes the figures as markdown, with the load they were measured under.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
+import os
 import time
 from collections.abc import Callable
 
@@ -33,9 +36,11 @@ SIZES = ((16, 512), (32, 512), (64, 1024))
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=50)
+    parser.add_argument("--out", help="also write the figures to this markdown file")
     args = parser.parse_args(argv)
     mount, cfg = SensorMount(), PerceptionConfig()
     print(f"median ms over {args.repeats} runs; {cfg}")
+    rows: list[tuple[str, dict[str, float]]] = []
     for n_rings, n_columns in SIZES:
         rng = np.random.default_rng(0)
         points, _ = os0_cloud(
@@ -44,6 +49,26 @@ def main(argv: list[str] | None = None) -> None:
         stage_ms = _time_stages(points, mount=mount, cfg=cfg, repeats=args.repeats)
         cells = "  ".join(f"{name} {ms:.3f}" for name, ms in stage_ms.items())
         print(f"{n_rings:>2} x {n_columns:<4} ({points.shape[0]} pts): {cells}")
+        rows.append((f"{n_rings} x {n_columns} ({points.shape[0]} pts)", stage_ms))
+    if args.out:
+        _write(args.out, rows, repeats=args.repeats)
+
+
+def _write(path: str, rows: list[tuple[str, dict[str, float]]], *, repeats: int) -> None:
+    stages = list(rows[0][1])
+    lines = [
+        "# Perception pipeline cost (issue 5: <= 5 ms per 64 x 1024 cloud)", "",
+        f"Command: `covnav bench perception --repeats {repeats} --out {path}`; synthetic OS0-like "
+        f"clouds (services/perception/synthetic.py), the default PerceptionConfig; median wall ms "
+        f"over {repeats} runs; load average {os.getloadavg()[0]:.1f} when written, on "
+        f"{datetime.date.today().isoformat()} (the machine is shared: the figures move with it).", "",
+        "| cloud | " + " | ".join(stages) + " |",
+        "|---" * (len(stages) + 1) + "|",
+        *(f"| {label} | " + " | ".join(f"{ms[s]:.3f}" for s in stages) + " |" for label, ms in rows),
+        "", "Target: `TOTAL process()` <= 5 ms on the 64 x 1024 cloud.", "",
+    ]  # fmt: skip
+    with open(path, "w", encoding="utf-8") as stream:
+        stream.write("\n".join(lines))
 
 
 def _time_stages(
