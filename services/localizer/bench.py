@@ -26,7 +26,7 @@ import numpy as np
 
 from services.localizer import synthetic as syn
 from services.localizer.amcl import AmclConfig, ParticleFilter
-from services.localizer.config import PLAIN_AMCL_PROFILE, LocalizerConfig
+from services.localizer.config import PLAIN_AMCL_PROFILE, LocalizerConfig, plain_amcl
 
 DT_S = 0.1
 LANES_Y_M = (1.0, 1.8, 2.6, 3.4, 4.2)
@@ -55,8 +55,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--kidnap-distance", type=float, default=3.0, help="teleport distance [m]")
     parser.add_argument("--plain-amcl", action="store_true",
                         help="plain AMCL (uniform injection, no evidence gate; the defaults "
-                             "before the gate): PLAIN_AMCL_PROFILE on the live stack, AmclConfig's "
-                             "defaults offline; without it, the localizer service's defaults")
+                             "before the gate): the service's defaults with PLAIN_AMCL_PROFILE, on "
+                             "the live stack and offline")
     parser.add_argument("--env", action="append", default=[], metavar="KEY=VALUE",
                         help="live stack: extra service env override (repeatable)")
     parser.add_argument("--out", default="", help="also write the results here (markdown)")
@@ -71,9 +71,10 @@ def main(argv: list[str] | None = None) -> None:
     truth = syn.lawnmower_truth(LANES_Y_M, x_range_m=(1.0, 4.6), speed_mps=0.5,
                                 turn_rate_radps=0.8, dt_s=DT_S)  # fmt: skip
     # the filter as the service runs it (recovery on), or plain AMCL with --plain-amcl
-    cfg = AmclConfig() if args.plain_amcl else LocalizerConfig().amcl()
-    print("filter config: " + ("plain AMCL (AmclConfig defaults)" if args.plain_amcl
-                               else "the localizer service's defaults (recovery on)"))
+    service = LocalizerConfig()
+    cfg = (plain_amcl(service) if args.plain_amcl else service).amcl()
+    print("filter config: the localizer service's defaults"
+          + (" with PLAIN_AMCL_PROFILE (plain AMCL recovery)" if args.plain_amcl else ""))
     report_accuracy(occ, truth, cfg, seed=args.seed)
     report_kidnapping(occ, truth, cfg, seed=args.seed)
     report_global(occ, truth, seed=args.seed)

@@ -15,15 +15,11 @@ from services.localizer.amcl import AmclConfig
 METHODS = ("ground_truth", "amcl", "odometry")
 # env overrides that restore plain AMCL recovery (the defaults before 2026-12-15's evidence
 # gate: Nav2's update thresholds, uniform injection whenever w_fast < w_slow); for comparisons
-PLAIN_AMCL_PROFILE = {"COVNAV_LOCALIZER_AMCL_UPDATE_MIN_D_M": "0.25",
-                      "COVNAV_LOCALIZER_AMCL_UPDATE_MIN_A_RAD": "0.2",
-                      "COVNAV_LOCALIZER_AMCL_RECOVERY_ALPHA_SLOW": "0.001",
-                      "COVNAV_LOCALIZER_AMCL_RECOVERY_ALPHA_FAST": "0.1",
-                      "COVNAV_LOCALIZER_AMCL_INJECTION_CANDIDATES": "0",
-                      "COVNAV_LOCALIZER_AMCL_INJECTION_REFINE": "0",
-                      "COVNAV_LOCALIZER_AMCL_INJECTION_MIN_P": "0.0",
-                      "COVNAV_LOCALIZER_AMCL_INJECTION_GATE_MARGIN": "0.0",
-                      "COVNAV_LOCALIZER_AMCL_INJECTION_POOR_FIT_NATS": "0.0"}
+PLAIN_AMCL_FIELDS = ("update_min_d_m", "update_min_a_rad", "recovery_alpha_slow",
+                     "recovery_alpha_fast", "injection_candidates", "injection_refine",
+                     "injection_min_p", "injection_gate_margin", "injection_poor_fit_nats")
+PLAIN_AMCL_PROFILE = {f"COVNAV_LOCALIZER_AMCL_{name.upper()}": str(getattr(AmclConfig(), name))
+                      for name in PLAIN_AMCL_FIELDS}
 
 
 @dataclass(frozen=True)
@@ -112,3 +108,10 @@ class LocalizerConfig:
         if self.init_from_ground_truth and self.start_global:
             raise ValueError("init_from_ground_truth and start_global exclude each other")
         self.amcl()  # AmclConfig validates the overrides
+
+
+def plain_amcl(cfg: LocalizerConfig) -> LocalizerConfig:
+    """``cfg`` with PLAIN_AMCL_PROFILE applied: AmclConfig's plain-AMCL values of those fields."""
+    plain = AmclConfig()
+    return dataclasses.replace(cfg, **{f"amcl_{name}": getattr(plain, name)
+                                       for name in PLAIN_AMCL_FIELDS})
