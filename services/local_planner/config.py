@@ -34,8 +34,9 @@ class LocalPlannerConfig:
     collision_margin_m: float = field(
         default=0.015,
         metadata={
-            "help": "clearance the planners keep between the footprint and the obstacle cloud [m] "
-            "(what stops the robot short of a wall; the cloud is within ~5 mm of the real surface)"
+            "help": "clearance the planners, the DWA's escapes and the backup recovery keep "
+            "between the footprint and the obstacle cloud [m] (what stops the robot short of a "
+            "wall; the cloud is within ~5 mm of the real surface)"
         },
     )
 

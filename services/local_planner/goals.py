@@ -44,11 +44,15 @@ FINISHED_MEMORY = 64
 
 
 def make_planner(name: str, *, collision_margin_m: float | None = None) -> PlannerFn:
-    """The control function of planner ``name`` (dwa | pure_pursuit); None = its default margin."""
+    """The control function of planner ``name`` (dwa | pure_pursuit); None = its default margin.
+
+    The margin is the DWA's and its escapes'; pure pursuit's escapes and in-place turns keep
+    their own tighter 1 cm (a forward-only base has no other way out)."""
     if name == "dwa":
         dwa_cfg = DwaConfig()
         if collision_margin_m is not None:
-            dwa_cfg = replace(dwa_cfg, collision_margin_m=collision_margin_m)
+            escape = replace(dwa_cfg.escape, collision_margin_m=collision_margin_m)
+            dwa_cfg = replace(dwa_cfg, collision_margin_m=collision_margin_m, escape=escape)
         return lambda s, g, o, prev: dwa_control(s, g, o, prev_waypoint=prev, cfg=dwa_cfg)
     if name == "pure_pursuit":
         pp_cfg = PurePursuitConfig()
@@ -75,7 +79,10 @@ class GoalRunner:
         self.plan = make_planner(planner_name, collision_margin_m=collision_margin_m)
         self.forward_only = forward_only
         behaviours = ("rotate", "wait") if forward_only else ProgressConfig.behaviours
-        self.guard = ProgressGuard(ProgressConfig(behaviours=behaviours))
+        progress = ProgressConfig(behaviours=behaviours)
+        if collision_margin_m is not None:  # the backup recovery keeps the planners' margin
+            progress = replace(progress, collision_margin_m=collision_margin_m)
+        self.guard = ProgressGuard(progress)
         self.turn_room = TurnRoomConfig()
         self.safety = SafetyConfig()
         self.active: ActiveGoal | None = None
