@@ -243,7 +243,7 @@ class CoveragePlanRequest(Message):
     params: dict[str, float] = field(default_factory=dict)
     finite_fields: ClassVar[tuple[str, ...]] = (
         "resolution_m", "origin_x_m", "origin_y_m", "robot_radius_m", "coverage_radius_m",
-        "start_x_m", "start_y_m", "start_yaw_rad",
+        "footprint_length_m", "footprint_width_m", "start_x_m", "start_y_m", "start_yaw_rad",
     )
 
 
@@ -295,6 +295,7 @@ class Goal(Message):
     prev_y_m: float = math.nan
     reverse: bool = False  # drive there backwards, heading yaw_rad (a wall-reach excursion)
     pass_through: bool = False  # the path runs straight on through it: cross it at speed
+    straight: bool = False  # a wall lane: track the line from prev, no room to steer around
     cancel: bool = False
     finite_fields: ClassVar[tuple[str, ...]] = (
         "x_m", "y_m", "yaw_rad", "tolerance_m", "yaw_tolerance_rad", "timeout_s",
@@ -307,6 +308,7 @@ class GoalStatus(Message):
     state: str = GoalState.ACTIVE.value
     reason: str = ""
     planner: str = ""
+    reverses: bool = True  # the answering planner drives backwards (False: forward only)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -50,7 +50,9 @@ def handle(req: m.CoveragePlanRequest, cfg: HandlerConfig) -> m.CoveragePlanRepl
         problem, spec, note = build_problem(req, cfg)
         plan = algorithms.get(req.algorithm)
         poses_px = plan(problem)
-        if cfg.wall_reach and req.footprint_length_m > 0 and req.footprint_width_m > 0:
+        finishing = req.algorithm in algorithms.FINISHING_PASSES
+        if cfg.wall_reach and not finishing and req.footprint_length_m > 0 \
+                and req.footprint_width_m > 0:
             poses_px = add_wall_reach(poses_px, problem.free, _reach_config(req, cfg))
     except PlanningError as exc:
         return m.CoveragePlanReply(stamp=req.stamp, code=exc.code, message=str(exc),
@@ -78,8 +80,13 @@ def build_problem(req: m.CoveragePlanRequest, cfg: HandlerConfig):
                               robot_radius_m=req.robot_radius_m,
                               coverage_radius_m=req.coverage_radius_m,
                               start_rc=(float(start_rc[0]), float(start_rc[1])),
-                              params=dict(req.params))
-    coverable = coverable_target(problem)
+                              params=dict(req.params),
+                              footprint_length_m=max(req.footprint_length_m, 0.0),
+                              footprint_width_m=max(req.footprint_width_m, 0.0))
+    # a finishing pass covers what the disc model calls uncoverable (the wall band): it judges
+    # its own gain
+    coverable = problem.target if req.algorithm in algorithms.FINISHING_PASSES \
+        else coverable_target(problem)
     if coverable.sum() * spec.cell_area_m2 < cfg.min_coverable_m2:
         raise NoCoverableArea(f"{coverable.sum() * spec.cell_area_m2:.3f} m² coverable "
                               f"(< {cfg.min_coverable_m2} m²)")

@@ -62,6 +62,8 @@ class CoverageProblem:
     coverage_radius_m: float  # largest circle inside the footprint: what one pose surely covers
     start_rc: tuple[float, float]  # (row, col) of the robot now
     params: Mapping[str, float] = field(default_factory=dict)
+    footprint_length_m: float = 0.0  # the rectangle along the heading; 0 = not given
+    footprint_width_m: float = 0.0
 
     def __post_init__(self) -> None:
         """Apply ipa's map correction when ``params`` asks for it (the key is then removed).

@@ -25,6 +25,7 @@ class BusPorts:
         self.plan_pub = node.publisher("plan")
         self.area_pub = node.publisher("area")
         self.latest_status: dict[str, m.GoalStatus] = {}
+        self.reverses = False  # of the planner that answered last (none yet: assume not)
         self.free_png = encode_png(known.occupancy.free)
         self.area: m.AreaOfInterest | None = None
         self.mission: m.MissionCommand | None = None
@@ -50,6 +51,7 @@ class BusPorts:
         """Drain the status FIFO into the per-goal table (called once per tick)."""
         for status in self.statuses.drain():
             self.latest_status[status.goal_id] = status
+            self.reverses = status.reverses
 
     def now(self) -> float:
         clock = self.clock.peek()
@@ -63,11 +65,14 @@ class BusPorts:
         return pose if pose is not None and pose.valid else None
 
     def request_plan(self, section: np.ndarray, start: m.PoseEstimate,
-                     robot_radius_m: float | None = None) -> Future:
-        return self.node.submit(self._plan, section, start, robot_radius_m)
+                     robot_radius_m: float | None = None, algorithm: str | None = None) -> Future:
+        return self.node.submit(self._plan, section, start, robot_radius_m, algorithm)
 
-    def _plan(self, section: np.ndarray, start: m.PoseEstimate,
-              robot_radius_m: float | None) -> m.CoveragePlanReply:
+    def planner_reverses(self) -> bool:
+        return self.reverses
+
+    def _plan(self, section: np.ndarray, start: m.PoseEstimate, robot_radius_m: float | None,
+              algorithm: str | None) -> m.CoveragePlanReply:
         status = self.node.request("coverage_cmd", m.CoverageCommand(
             stamp=self.now(), action="uncovered", region_png=encode_png(section)), timeout_s=5.0)
         assert isinstance(status, m.CoverageStatus)
@@ -77,15 +82,18 @@ class BusPorts:
         mission = self.mission
         assert mission is not None
         spec = self.known.spec
+        # a finishing pass takes its own defaults and always needs the footprint
+        footprint = self.cfg.wall_reach or algorithm is not None
         req = m.CoveragePlanRequest(
             stamp=self.now(), free_png=self.free_png, target_png=encode_png(target),
             resolution_m=spec.resolution_m, origin_x_m=spec.origin_x_m, origin_y_m=spec.origin_y_m,
             robot_radius_m=robot_radius_m or PANTHER.robot_radius_m,
             coverage_radius_m=PANTHER.coverage_radius_m,
-            footprint_length_m=PANTHER.length_m if self.cfg.wall_reach else 0.0,
-            footprint_width_m=PANTHER.width_m if self.cfg.wall_reach else 0.0,
+            footprint_length_m=PANTHER.length_m if footprint else 0.0,
+            footprint_width_m=PANTHER.width_m if footprint else 0.0,
             start_x_m=start.x_m, start_y_m=start.y_m, start_yaw_rad=start.yaw_rad,
-            algorithm=mission.algorithm, params=dict(mission.params))
+            algorithm=algorithm or mission.algorithm,
+            params={} if algorithm else dict(mission.params))
         reply = self.node.request("coverage_plan", req, timeout_s=self.cfg.plan_timeout_s)
         assert isinstance(reply, m.CoveragePlanReply)
         return reply

@@ -32,15 +32,21 @@ from services.executive.sections import split_sections
 
 log = logging.getLogger("covnav.executive")
 
+WALL_LANES = "wall_lanes"  # the planner's finishing pass along the walls
+
 
 class Ports(Protocol):
     def now(self) -> float: ...
     def known_map(self) -> KnownMap | None: ...
     def robot_pose(self) -> m.PoseEstimate | None: ...
     def request_plan(self, section: np.ndarray, start: m.PoseEstimate,
-                     robot_radius_m: float | None = None) -> Future:
+                     robot_radius_m: float | None = None, algorithm: str | None = None) -> Future:
         """Plan for what the tracker shows still uncovered in ``section`` (future reply);
-        ``robot_radius_m`` overrides the robot's circumscribed radius for this plan."""
+        ``robot_radius_m`` overrides the robot's circumscribed radius for this plan,
+        ``algorithm`` the mission's (a finishing pass such as ``wall_lanes``)."""
+        ...
+    def planner_reverses(self) -> bool:
+        """Whether the local planner that answered last drives backwards."""
         ...
     def send_goal(self, goal: m.Goal) -> None: ...
     def goal_status(self, goal_id: str) -> m.GoalStatus | None: ...
@@ -60,6 +66,8 @@ class Mission:
     plans_in_section: int = 0
     failures_in_section: int = 0
     plan: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    plan_kind: str = ""  # "" (the mission's algorithm) or WALL_LANES
+    wall_lanes_done: bool = False  # this section's wall-lane pass was asked for
     waypoint: int = 0
     plans: int = 0
     waypoints_total: int = 0
@@ -74,8 +82,10 @@ class Mission:
 
     def next_section(self, why: str) -> None:
         self.plan = np.zeros((0, 3))
+        self.plan_kind = ""
         self.waypoint = 0
         self.section += 1
+        self.wall_lanes_done = False
         self.plans_in_section = 0
         self.failures_in_section = 0
         self.message = why
@@ -134,6 +144,7 @@ class ComputePlan(py_trees.behaviour.Behaviour):
         super().__init__("ComputePlan")
         self.cfg, self.mission, self.ports = cfg, mission, ports
         self.pending: Future | None = None
+        self.kind = ""  # of the pending request
 
     def initialise(self) -> None:
         self.pending = None
@@ -148,10 +159,18 @@ class ComputePlan(py_trees.behaviour.Behaviour):
         pose = self.ports.robot_pose()
         if pose is None:
             return
+        section = mission.sections[mission.section]
+        self.kind = ""
+        if self.cfg.wall_lanes and mission.plans_in_section > 0 and not mission.wall_lanes_done \
+                and self.ports.planner_reverses():
+            # after the first plan, before the replans: the band along the walls
+            mission.wall_lanes_done = True
+            self.kind = WALL_LANES
+            self.pending = self.ports.request_plan(section, pose, algorithm=WALL_LANES)
+            return
         replan = mission.plans_in_section > 0 and self.cfg.replan_robot_radius_m > 0
         self.pending = self.ports.request_plan(
-            mission.sections[mission.section], pose,
-            robot_radius_m=self.cfg.replan_robot_radius_m if replan else None)
+            section, pose, robot_radius_m=self.cfg.replan_robot_radius_m if replan else None)
 
     def update(self) -> Status:
         mission = self.mission
@@ -173,7 +192,10 @@ class ComputePlan(py_trees.behaviour.Behaviour):
             reply = m.CoveragePlanReply(stamp=0.0, code="UNREACHABLE", message=str(exc),
                                         poses=np.zeros((0, 3)))
         mission.plan = np.zeros((0, 3))
+        mission.plan_kind = ""
         mission.waypoint = 0
+        if self.kind == WALL_LANES:
+            return self._take_wall_lanes(reply)
         if reply.code == "NO_COVERABLE_AREA":
             mission.next_section(f"section {mission.section} covered")
             return Status.SUCCESS
@@ -191,6 +213,23 @@ class ComputePlan(py_trees.behaviour.Behaviour):
         mission.message = f"section {mission.section}: plan {mission.plans_in_section} with " \
                           f"{len(reply.poses)} waypoints"
         self.ports.publish_plan(reply.poses, f"{mission.mission_id}/s{mission.section}")
+        return Status.SUCCESS
+
+    def _take_wall_lanes(self, reply: m.CoveragePlanReply) -> Status:
+        """A wall-lane pass is an extra: without one (none needed, or it failed) the section
+        goes on to its replans; it does not count toward ``max_plans_per_section``."""
+        mission = self.mission
+        if not reply.ok or len(reply.poses) == 0:
+            mission.message = f"section {mission.section}: no wall lanes ({reply.code} " \
+                              f"{reply.message})"
+            log.info(mission.message)
+            return Status.SUCCESS
+        mission.plan = reply.poses
+        mission.plan_kind = WALL_LANES
+        mission.plans += 1
+        mission.waypoints_total += len(reply.poses)
+        mission.message = f"section {mission.section}: wall lanes, {len(reply.poses)} waypoints"
+        self.ports.publish_plan(reply.poses, f"{mission.mission_id}/s{mission.section}/walls")
         return Status.SUCCESS
 
 
@@ -251,27 +290,56 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
         self.sent_at = now
 
     def _make_goal(self, now: float) -> m.Goal:
-        mission, cfg = self.mission, self.cfg
-        i = mission.waypoint
-        x, y, yaw = (float(v) for v in mission.plan[i])
-        prev = mission.plan[i - 1] if i > 0 else None
-        reverse = prev is not None and _is_reverse(prev, mission.plan[i])
-        excursion = reverse or (i + 1 < len(mission.plan) and _is_reverse(mission.plan[i],
-                                                                           mission.plan[i + 1]))
+        mission = self.mission
         self.counter += 1
-        passing = not excursion and _passes_through(mission.plan, i, cfg.pass_through_turn_rad)
-        if excursion:
-            tolerance = cfg.excursion_tolerance_m
-        elif passing:
-            tolerance = cfg.pass_through_tolerance_m
-        else:
-            tolerance = cfg.goal_tolerance_m
-        return m.Goal(stamp=now, goal_id=f"{mission.mission_id}-{self.counter}", x_m=x, y_m=y,
-                      yaw_rad=yaw, tolerance_m=tolerance,
-                      yaw_tolerance_rad=0.15 if reverse else -1.0, timeout_s=cfg.goal_timeout_s,
-                      prev_x_m=float(prev[0]) if prev is not None else math.nan,
-                      prev_y_m=float(prev[1]) if prev is not None else math.nan, reverse=reverse,
-                      pass_through=passing)
+        return goal_for(mission.plan, mission.waypoint, self.cfg, stamp=now,
+                        goal_id=f"{mission.mission_id}-{self.counter}",
+                        wall_lanes=mission.plan_kind == WALL_LANES)
+
+
+def goal_for(plan: np.ndarray, i: int, cfg: ExecutiveConfig, *, stamp: float, goal_id: str,
+             wall_lanes: bool = False) -> m.Goal:
+    """The goal for waypoint ``i`` of ``plan``: tolerance, pass-through, reverse and straight
+    from the geometry of the waypoints around it.
+
+    In a wall-lane plan a step along the pose's heading (either way) runs on a lane, and one
+    within 0.3 rad of it right after such a step leaves the lane: both ``straight``, with the
+    tight wall-lane tolerance. So is the lane's first pose, whose line is the lane itself (the
+    robot converges onto it from turning space), with the looser join tolerance. No waypoint of
+    such a plan is passed through (lane ends stop at walls).
+    """
+    x, y, yaw = (float(v) for v in plan[i])
+    prev = plan[i - 1] if i > 0 else None
+    reverse = prev is not None and _is_reverse(prev, plan[i])
+    # along a lane, and off it where the step before ran along one (the exit: the line to
+    # track is the step itself, so the robot is off the wall by the time it gets there)
+    straight = wall_lanes and prev is not None and (_on_lane(prev, plan[i], 0.05) or (
+        i >= 2 and _on_lane(plan[i - 2], prev, 0.05) and _on_lane(prev, plan[i], 0.3)))
+    excursion = reverse or (i + 1 < len(plan) and _is_reverse(plan[i], plan[i + 1]))
+    passing = not excursion and not wall_lanes and _passes_through(plan, i, cfg.pass_through_turn_rad)
+    line_from = prev  # the line a straight goal tracks starts here
+    joins = wall_lanes and not straight and i + 1 < len(plan) and _on_lane(plan[i], plan[i + 1], 0.05)
+    if joins:
+        # the lane's first pose: converge onto the lane itself (a point of it 1 m back), which
+        # arrives parallel to the wall (the step from turning space would arrive slanted); the
+        # next goal tracks the same line, so it is reached as soon as the robot is near the lane
+        straight = True
+        line_from = plan[i][:2] - (math.cos(yaw), math.sin(yaw))
+    if joins:
+        tolerance = cfg.wall_lane_join_tolerance_m
+    elif straight:
+        tolerance = cfg.wall_lane_tolerance_m
+    elif excursion:
+        tolerance = cfg.excursion_tolerance_m
+    elif passing:
+        tolerance = cfg.pass_through_tolerance_m
+    else:
+        tolerance = cfg.goal_tolerance_m
+    return m.Goal(stamp=stamp, goal_id=goal_id, x_m=x, y_m=y, yaw_rad=yaw, tolerance_m=tolerance,
+                  yaw_tolerance_rad=0.15 if reverse else -1.0, timeout_s=cfg.goal_timeout_s,
+                  prev_x_m=float(line_from[0]) if line_from is not None else math.nan,
+                  prev_y_m=float(line_from[1]) if line_from is not None else math.nan,
+                  reverse=reverse, pass_through=passing, straight=straight)
 
 
 def _passes_through(plan: np.ndarray, i: int, max_turn_rad: float) -> bool:
@@ -292,6 +360,23 @@ def _is_reverse(a: np.ndarray, b: np.ndarray) -> bool:
     if length < 1e-3:
         return False
     return float(d @ (math.cos(b[2]), math.sin(b[2]))) < -0.95 * length
+
+
+def _is_along(a: np.ndarray, b: np.ndarray, *, max_angle_rad: float) -> bool:
+    """The step a → b runs within ``max_angle_rad`` of b's heading, forward or backward."""
+    d = b[:2] - a[:2]
+    length = float(np.hypot(*d))
+    if length < 0.05:
+        return False
+    cross = abs(float(d[0] * math.sin(b[2]) - d[1] * math.cos(b[2])))
+    return cross <= math.sin(max_angle_rad) * length
+
+
+def _on_lane(a: np.ndarray, b: np.ndarray, max_angle_rad: float) -> bool:
+    """a and b share a heading and the step between them runs within ``max_angle_rad`` of it:
+    a step of a wall lane (its poses all carry the lane's heading; links carry their own)."""
+    same_heading = abs(math.remainder(float(b[2] - a[2]), 2 * math.pi)) < 0.01
+    return same_heading and _is_along(a, b, max_angle_rad=max_angle_rad)
 
 
 def _cancel(goal: m.Goal, now: float) -> m.Goal:

@@ -13,8 +13,9 @@ one-period constant-velocity arcs cannot (they overshoot turns and creep up to s
 One cycle (``dwa_control``), everything in the robot base frame:
 1. goal within the position tolerance → rotate in place to the goal yaw (if requested and the
    swept rectangle is free), else stop: ``GOAL_REACHED``;
-2. goal behind and roughly on the robot's axis, same heading → drive straight back to it
-   (coverage lane-end excursions);
+2. a ``straight`` goal (a wall lane) on the robot's heading, and the slide there free → track
+   the line from the previous waypoint, forward or backward; else a goal behind and roughly on
+   the robot's axis, same heading → drive straight back to it (lane-end excursions);
 3. heading error to the goal large (or an in-place turn still under way) and the rotation is
    free → rotate in place; blocked → the shortest straight or arced move (backward first) after
    which the turn is free (``escape.escape_to_turn``: a three-point turn out of a corner);
@@ -83,6 +84,9 @@ class DwaConfig:
     reverse_yaw_tolerance_rad: float = 0.35
     reverse_heading_gain: float = 1.5  # ω per rad of error while reversing
     path_step_m: float = 0.05  # sampling of straight reverse paths for the collision check
+    line_w_span_radps: float = 0.4  # straight goals: ω choices ± this, half of it, … and 0 …
+    line_w_samples: int = 17  # … this many in all (the smallest ±0.003 rad/s)
+    line_heading_m_per_rad: float = 0.6  # straight goals: lateral offset worth 1 rad of heading
     escape: EscapeConfig = EscapeConfig()  # moves that make room for a blocked turn
 
 
@@ -121,7 +125,9 @@ def dwa_control(
     frame = _base_frame(state, goal, prev_waypoint)
     if frame.goal_distance_m <= goal.xy_tolerance_m:
         return _final_rotation(state, goal, points, cfg)
-    special = _reverse_to_goal(state, goal, frame, points, cfg)
+    special = _follow_line(state, goal, frame, points, cfg)
+    if special is None:
+        special = _reverse_to_goal(state, goal, frame, points, cfg)
     if special is None:
         special = _rotate_toward_goal(state, frame, points, cfg)
     if special is not None:
@@ -172,6 +178,62 @@ def _reverse_to_goal(
     back_error_rad = float(wrap_angle_rad(frame.goal_bearing_rad - math.pi))
     w = cfg.reverse_heading_gain * back_error_rad
     return limited_command(state, -speed, w, reason=Reason.REVERSE_TO_GOAL, kin=kin)
+
+
+def _follow_line(
+    state: RobotState, goal: GoalPose, frame: _Frame, points: np.ndarray, cfg: DwaConfig
+) -> Command | None:
+    """Track the line previous waypoint → goal, forward or (``goal.reverse``) backward, for a
+    goal flagged ``straight``; None when it does not apply or every arc is blocked.
+
+    A wall lane 3.5 cm from a wall leaves no room for the sampler's arcs (its smallest ω sample
+    bends 0.24 m off within the horizon), and beside a wall any turn swings a corner toward it.
+    So the speed is the approach speed and ω is chosen finely (a geometric series down from
+    ``line_w_span_radps``): of the arcs that never come closer than the robot is now (once
+    inside the margin) before the goal, the one nearest the line and ending most parallel to it.
+    """
+    if not goal.straight or frame.prev_x_m is None or frame.prev_y_m is None:
+        return None
+    if goal.reverse and not cfg.allow_reversing:
+        return None
+    seg_x, seg_y = frame.goal_x_m - frame.prev_x_m, frame.goal_y_m - frame.prev_y_m
+    length_m = math.hypot(seg_x, seg_y)
+    if length_m < 0.05:
+        return None
+    ux, uy = seg_x / length_m, seg_y / length_m
+    if frame.goal_x_m * ux + frame.goal_y_m * uy <= 0.0:
+        return None  # past the goal along the line: the sampler comes back to it
+    heading_rad = math.atan2(uy, ux) + (math.pi if goal.reverse else 0.0)  # the robot's, on it
+    if abs(float(wrap_angle_rad(heading_rad))) > cfg.rotate_in_place_above_rad:
+        return None  # far off the line's heading: the other cases turn first
+    kin = cfg.kinematics
+    top_mps = kin.max_reverse_v_mps if goal.reverse else kin.max_v_mps
+    speed = min(top_mps, _approach_speed_mps(frame.goal_distance_m, goal, cfg))
+    v = -speed if goal.reverse else speed
+    magnitudes = cfg.line_w_span_radps * 0.5 ** np.arange(cfg.line_w_samples // 2)
+    w = np.concatenate([-magnitudes, [0.0], magnitudes[::-1]])
+    steps = round(cfg.sim_time_s / cfg.sim_dt_s)
+    poses = ramped_poses(state.v_mps, state.w_radps, np.full(len(w), v), w,
+                         dt_s=cfg.sim_dt_s, steps=steps, kin=kin)
+    clearances = pose_clearances_m(points, poses, footprint=cfg.footprint,
+                                   cap_m=cfg.clearance_cap_m)
+    # the robot stops at the goal: what lies beyond it (a lane ends at a wall) does not count
+    travelled_m = np.cumsum(np.hypot(*np.diff(poses[..., :2], axis=1, prepend=0.0).transpose(2, 0, 1)),
+                            axis=1)
+    clearances = np.where(travelled_m <= frame.goal_distance_m, clearances, cfg.clearance_cap_m)
+    current = pose_clearances_m(points, np.zeros((1, 3)), footprint=cfg.footprint,
+                                cap_m=cfg.clearance_cap_m)
+    # never closer than now once inside the margin: a best-fit choice would otherwise spend
+    # the sampler's per-cycle tolerance every cycle and ratchet toward the wall
+    free = clearances.min(axis=1) >= min(float(current[0]), cfg.collision_margin_m) - 1e-4
+    if not free.any():
+        return None
+    lateral_m = np.abs((poses[..., 0] - frame.prev_x_m) * uy - (poses[..., 1] - frame.prev_y_m) * ux)
+    heading_error = np.abs(wrap_angle_rad(poses[:, -1, 2] - heading_rad))
+    cost = lateral_m.mean(axis=1) + lateral_m[:, -1] + cfg.line_heading_m_per_rad * heading_error
+    cost[~free] = np.inf
+    return limited_command(state, v, float(w[int(np.argmin(cost))]), reason=Reason.FOLLOW_LINE,
+                           kin=kin)
 
 
 def _approach_speed_mps(distance_m: float, goal: GoalPose, cfg: DwaConfig) -> float:

@@ -111,6 +111,7 @@ class GoalRunner:
             max(goal.yaw_tolerance_rad, 0.0) or 0.25,
             reverse=goal.reverse and not self.forward_only,
             pass_through=goal.pass_through,
+            straight=goal.straight,
         )
         self.active = ActiveGoal(goal.goal_id, pose, prev, stamp_s, goal.timeout_s)
         if state is not None:
@@ -214,7 +215,8 @@ class GoalRunner:
     ) -> m.GoalStatus:
         gid = goal_id if goal_id is not None else (self.active.goal_id if self.active else "")
         return m.GoalStatus(
-            stamp=stamp_s, goal_id=gid, state=state.value, reason=reason, planner=self.planner_name
+            stamp=stamp_s, goal_id=gid, state=state.value, reason=reason, planner=self.planner_name,
+            reverses=not self.forward_only,
         )
 
 

@@ -101,7 +101,8 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
         last_cmd["cmd"] = sent
         cmd_pub.put(sent)
         if status is not None:
-            log.info("goal %s %s: %s", status.goal_id, status.state, status.reason)
+            log.info("goal %s %s at (%.2f, %.2f, %.2f): %s", status.goal_id, status.state,
+                     state.x_m, state.y_m, state.yaw_rad, status.reason)
             status_pub.put(status)
         elif pose.stamp >= clock["next_status"]:
             clock["next_status"] = pose.stamp + 1.0 / cfg.status_hz

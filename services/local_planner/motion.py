@@ -31,6 +31,7 @@ class Reason(str, Enum):
     ROTATE_TO_GOAL_YAW = "rotate_to_goal_yaw"
     ROTATE_TO_HEADING = "rotate_to_heading"
     REVERSE_TO_GOAL = "reverse_to_goal"
+    FOLLOW_LINE = "follow_line"
     BACK_OFF_TO_TURN = "back_off_to_turn"
     BLOCKED = "blocked_no_collision_free_motion"
     RECOVERY_ROTATE = "recovery_rotate"
@@ -68,6 +69,8 @@ class GoalPose:
     ``reverse`` asks to drive there backwards keeping the heading (a lane-end excursion toward a
     wall); the forward-only planner ignores it. ``pass_through``: the path runs straight on, so
     the goal is crossed at the planners' pass-through speed instead of the arrival speed.
+    ``straight``: the segment from the previous waypoint runs beside a wall with no room to
+    steer around (a wall lane); the DWA tracks that line instead of sampling arcs.
     """
 
     x_m: float
@@ -77,6 +80,7 @@ class GoalPose:
     yaw_tolerance_rad: float = 0.25
     reverse: bool = False
     pass_through: bool = False
+    straight: bool = False  # track the line from the previous waypoint (wall lanes)
 
 
 @dataclass(frozen=True)

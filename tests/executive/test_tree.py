@@ -24,13 +24,15 @@ class FakePorts:
     """A robot that reaches (or fails) every goal one tick after it is sent."""
 
     def __init__(self, plans: list[m.CoveragePlanReply], fail_goals: set[int] = frozenset(),
-                 silent_goals: int = 0) -> None:
+                 silent_goals: int = 0, reverses: bool = False) -> None:
         image = np.full((40, 60), FREE_PX, np.uint8)
         self.known = KnownMap(OccupancyMap(image, GridSpec(0.1, 0.0, 0.0, 60, 40)),
                               np.ones((40, 60), bool))
         self.plans = list(plans)
         self.plan_requests: list[np.ndarray] = []
         self.plan_radii: list[float | None] = []
+        self.plan_algorithms: list[str | None] = []
+        self.reverses = reverses  # the local planner's (False: no wall-lane pass)
         self.sent: list[m.Goal] = []
         self.status: dict[str, m.GoalStatus] = {}
         self.fail_goals = fail_goals
@@ -46,10 +48,14 @@ class FakePorts:
     def robot_pose(self):
         return m.PoseEstimate(stamp=self.t, x_m=1.0, y_m=1.0, yaw_rad=0.0, covariance=np.eye(3))
 
-    def request_plan(self, section, start, robot_radius_m=None):
+    def request_plan(self, section, start, robot_radius_m=None, algorithm=None):
         self.plan_requests.append(section)
         self.plan_radii.append(robot_radius_m)
+        self.plan_algorithms.append(algorithm)
         return done(self.plans.pop(0))
+
+    def planner_reverses(self) -> bool:
+        return self.reverses
 
     def send_goal(self, goal: m.Goal) -> None:
         self.sent.append(goal)

@@ -19,14 +19,24 @@ THESIS_NUMBERS = {
 }
 
 
+# Not coverage planners of their own: passes the executive asks for to finish what they leave.
+FINISHING_PASSES = {
+    "wall_lanes": "services.cpp_planner.wall_lanes",  # the footprint's side along the walls
+}
+
+
 def names() -> list[str]:
+    """The six coverage planners (the finishing passes are not among them)."""
     return list(THESIS_NUMBERS)
 
 
 def get(name: str) -> Algorithm:
     """The ``plan`` function of algorithm ``name``; UnknownAlgorithm lists the known ones."""
+    if name in FINISHING_PASSES:
+        return importlib.import_module(FINISHING_PASSES[name]).plan
     if name not in THESIS_NUMBERS:
-        raise UnknownAlgorithm(f"unknown algorithm {name!r}; known: {', '.join(THESIS_NUMBERS)}")
+        raise UnknownAlgorithm(f"unknown algorithm {name!r}; known: "
+                               f"{', '.join([*THESIS_NUMBERS, *FINISHING_PASSES])}")
     try:
         module = importlib.import_module(f"services.cpp_planner.algorithms.{name}")
     except ModuleNotFoundError as exc:
