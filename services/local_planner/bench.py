@@ -18,6 +18,7 @@ import math
 import os
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +56,19 @@ def main(argv: list[str] | None = None) -> None:
     grid = f"{dwa_cfg.v_samples}x{dwa_cfg.w_samples}+, {dwa_cfg.sim_time_s} s"
     rows = [_report(f"dwa_control ({grid})", cases, dwa)]
     print(f"  dwa branches: {dict(sorted(reasons.items()))}")
+    straight_reasons: dict[str, int] = {}
+
+    def dwa_straight(state: RobotState, goal: GoalPose, points: np.ndarray) -> None:
+        """The same goal flagged ``straight`` (a wall lane), its line from 1 m behind the robot."""
+        dx, dy = goal.x_m - state.x_m, goal.y_m - state.y_m
+        norm = math.hypot(dx, dy)
+        prev = (state.x_m - dx / norm, state.y_m - dy / norm)
+        reason = dwa_control(state, replace(goal, straight=True), points, prev_waypoint=prev,
+                             cfg=dwa_cfg).reason.value
+        straight_reasons[reason] = straight_reasons.get(reason, 0) + 1
+
+    rows.append(_report("dwa_control, straight goal", cases, dwa_straight))
+    print(f"  straight-goal branches: {dict(sorted(straight_reasons.items()))}")
     rows.append(_report(
         "pure_pursuit_control",
         cases,
