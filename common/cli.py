@@ -59,16 +59,18 @@ def _parser() -> argparse.ArgumentParser:
     up.add_argument("-e", "--env", action="append", default=[], metavar="KEY=VALUE",
                     help="extra environment for every service, e.g. COVNAV_SIM_SPEED=max")
     demo = sub.add_parser("demo", help="run a full coverage mission and print a summary",
-                          formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                          formatter_class=_DefaultsHelp)
     demo.add_argument("--world", default="indoor_square", help="world name or world yaml path")
     demo.add_argument("--algorithm", default="boustrophedon", help="coverage planner")
     demo.add_argument("--sections", type=int, default=1, help="sections the area is split into")
     demo.add_argument("--speed", default="max", help="real-time factor (number) or 'max'")
-    demo.add_argument("--local-planner", default="dwa", choices=["dwa", "pure_pursuit"])
+    demo.add_argument("--local-planner", default="dwa", choices=["dwa", "pure_pursuit"],
+                      help="dwa reverses and drives the wall lanes; pure_pursuit drives forward only")
     demo.add_argument("--localizer", default="ground_truth", help="localizer method")
     demo.add_argument("--region", type=_region_arg, default=(), metavar="X,Y X,Y ...",
-                      help="area of interest in map metres: polygon vertices, or two opposite "
-                      "corners of a box (default: the world's area)")
+                      help="area of interest in map metres, one quoted argument: polygon "
+                      "vertices, or two opposite corners of a box, e.g. --region \"6.5,20.5 13,26\" "
+                      "(default: the world's area)")
     demo.add_argument("--no-virtual-boundary", dest="virtual_boundary", action="store_false",
                       help="let the robot leave the area of interest (default: its edge is a wall)")
     demo.add_argument("--record", metavar="FILE.rrd", help="record every stream to this file")
@@ -117,6 +119,18 @@ def _up(args: argparse.Namespace) -> int:
     except ComposeError as exc:
         print(f"covnav up: {exc}", file=sys.stderr)
         return 2
+
+
+class _DefaultsHelp(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows defaults, except where the help already says what the default means (flags that
+    turn something off, empty defaults)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        default = action.default
+        if isinstance(action, argparse._StoreFalseAction) or default is None or default is False \
+                or default == ():
+            return action.help
+        return super()._get_help_string(action)
 
 
 def _region_arg(text: str) -> tuple[tuple[float, float], ...]:

@@ -26,7 +26,7 @@ from common.mapclient import fetch_map
 from common.service import run
 from services.executive.config import ExecutiveConfig
 from services.executive.ports import BusPorts
-from services.executive.tree import Mission, create_root, snapshot
+from services.executive.tree import Mission, create_root, outcome, snapshot
 
 log = logging.getLogger("covnav.executive")
 
@@ -67,7 +67,7 @@ class ExecutiveLoop:
         self.ports.refresh()
         self.root.tick_once()
         if self.root.status == Status.SUCCESS:
-            self._end("succeeded")
+            self._end(outcome(self.mission))
         elif self.root.status == Status.FAILURE:
             self._end("failed")
 

@@ -91,6 +91,15 @@ class Mission:
         self.message = why
 
 
+def outcome(mission: Mission) -> str:
+    """The state of a mission whose tree finished: "failed" when not one section got a plan (the
+    planner failed every time), else "succeeded" (a section given up after some plans has been
+    covered as far as the planner could)."""
+    if mission.sections and mission.plans == 0 and mission.sections_given_up == len(mission.sections):
+        return "failed"
+    return "succeeded"
+
+
 def create_root(cfg: ExecutiveConfig, mission: Mission, ports: Ports) -> py_trees.behaviour.Behaviour:
     cover = py_trees.composites.Sequence("CoverSection", memory=True, children=[
         ComputePlan(cfg, mission, ports), ExecutePlan(cfg, mission, ports)])

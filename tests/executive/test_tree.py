@@ -11,7 +11,7 @@ from common import messages as m
 from common.grid import FREE_PX, GridSpec, OccupancyMap
 from common.mapclient import KnownMap
 from services.executive.config import ExecutiveConfig
-from services.executive.tree import Mission, create_root, snapshot
+from services.executive.tree import Mission, create_root, outcome, snapshot
 
 
 def done(value) -> Future:
@@ -150,6 +150,14 @@ def test_planner_errors_are_retried_then_the_section_is_given_up():
     mission = Mission("m6", "convex_spp", 1)
     assert run(ports, mission, ExecutiveConfig(planner_retries=2)) == Status.SUCCESS
     assert mission.sections_given_up == 1 and "TIMEOUT" in mission.message
+    assert outcome(mission) == "failed"  # nothing was ever planned: not a success
+
+
+def test_a_mission_with_plans_succeeds_even_if_a_section_is_given_up():
+    ports = FakePorts([plan(1)] * 10)
+    mission = Mission("m8", "boustrophedon", 1)
+    assert run(ports, mission, ExecutiveConfig(max_plans_per_section=2)) == Status.SUCCESS
+    assert mission.sections_given_up == 1 and outcome(mission) == "succeeded"
 
 
 def test_snapshot_lists_the_tree_in_order():
