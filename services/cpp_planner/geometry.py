@@ -20,6 +20,7 @@ a corridor around the coarse path costs a few milliseconds.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -96,10 +97,11 @@ class RotatedGrid:
 
     @classmethod
     def of(cls, mask: np.ndarray, angle_rad: float) -> RotatedGrid:
-        rows, cols = np.nonzero(mask)
-        if len(rows) == 0:
+        box = _bounding_box(mask)
+        if box is None:
             return cls(mask.copy(), np.array([[1.0, 0, 0], [0, 1.0, 0]]), mask.shape)
-        centre = ((cols.min() + cols.max()) / 2.0, (rows.min() + rows.max()) / 2.0)
+        r0, r1, c0, c1 = box
+        centre = ((c0 + c1 - 1) / 2.0, (r0 + r1 - 1) / 2.0)
         forward = cv2.getRotationMatrix2D(centre, -math.degrees(angle_rad), 1.0)
         h, w = mask.shape
         corners = np.array([[0, 0, 1], [w, 0, 1], [0, h, 1], [w, h, 1]], float) - [0.5, 0.5, 0]
@@ -149,11 +151,11 @@ def cell_lattice(
     """
     if spacing_px < 1:
         raise InvalidRequest(f"grid spacing must be ≥ 1 px, got {spacing_px:.3f}")
-    rows, cols = np.nonzero(mask)
-    if len(rows) == 0:
+    box = _bounding_box(mask)
+    if box is None:
         return CellLattice(np.zeros((0, 0, 2)), np.zeros((0, 0), bool))
-    row_edges = _cell_edges(rows.min(), rows.max(), spacing_px)
-    col_edges = _cell_edges(cols.min(), cols.max(), horizontal_spacing_px or spacing_px)
+    row_edges = _cell_edges(box[0], box[1] - 1, spacing_px)
+    col_edges = _cell_edges(box[2], box[3] - 1, horizontal_spacing_px or spacing_px)
     # vectorised ``_cell_centre``: the centre pixel where it is free, the slow search elsewhere
     r0, c0 = row_edges[:-1], col_edges[:-1]
     mid_r = r0 + (np.minimum(row_edges[1:], mask.shape[0]) - r0) // 2  # as the sliced patch
@@ -161,8 +163,8 @@ def cell_lattice(
     free = mask[mid_r[:, None], mid_c[None, :]]
     centres = np.zeros((len(r0), len(c0), 2))
     centres[..., 0], centres[..., 1] = mid_r[:, None], mid_c[None, :]
-    counts = np.add.reduceat(np.add.reduceat(mask.astype(np.int32), r0, axis=0), c0, axis=1)
-    blocked = np.argwhere((counts > 0) & ~free)
+    holds = np.logical_or.reduceat(np.logical_or.reduceat(mask, r0, axis=0), c0, axis=1)
+    blocked = np.argwhere(holds & ~free)
     if len(blocked):
         centres[blocked[:, 0], blocked[:, 1]] = _blocked_cell_centres(mask, row_edges, col_edges,
                                                                       blocked)
@@ -173,34 +175,32 @@ def cell_lattice(
 def _blocked_cell_centres(mask: np.ndarray, row_edges: np.ndarray, col_edges: np.ndarray,
                           blocked: np.ndarray) -> np.ndarray:
     """(K, 2) ``_cell_centre`` of the (K, 2) (i, j) cells, which hold a mask pixel but not at
-    their centre, in mask pixels: with one distance transform for all cells.
+    their centre, in mask pixels: with one distance transform for all of them.
 
-    Every cell is copied into its own tile of a canvas, tiles one zero pixel apart and zero
-    beyond the cell's own size: the exact Euclidean distance of a cell pixel to the nearest zero
-    is then the one ``_cell_centre`` computes on the cell padded by one zero pixel (the zero
-    ring around a cell is nearer than any zero beyond it). Ties are broken alike: the first
-    maximum in the cell's raster order.
+    Each such cell is copied into its own tile of a canvas (one row of K tiles), tiles one zero
+    pixel apart and zero beyond the cell's own size: the exact Euclidean distance of a cell
+    pixel to the nearest zero is then the one ``_cell_centre`` computes on the cell padded by
+    one zero pixel (the zero ring around a cell is nearer than any zero beyond it). Ties are
+    broken alike: the first maximum in the cell's raster order.
     """
     h, w = mask.shape
-    heights = np.minimum(row_edges[1:], h) - row_edges[:-1]
-    widths = np.minimum(col_edges[1:], w) - col_edges[:-1]
-    tile_h, tile_w = int(heights.max()) + 1, int(widths.max()) + 1
-    rows = np.arange(row_edges[0], min(int(row_edges[-1]), h))
-    cols = np.arange(col_edges[0], min(int(col_edges[-1]), w))
-    cell_r = np.searchsorted(row_edges, rows, side="right") - 1
-    cell_c = np.searchsorted(col_edges, cols, side="right") - 1
-    canvas = np.zeros((len(heights) * tile_h + 1, len(widths) * tile_w + 1), np.uint8)
-    canvas[np.ix_(1 + cell_r * tile_h + rows - row_edges[cell_r],
-                  1 + cell_c * tile_w + cols - col_edges[cell_c])] = mask[np.ix_(rows, cols)]
-    dist = cv2.distanceTransform(canvas, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     i, j = blocked[:, 0], blocked[:, 1]
+    heights = np.minimum(row_edges[1:], h)[i] - row_edges[i]
+    widths = np.minimum(col_edges[1:], w)[j] - col_edges[j]
+    tile_h, tile_w = int(heights.max()) + 1, int(widths.max()) + 1
+    canvas = np.zeros((tile_h + 1, len(blocked) * tile_w + 1), np.uint8)
+    for k, (r0, c0, dh, dw) in enumerate(zip(row_edges[i].tolist(), col_edges[j].tolist(),
+                                             heights.tolist(), widths.tolist(), strict=True)):
+        canvas[1 : 1 + dh, 1 + k * tile_w : 1 + k * tile_w + dw] = mask[r0 : r0 + dh, c0 : c0 + dw]
+    dist = cv2.distanceTransform(canvas, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     local_r, local_c = np.arange(tile_h - 1), np.arange(tile_w - 1)
-    tiles = dist[(1 + i * tile_h)[:, None, None] + local_r[None, :, None],
-                 (1 + j * tile_w)[:, None, None] + local_c[None, None, :]]  # (K, th, tw)
-    off_centre = np.hypot(local_r[None, :, None] - (heights[i] // 2)[:, None, None],
-                          local_c[None, None, :] - (widths[j] // 2)[:, None, None])
-    inside = ((local_r[None, :, None] < heights[i][:, None, None])
-              & (local_c[None, None, :] < widths[j][:, None, None]))
+    tiles = dist[1 + local_r[None, :, None],
+                 (1 + np.arange(len(blocked)) * tile_w)[:, None, None]
+                 + local_c[None, None, :]]  # (K, th, tw)
+    off_centre = np.hypot(local_r[None, :, None] - (heights // 2)[:, None, None],
+                          local_c[None, None, :] - (widths // 2)[:, None, None])
+    inside = ((local_r[None, :, None] < heights[:, None, None])
+              & (local_c[None, None, :] < widths[:, None, None]))
     score = np.where(inside, tiles - 1e-3 * off_centre, -np.inf).reshape(len(blocked), -1)
     r, c = np.divmod(np.argmax(score, axis=1), tile_w - 1)
     return np.stack([row_edges[i] + r, col_edges[j] + c], axis=1).astype(float)
@@ -453,14 +453,17 @@ class GridPaths:
     def distance(self, a_rc, b_rc) -> float:
         return float(self.distances(np.reshape(a_rc, (1, 2)), np.reshape(b_rc, (1, 2)))[0, 0])
 
-    def path(self, a_rc, b_rc) -> np.ndarray | None:
-        """(K, 2) int pixels a … b, each link a free straight segment; None if unreachable."""
+    def path(self, a_rc, b_rc, *, is_blocked: bool = False) -> np.ndarray | None:
+        """(K, 2) int pixels a … b, each link a free straight segment; None if unreachable.
+
+        ``is_blocked``: the caller has found the straight link between the (integer) ends
+        blocked, so it is not tested again."""
         a = np.rint(np.asarray(a_rc, float)).astype(int)
         b = np.rint(np.asarray(b_rc, float)).astype(int)
         la, lb = self.label_of(np.stack([a, b]))
         if la < 0 or la != lb:
             return None
-        if straight_line_free(self.mask, a, b):
+        if not is_blocked and straight_line_free(self.mask, a, b):
             return np.stack([a, b])
         pixels = None
         corridor = self._corridor(a, b)
@@ -551,6 +554,7 @@ def _string_pull(mask: np.ndarray, pixels: np.ndarray, *, probes: int = 16) -> n
     search over up to ``probes`` evenly spaced candidates per round (the first blocked probe
     bounds the run), so each kept pixel costs a few short ``lines_free`` calls, not one per
     pixel ahead. On a shortest pixel chain what a pixel sees ahead is nearly always one run.
+    The probes' bookkeeping is plain Python (``_probe_indices``): chains are short.
     """
     kept, i, n = [0], 0, len(pixels)
     chain = np.asarray(pixels, float)
@@ -558,20 +562,29 @@ def _string_pull(mask: np.ndarray, pixels: np.ndarray, *, probes: int = 16) -> n
     while i < n - 1:
         lo, hi = i + 1, n  # chain[i] sees chain[lo] (a neighbour); chain[hi] unknown/blocked
         while hi - lo > 1:
-            cand = np.unique(np.linspace(lo + 1, hi - 1, min(probes, hi - lo - 1)).astype(int))
-            free = _sees_from(flat_mask, width, chain[i], chain[cand])
-            blocked = np.flatnonzero(~free)
-            if len(blocked) == 0:
-                lo = int(cand[-1])
+            cand = _probe_indices(lo + 1, hi - 1, min(probes, hi - lo - 1))
+            free = _sees_from(flat_mask, width, chain[i], chain[cand]).tolist()
+            first = free.index(False) if False in free else -1
+            if first < 0:
+                lo = cand[-1]
                 if hi == n:
                     break  # sees the far end of the chain
             else:
-                first = int(blocked[0])
-                hi = int(cand[first])
-                lo = int(cand[first - 1]) if first > 0 else lo
+                hi = cand[first]
+                lo = cand[first - 1] if first > 0 else lo
         kept.append(lo)
         i = lo
     return pixels[kept]
+
+
+def _probe_indices(lo: int, hi: int, count: int) -> list[int]:
+    """``np.unique(np.linspace(lo, hi, count).astype(int))`` for ints lo ≤ hi, in plain Python:
+    the same float steps (j·step + lo, the last one exactly hi), truncated, deduplicated."""
+    if count <= 1 or hi == lo:
+        return [lo]
+    step = float(hi - lo) / (count - 1)
+    values = [int(j * step + lo) for j in range(count - 1)] + [hi]
+    return sorted(set(values))
 
 
 def _sees_from(flat_mask: np.ndarray, width: int, origin: np.ndarray, targets: np.ndarray,
@@ -600,10 +613,11 @@ def connect(points_rc: np.ndarray, paths: GridPaths) -> np.ndarray:
     if len(pts) < 2:
         return pts.copy()
     straight = lines_free(paths.mask, pts[:-1], pts[1:])
+    integral = np.all(pts == np.rint(pts), axis=1)  # then ``path`` would test the same link
     out = [pts[:1]]
     for k in range(len(pts) - 1):
         if not straight[k]:
-            via = paths.path(pts[k], pts[k + 1])
+            via = paths.path(pts[k], pts[k + 1], is_blocked=bool(integral[k] and integral[k + 1]))
             if via is None:
                 raise ValueError(f"points {pts[k]} and {pts[k + 1]} are not connected")
             out.append(via[1:-1].astype(float))
@@ -725,6 +739,47 @@ def _distance_to_mask(mask: np.ndarray) -> np.ndarray:
     return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
 
 
+def within_reach(points_rc: np.ndarray, cells_rc: np.ndarray, radius_px: float,
+                 shape: tuple[int, int]) -> np.ndarray:
+    """(M,) bool: the cell lies within ``radius_px`` of one of the (int) points, on an (H, W) grid.
+
+    The same answer as ``distance transform from the points <= radius_px`` read at the cells,
+    by stamping each point's disc (``_disc_offsets``: the transform's own float32 values of
+    the offsets) on a canvas padded by the disc radius: a few points cost their discs' pixels,
+    not a transform of the whole grid. Many points (discs larger than the grid) take the
+    transform.
+    """
+    pts = np.rint(np.asarray(points_rc, float)).astype(np.intp).reshape(-1, 2)
+    cells = np.asarray(cells_rc).astype(np.intp).reshape(-1, 2)
+    h, w = shape
+    offsets = _disc_offsets(float(radius_px))
+    pad = int(np.abs(offsets).max(initial=0))
+    if len(pts) * len(offsets) > h * w:
+        seeds = np.ones(shape, np.uint8)
+        seeds[pts[:, 0], pts[:, 1]] = 0
+        dist = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        return np.asarray(dist[cells[:, 0], cells[:, 1]] <= radius_px)
+    width = w + 2 * pad
+    canvas = np.zeros((h + 2 * pad) * width, bool)
+    flat_offsets = offsets[:, 0] * width + offsets[:, 1]
+    centres = (pts[:, 0] + pad) * width + pts[:, 1] + pad
+    canvas[(centres[:, None] + flat_offsets[None, :]).reshape(-1)] = True
+    return canvas[(cells[:, 0] + pad) * width + cells[:, 1] + pad]
+
+
+@functools.lru_cache(maxsize=16)
+def _disc_offsets(radius_px: float) -> np.ndarray:
+    """(K, 2) int (row, col) offsets whose exact distance transform value (float32, as
+    ``cv2.distanceTransform`` gives it) is ≤ ``radius_px``, compared as the callers compare."""
+    r = max(int(math.floor(radius_px)) + 1, 1)
+    seeds = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
+    seeds[r, r] = 0
+    dist = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    offsets = np.argwhere(dist <= radius_px) - r
+    offsets.setflags(write=False)
+    return offsets
+
+
 COARSE_NODES_MAX = 6_000  # coarse cells of a 4× downsampled piece beyond which it is 8×
 
 
@@ -797,9 +852,26 @@ class GridSetup:
         if len(pts) == 0:
             return np.zeros(0, bool)
         px = np.rint(pts).astype(int)
-        near = self._distance_to_coverable[px[:, 0], px[:, 1]] <= self.reach_px
+        # a coverable point is at distance 0: only the others need their discs looked at
+        near = self.coverable[px[:, 0], px[:, 1]]
+        if not near.all():
+            rest = np.flatnonzero(~near)
+            near[rest] = self._reaches_coverable(px[rest])
         same = self.paths.label_of(pts) == self.paths.label_of(self.start_rc)[0]
         return near & same
+
+    def _reaches_coverable(self, px: np.ndarray) -> np.ndarray:
+        """(N,) bool: a coverable cell lies within ``reach_px`` of the pixel (the distance
+        transform of ``~coverable`` ≤ reach, read only at these pixels: their discs)."""
+        offsets = _disc_offsets(self.reach_px)
+        if len(px) * len(offsets) > self.coverable.size:
+            return np.asarray(self._distance_to_coverable[px[:, 0], px[:, 1]] <= self.reach_px)
+        pad = int(np.abs(offsets).max(initial=0))
+        padded = np.pad(self.coverable, pad)
+        width = padded.shape[1]
+        centres = (px[:, 0] + pad) * width + px[:, 1] + pad
+        flat = padded.reshape(-1)
+        return flat[centres[:, None] + (offsets[:, 0] * width + offsets[:, 1])[None, :]].any(axis=1)
 
     def gap_points(
         self, points_rc: np.ndarray, *, tolerance_px: float, rounds: int = 6,
@@ -828,10 +900,7 @@ class GridSetup:
             if len(samples):
                 added = np.unique(self.snap(samples), axis=0)
                 extra.append(added)
-                # one exact distance transform from the added pixels: cheaper than a k-d tree
-                # query of the thousands of missed cells
-                dist = self._distance_to(added)[missed[:, 0], missed[:, 1]]
-                missed = missed[dist > reach]
+                missed = missed[~within_reach(added, missed, reach, self.coverable.shape)]
         return np.concatenate(extra)
 
     def _distance_to(self, points_rc: np.ndarray) -> np.ndarray:
@@ -910,14 +979,37 @@ class GridSetup:
                 return walk
             walk = insert_cheapest(walk, gaps.astype(float), self.paths.mask)
         gaps = self.gap_points(walk, tolerance_px=tolerance_px, is_walk=True).astype(float)
-        order, here = [], walk[-1]
-        left = np.ones(len(gaps), bool)
-        for _ in range(len(gaps)):
-            d = np.where(left, np.hypot(*(gaps - here).T), np.inf)
-            k = int(np.argmin(d))
-            order.append(k)
-            left[k], here = False, gaps[k]
-        return np.concatenate([walk, gaps[order]])
+        return np.concatenate([walk, gaps[nearest_neighbour_order(walk[-1], gaps)]])
+
+
+def nearest_neighbour_order(origin_rc: np.ndarray, points_rc: np.ndarray, *,
+                            block: int = 1024) -> np.ndarray:
+    """Visiting order of the points by greedy straight-line nearest neighbour from ``origin_rc``
+    (ties: the lowest index).
+
+    The distances come from one (N, N) table of ``np.hypot`` (the same values as row by row),
+    so each step is one ``argmin`` over a row; points beyond ``block`` are computed row by row,
+    which keeps the table within ``block``² entries.
+    """
+    pts = np.asarray(points_rc, float).reshape(-1, 2)
+    n = len(pts)
+    order = np.empty(n, np.intp)
+    if n == 0:
+        return order
+    here = np.hypot(*(pts - np.asarray(origin_rc, float)).T)
+    table = (np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])
+             if n <= block else None)
+    left = np.ones(n, bool)
+    for step in range(n):
+        k = int(np.argmin(here))
+        order[step] = k
+        left[k] = False
+        if table is not None:
+            table[:, k] = np.inf
+            here = table[k]
+        else:
+            here = np.where(left, np.hypot(*(pts - pts[k]).T), np.inf)
+    return order
 
 
 def insert_cheapest(walk: np.ndarray, extra: np.ndarray, mask: np.ndarray, *,

@@ -147,3 +147,45 @@ def test_vectorised_cell_lattice_matches_the_per_cell_rule():
                 assert lattice.free[i, j] == (centre is not None)
                 if centre is not None:
                     assert tuple(lattice.centres[i, j]) == (r0 + centre[0], c0 + centre[1])
+
+
+def test_within_reach_is_the_distance_transform_test():
+    """Stamped discs = ``distanceTransform(points) <= radius`` read at the cells, on both of its
+    paths (few points: discs; many: the transform), radii at and off pixel distances."""
+    rng = np.random.default_rng(3)
+    for trial in range(40):
+        h, w = (int(v) for v in rng.integers(10, 90, 2))
+        n_points = int(rng.integers(1, 40)) if trial % 4 else h * w // 3
+        points = np.stack([rng.integers(0, h, n_points), rng.integers(0, w, n_points)], axis=1)
+        cells = np.argwhere(rng.random((h, w)) < 0.5)
+        radius = float(rng.choice([5.0, 22.0, 19.999999999999996, rng.uniform(0.5, 30)]))
+        seeds = np.ones((h, w), np.uint8)
+        seeds[points[:, 0], points[:, 1]] = 0
+        dist = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        expected = dist[cells[:, 0], cells[:, 1]] <= radius
+        np.testing.assert_array_equal(g.within_reach(points, cells, radius, (h, w)), expected)
+
+
+def test_nearest_neighbour_order_is_the_greedy_loop():
+    """The table-based order = the row-by-row greedy loop it replaces (ties: lowest index),
+    on integer points with many equal distances, on both the table and the row-by-row path."""
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        pts = rng.integers(0, 12, (int(rng.integers(0, 60)), 2)).astype(float)
+        origin = rng.integers(0, 12, 2).astype(float)
+        order, here, left = [], origin, np.ones(len(pts), bool)
+        for _ in range(len(pts)):
+            d = np.where(left, np.hypot(*(pts - here).T), np.inf)
+            k = int(np.argmin(d))
+            order.append(k)
+            left[k], here = False, pts[k]
+        assert g.nearest_neighbour_order(origin, pts).tolist() == order
+        assert g.nearest_neighbour_order(origin, pts, block=4).tolist() == order
+
+
+def test_probe_indices_are_numpys():
+    for lo in range(0, 60):
+        for hi in range(lo, lo + 200, 7):
+            for count in range(1, 17):
+                expected = np.unique(np.linspace(lo, hi, count).astype(int)).tolist()
+                assert g._probe_indices(lo, hi, count) == expected

@@ -132,3 +132,33 @@ def test_tsp_local_search_beats_nearest_neighbour():
     improved = open_tour(dist, 0, rounds=100)
     assert improved[0] == 0 and sorted(improved.tolist()) == list(range(120))
     assert path_length(dist, improved) < 0.95 * path_length(dist, greedy)
+
+
+def test_energy_ring_counts_are_the_padded_lattice_counts():
+    """``_RingCounts`` per node = the padded (I+2, J+2) count images they replace: visited
+    nodes in the 3×3 ring (centre excluded) and 0.72 − 0.09·(ring cells without a node)."""
+    from services.cpp_planner.algorithms.energy_functional import _RingCounts
+
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        free = rng.random(tuple(int(v) for v in rng.integers(1, 12, 2))) < 0.7
+        node_of = np.full(free.shape, -1)
+        ij = np.argwhere(free)
+        node_of[ij[:, 0], ij[:, 1]] = np.arange(len(ij))
+        nodes = g.LatticeNodes(ij.astype(int), ij, node_of, np.full((len(ij), 8), -1),
+                               np.ones(len(ij), bool))
+        counts = _RingCounts.of(nodes)
+        padded = np.pad(free, 1)
+        ring = np.ones((3, 3), np.float32)
+        ring[1, 1] = 0
+        obstacle = cv2.filter2D((~padded).astype(np.float32), -1, ring,
+                                borderType=cv2.BORDER_CONSTANT).astype(float)
+        visited = np.zeros(padded.shape)
+        for k in rng.permutation(len(ij))[: len(ij) // 2].tolist():
+            counts.visit(k)
+            r, c = ij[k] + 1
+            visited[r - 1 : r + 2, c - 1 : c + 2] += 1.0
+            visited[r, c] -= 1.0
+        rows, cols = ij[:, 0] + 1, ij[:, 1] + 1
+        assert counts.n_visited == visited[rows, cols].tolist()
+        assert counts.obstacle_term == (0.72 - 0.09 * obstacle[rows, cols]).tolist()

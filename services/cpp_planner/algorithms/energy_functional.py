@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from services.cpp_planner.geometry import LATTICE_STEPS, GridSetup, LatticeNodes, params_from
@@ -55,20 +54,23 @@ def _walk(nodes: LatticeNodes, setup: GridSetup, *, first: int, spacing_px: floa
     """Visiting order of node indices until every useful node is visited.
 
     The step to a neighbour (nearly every step) is scored in plain Python over the ≤ 8
-    candidates, which is several times faster than numpy on so few; a jump scores every
-    unvisited node with ``_least_energy``. Both give the same E and the same tie-break (the
-    first minimum in neighbour order), up to rounding in exact ties of the turn term.
+    candidates, with the counts of E kept per node in Python lists (``_RingCounts``), which is
+    several times faster than numpy on so few; a jump scores every unvisited node with
+    ``_least_energy``. Both give the same E and the same tie-break (the first minimum in
+    neighbour order), up to rounding in exact ties of the turn term.
     """
-    counts = _NeighbourCounts.of(nodes)
-    visited = ~nodes.useful
+    counts = _RingCounts.of(nodes)
+    visited = (~nodes.useful).tolist()
+    for k in np.flatnonzero(~nodes.useful).tolist():  # already-covered nodes count as visited
+        counts.visit(k)
     visited[first] = True
-    counts.visit(nodes.ij[first])
+    counts.visit(first)
     walk, heading_rad = [first], _initial_heading(nodes, first)
     neighbours = nodes.neighbours.tolist()
-    ij = nodes.ij.tolist()
+    n_visited, obstacle_term = counts.n_visited, counts.obstacle_term
     step_dist = [math.hypot(dr, dc) * spacing_px / spacing_px for dr, dc in LATTICE_STEPS.tolist()]
     step_rad = [math.atan2(-dr, dc) for dr, dc in LATTICE_STEPS.tolist()]
-    n_left = int(np.count_nonzero(~visited))
+    n_left = visited.count(False)
     while n_left:
         here = walk[-1]
         best, best_energy, best_rad = -1, math.inf, 0.0
@@ -77,21 +79,20 @@ def _walk(nodes: LatticeNodes, setup: GridSetup, *, first: int, spacing_px: floa
                 continue
             turn = abs(math.atan2(math.sin(step_rad[d] - heading_rad),
                                   math.cos(step_rad[d] - heading_rad)))
-            r, c = ij[n][0] + 1, ij[n][1] + 1
-            energy = (step_dist[d] + turn / (math.pi / 2) + (4.0 - 0.5 * counts.visited[r, c])
-                      + (0.72 - 0.09 * counts.obstacle[r, c]))
+            energy = (step_dist[d] + turn / (math.pi / 2) + (4.0 - 0.5 * n_visited[n])
+                      + obstacle_term[n])
             if energy < best_energy:
                 best, best_energy, best_rad = n, energy, step_rad[d]
         if best >= 0:
             nxt, heading_rad = best, best_rad
         else:
-            targets = np.flatnonzero(~visited)
+            targets = np.flatnonzero(~np.array(visited))
             dist_px = setup.paths.distances(nodes.points[here], nodes.points[targets])[0]
             nxt, heading_rad = _least_energy(nodes, counts, here, targets, dist_px / spacing_px,
                                              heading_rad)
         visited[nxt] = True
         n_left -= 1
-        counts.visit(nodes.ij[nxt])
+        counts.visit(nxt)
         walk.append(nxt)
     return np.array(walk)
 
@@ -101,9 +102,8 @@ def _least_energy(nodes, counts, here, targets, dist_d0, heading_rad):
     d_ij = nodes.ij[targets] - nodes.ij[here]
     step_rad = np.arctan2(-d_ij[:, 0], d_ij[:, 1])
     turn = np.abs(np.angle(np.exp(1j * (step_rad - heading_rad))))
-    rows, cols = nodes.ij[targets, 0] + 1, nodes.ij[targets, 1] + 1
-    energy = (dist_d0 + turn / (np.pi / 2) + (4.0 - 0.5 * counts.visited[rows, cols])
-              + (0.72 - 0.09 * counts.obstacle[rows, cols]))
+    energy = (dist_d0 + turn / (np.pi / 2) + (4.0 - 0.5 * np.array(counts.n_visited)[targets])
+              + np.array(counts.obstacle_term)[targets])
     best = int(np.argmin(energy))
     return int(targets[best]), float(step_rad[best])
 
@@ -117,28 +117,31 @@ def _initial_heading(nodes: LatticeNodes, first: int) -> float:
 
 
 @dataclass
-class _NeighbourCounts:
-    """Per lattice cell (padded by one): visited free neighbours and obstacle neighbours."""
+class _RingCounts:
+    """Per node, the counts of E over the 8 lattice cells around it (its ring), in Python lists.
 
-    visited: np.ndarray  # float (I+2, J+2)
-    obstacle: np.ndarray  # float (I+2, J+2)
-    free: np.ndarray  # bool (I+2, J+2)
+    ``n_visited[n]``: visited nodes in n's ring (visiting m adds one in each node of m's ring,
+    the relation being symmetric); ``obstacle_term[n]`` = 0.72 − 0.09·(cells of the ring that
+    hold no node, off the lattice included).
+    """
+
+    ring: list[list[int]]  # node k → the nodes in the 8 lattice cells around it
+    n_visited: list[float]
+    obstacle_term: list[float]
 
     @classmethod
-    def of(cls, nodes: LatticeNodes) -> _NeighbourCounts:
-        free = np.pad(nodes.node_of >= 0, 1)
-        ring = np.ones((3, 3), np.float32)
-        ring[1, 1] = 0
-        obstacle = cv2.filter2D((~free).astype(np.float32), -1, ring,
-                                borderType=cv2.BORDER_CONSTANT).astype(float)
-        counts = cls(np.zeros(free.shape), obstacle, free)
-        for r, c in nodes.ij[~nodes.useful] + 1:  # already-covered nodes count as visited
-            counts._add(r, c)
-        return counts
+    def of(cls, nodes: LatticeNodes) -> _RingCounts:
+        h, w = nodes.node_of.shape
+        around = nodes.ij[:, None, :] + LATTICE_STEPS[None]
+        inside = ((around[..., 0] >= 0) & (around[..., 0] < h)
+                  & (around[..., 1] >= 0) & (around[..., 1] < w))
+        around = np.clip(around, 0, [h - 1, w - 1])
+        found = np.where(inside, nodes.node_of[around[..., 0], around[..., 1]], -1)
+        n_obstacle = np.count_nonzero(found < 0, axis=1).astype(float)
+        ring = [[int(n) for n in row if n >= 0] for row in found.tolist()]
+        return cls(ring, [0.0] * len(ring), (0.72 - 0.09 * n_obstacle).tolist())
 
-    def visit(self, ij: np.ndarray) -> None:
-        self._add(int(ij[0]) + 1, int(ij[1]) + 1)
-
-    def _add(self, r: int, c: int) -> None:
-        self.visited[r - 1 : r + 2, c - 1 : c + 2] += 1.0
-        self.visited[r, c] -= 1.0
+    def visit(self, k: int) -> None:
+        n_visited = self.n_visited
+        for n in self.ring[k]:
+            n_visited[n] += 1.0
