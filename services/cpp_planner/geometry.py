@@ -47,6 +47,9 @@ P = TypeVar("P")
 
 _STEPS_8 = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))  # raster order
 _STEP_LENGTHS = np.hypot(*np.array(_STEPS_8, float).T)
+# each diagonal step of ``_STEPS_8`` and its two orthogonal steps (same row step, same col step)
+_DIAGONAL_SIDES = tuple((k, (_STEPS_8.index((dr, 0)), _STEPS_8.index((0, dc))))
+                        for k, (dr, dc) in enumerate(_STEPS_8) if dr and dc)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -256,11 +259,16 @@ def straight_line_free(mask: np.ndarray, a_rc, b_rc) -> bool:
 
 
 def lines_free(
-    mask: np.ndarray, a_rc: np.ndarray, b_rc: np.ndarray, *, step_px: float = 0.25
+    mask: np.ndarray, a_rc: np.ndarray, b_rc: np.ndarray, *, step_px: float = 0.25,
+    blocked_sums: np.ndarray | None = None,
 ) -> np.ndarray:
     """Vectorised ``straight_line_free`` for (P, 2) segment ends; returns (P,) bool.
 
     Samples every ``step_px`` along each segment, rounded to pixels; an end off the grid is blocked.
+
+    ``blocked_sums``: ``blocked_sums_of(mask)``, with which a segment between integer pixels
+    whose bounding box holds no blocked pixel is free without sampling: every sample lies in
+    that box (a + t·(b − a) stays between the ends, rounding keeps it there).
     """
     a, b = np.asarray(a_rc, float).reshape(-1, 2), np.asarray(b_rc, float).reshape(-1, 2)
     h, w = mask.shape
@@ -268,6 +276,12 @@ def lines_free(
     on_grid = ((ra[:, 0] >= 0) & (ra[:, 0] < h) & (ra[:, 1] >= 0) & (ra[:, 1] < w)
                & (rb[:, 0] >= 0) & (rb[:, 0] < h) & (rb[:, 1] >= 0) & (rb[:, 1] < w))
     result = np.zeros(len(a), bool)
+    if blocked_sums is not None:
+        whole = on_grid & np.all(ra == a, axis=1) & np.all(rb == b, axis=1)
+        if whole.any():
+            box_free = _box_free(blocked_sums, ra[whole], rb[whole])
+            result[np.flatnonzero(whole)[box_free]] = True
+            on_grid[np.flatnonzero(whole)[box_free]] = False  # decided
     todo = np.flatnonzero(on_grid)
     if len(todo) == 0:
         return result
@@ -279,12 +293,34 @@ def lines_free(
             continue
         idx = todo[chunk]
         # each segment's own samples k / (n − 1), whatever else shares the chunk
-        t = np.minimum(np.arange(int(steps[chunk].max()))[None, :] / np.maximum(
-            steps[chunk, None] - 1, 1), 1.0)
-        rows = (a[idx, 0, None] + t * step[chunk, 0, None] + 0.5).astype(np.intp)
-        cols = (a[idx, 1, None] + t * step[chunk, 1, None] + 0.5).astype(np.intp)
-        result[idx] = flat_mask[rows * w + cols].all(axis=1)
+        t = np.arange(float(steps[chunk].max()))[None, :] / np.maximum(steps[chunk, None] - 1, 1)
+        np.minimum(t, 1.0, out=t)
+        # a + t·step + 0.5 per coordinate, rounded down: the same operations in place
+        coord = np.multiply(t, step[chunk, 0, None])
+        coord += a[idx, 0, None]
+        coord += 0.5
+        flat = coord.astype(np.intp)
+        flat *= w
+        np.multiply(t, step[chunk, 1, None], out=coord)
+        coord += a[idx, 1, None]
+        coord += 0.5
+        flat += coord.astype(np.intp)
+        result[idx] = flat_mask[flat].all(axis=1)
     return result
+
+
+def blocked_sums_of(mask: np.ndarray) -> np.ndarray:
+    """(H + 1, W + 1) int32 summed-area table of the pixels not in ``mask`` (for ``lines_free``)."""
+    return cv2.integral((~np.asarray(mask, bool)).astype(np.uint8))
+
+
+def _box_free(blocked_sums: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(P,) bool: the box spanned by the integer pixels a[k], b[k] holds no blocked pixel."""
+    lo = np.minimum(a, b).astype(np.intp)
+    hi = np.maximum(a, b).astype(np.intp) + 1
+    total = (blocked_sums[hi[:, 0], hi[:, 1]] - blocked_sums[lo[:, 0], hi[:, 1]]
+             - blocked_sums[hi[:, 0], lo[:, 1]] + blocked_sums[lo[:, 0], lo[:, 1]])
+    return np.asarray(total == 0)
 
 
 def _length_buckets(steps: np.ndarray, *, budget: int = 1_000_000) -> list[np.ndarray]:
@@ -319,17 +355,18 @@ def _grid_graph(mask: np.ndarray, *, step_px: float = 1.0) -> tuple[csr_matrix, 
     n = len(nodes)
     index = np.full((h + 2) * (w + 2), -1, np.int32)
     index[nodes] = np.arange(n, dtype=np.int32)
-    offsets = [dr * (w + 2) + dc for dr, dc in _STEPS_8]
+    offsets = np.array([dr * (w + 2) + dc for dr, dc in _STEPS_8])
     valid = np.empty((n, 8), bool)
-    for k, (dr, dc) in enumerate(_STEPS_8):
+    for k in range(8):
         valid[:, k] = flat_padded.take(nodes + offsets[k])
-        if dr and dc:  # no corner cutting: a diagonal step needs both orthogonal pixels free
-            valid[:, k] &= flat_padded.take(nodes + dr * (w + 2)) & flat_padded.take(nodes + dc)
+    for k, (vertical, sideways) in _DIAGONAL_SIDES:  # no corner cutting: a diagonal step
+        valid[:, k] &= valid[:, vertical] & valid[:, sideways]  # needs both orthogonal pixels
     edges = np.flatnonzero(valid.reshape(-1))  # node · 8 + step, ascending
-    tails = index.take(nodes.take(edges >> 3) + np.take(offsets, edges & 7))
+    steps = edges & 7
+    tails = index.take(nodes.take(edges >> 3) + offsets.take(steps))
     indptr = np.zeros(n + 1, np.int32)
     np.cumsum(_count_true_rows(valid), out=indptr[1:])
-    graph = csr_matrix((step_px * _STEP_LENGTHS.take(edges & 7), tails, indptr), shape=(n, n))
+    graph = csr_matrix((step_px * _STEP_LENGTHS.take(steps), tails, indptr), shape=(n, n))
     graph.has_sorted_indices = True
     return graph, index.reshape(h + 2, w + 2)[1:-1, 1:-1]
 
@@ -371,12 +408,19 @@ class GridPaths:
         self.labels = np.where(self.mask, labels, -1)
 
     @cached_property
+    def blocked_sums(self) -> np.ndarray:
+        """``blocked_sums_of(mask)``: lets ``lines_free`` pass links whose box is all free."""
+        return blocked_sums_of(self.mask)
+
+    @cached_property
     def _coarse(self) -> tuple[csr_matrix, np.ndarray]:
         k = self.coarse_factor
         h, w = self.mask.shape
-        padded = np.zeros((-(-h // k) * k, -(-w // k) * k), bool)
+        padded = np.zeros((-(-h // k) * k, -(-w // k) * k), np.uint8)
         padded[:h, :w] = self.mask
-        coarse = np.asarray(padded.reshape(padded.shape[0] // k, k, padded.shape[1] // k, k).any(axis=(1, 3)))
+        # any pixel of each k × k block: OR over the block's rows, then over its columns
+        rows = np.bitwise_or.reduce(padded.reshape(padded.shape[0] // k, k, -1), axis=1)
+        coarse = np.bitwise_or.reduce(rows.reshape(rows.shape[0], -1, k), axis=2) > 0
         return _grid_graph(coarse, step_px=float(k))
 
     def _coarse_nodes(self, rc: np.ndarray) -> np.ndarray:
@@ -405,10 +449,11 @@ class GridPaths:
         one_piece = len(src_label) and len(dst_label) and src_label.min() >= 0 and (
             src_label.min() == src_label.max() == dst_label.min() == dst_label.max())
         # the pairs that may take the straight link: within sight (a k-d tree, not an (S, T)
-        # scan; the radius has a pixel of slack, the exact test is on cdist's value below)
+        # scan; the radius has a pixel of slack, the exact test is on cdist's value below);
+        # a small table is scanned (the same pairs: each is tested on its own)
         near_pairs = cKDTree(src).sparse_distance_matrix(
             cKDTree(dst), self.sight_px + 1.0, output_type="ndarray") if math.isfinite(
-            self.sight_px) and len(src) and len(dst) else None
+            self.sight_px) and len(src) * len(dst) > 4096 else None
         # sources sorted by coarse node, so that each chunk runs Dijkstra once per node that
         # the whole set of sources holds there (not once per chunk it appears in)
         order = np.argsort(src_nodes, kind="stable")
@@ -441,7 +486,8 @@ class GridPaths:
                 keep = np.isfinite(chunk[pairs[:, 0], pairs[:, 1]]) & (
                     straight[pairs[:, 0], pairs[:, 1]] <= self.sight_px)
                 pairs = pairs[keep]
-            visible = lines_free(self.mask, src[rows][pairs[:, 0]], dst[pairs[:, 1]], step_px=1.0)
+            visible = lines_free(self.mask, src[rows][pairs[:, 0]], dst[pairs[:, 1]], step_px=1.0,
+                                 blocked_sums=self.blocked_sums)
             seen_r, seen_c = pairs[visible, 0], pairs[visible, 1]
             chunk[seen_r, seen_c] = straight[seen_r, seen_c]
             if not one_piece:
@@ -612,7 +658,7 @@ def connect(points_rc: np.ndarray, paths: GridPaths) -> np.ndarray:
     pts = np.asarray(points_rc, float).reshape(-1, 2)
     if len(pts) < 2:
         return pts.copy()
-    straight = lines_free(paths.mask, pts[:-1], pts[1:])
+    straight = lines_free(paths.mask, pts[:-1], pts[1:], blocked_sums=paths.blocked_sums)
     integral = np.all(pts == np.rint(pts), axis=1)  # then ``path`` would test the same link
     out = [pts[:1]]
     for k in range(len(pts) - 1):
@@ -746,15 +792,15 @@ def within_reach(points_rc: np.ndarray, cells_rc: np.ndarray, radius_px: float,
     The same answer as ``distance transform from the points <= radius_px`` read at the cells,
     by stamping each point's disc (``_disc_offsets``: the transform's own float32 values of
     the offsets) on a canvas padded by the disc radius: a few points cost their discs' pixels,
-    not a transform of the whole grid. Many points (discs larger than the grid) take the
-    transform.
+    not a transform of the whole grid. Many points (their discs more than ~2.5 grids: a disc
+    pixel costs about 2 ns, a transformed one about 5.5) take the transform.
     """
     pts = np.rint(np.asarray(points_rc, float)).astype(np.intp).reshape(-1, 2)
     cells = np.asarray(cells_rc).astype(np.intp).reshape(-1, 2)
     h, w = shape
     offsets = _disc_offsets(float(radius_px))
     pad = int(np.abs(offsets).max(initial=0))
-    if len(pts) * len(offsets) > h * w:
+    if len(pts) * len(offsets) > 2.5 * h * w:
         seeds = np.ones(shape, np.uint8)
         seeds[pts[:, 0], pts[:, 1]] = 0
         dist = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
@@ -890,17 +936,22 @@ class GridSetup:
         chosen = np.asarray(points_rc, float).reshape(-1, 2)
         near = self._distance_to_walk(chosen) if is_walk else self._distance_to(chosen)
         reach = self.reach_px + tolerance_px
-        missed = np.argwhere(self.coverable & (near > reach))  # raster order
+        h, w = self.coverable.shape
+        rows, cols = np.nonzero(self.coverable & (near > reach))  # raster order
         extra = [np.zeros((0, 2), int)]
         for k in range(rounds):
-            if len(missed) == 0:
+            if len(rows) == 0:
                 break  # every later round would find nothing either
             step = 1 if k == rounds - 1 else max(1, int(self.reach_px / 2**k))
-            samples = missed[(missed[:, 0] % step == 0) & (missed[:, 1] % step == 0)]
-            if len(samples):
-                added = np.unique(self.snap(samples), axis=0)
+            on_lattice = (np.arange(h) % step == 0)[rows] & (np.arange(w) % step == 0)[cols]
+            if on_lattice.any():
+                snapped = self.snap(np.stack([rows[on_lattice], cols[on_lattice]], axis=1))
+                # np.unique(snapped, axis=0), through the raster index (the same order)
+                flat = np.unique(snapped[:, 0] * w + snapped[:, 1])
+                added = np.stack(np.divmod(flat, w), axis=1)
                 extra.append(added)
-                missed = missed[~within_reach(added, missed, reach, self.coverable.shape)]
+                keep = ~within_reach(added, np.stack([rows, cols], axis=1), reach, (h, w))
+                rows, cols = rows[keep], cols[keep]
         return np.concatenate(extra)
 
     def _distance_to(self, points_rc: np.ndarray) -> np.ndarray:
@@ -921,7 +972,8 @@ class GridSetup:
         pts = np.rint(np.asarray(points_rc, float).reshape(-1, 2)).astype(np.int32)
         seeds[pts[:, 0], pts[:, 1]] = 0
         if len(pts) > 1:
-            free = lines_free(self.paths.mask, pts[:-1], pts[1:])
+            free = lines_free(self.paths.mask, pts[:-1], pts[1:],
+                              blocked_sums=self.paths.blocked_sums)
             runs = np.split(np.arange(len(pts)), np.flatnonzero(~free) + 1)
             lines = [pts[r][:, ::-1].reshape(-1, 1, 2) for r in runs if len(r) > 1]
             if lines:
@@ -988,8 +1040,9 @@ def nearest_neighbour_order(origin_rc: np.ndarray, points_rc: np.ndarray, *,
     (ties: the lowest index).
 
     The distances come from one (N, N) table of ``np.hypot`` (the same values as row by row),
-    so each step is one ``argmin`` over a row; points beyond ``block`` are computed row by row,
-    which keeps the table within ``block``² entries.
+    so each step is one ``argmin`` over a row plus the visited points' infinite penalty; with
+    more than ``block`` points the rows are computed one by one, which keeps the table within
+    ``block``² entries.
     """
     pts = np.asarray(points_rc, float).reshape(-1, 2)
     n = len(pts)
@@ -999,16 +1052,13 @@ def nearest_neighbour_order(origin_rc: np.ndarray, points_rc: np.ndarray, *,
     here = np.hypot(*(pts - np.asarray(origin_rc, float)).T)
     table = (np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])
              if n <= block else None)
-    left = np.ones(n, bool)
+    penalty = np.zeros(n)  # 0 (adds nothing to a distance) or inf once visited
     for step in range(n):
         k = int(np.argmin(here))
         order[step] = k
-        left[k] = False
-        if table is not None:
-            table[:, k] = np.inf
-            here = table[k]
-        else:
-            here = np.where(left, np.hypot(*(pts - pts[k]).T), np.inf)
+        penalty[k] = np.inf
+        row = table[k] if table is not None else np.hypot(*(pts - pts[k]).T)
+        here = row + penalty
     return order
 
 
@@ -1091,11 +1141,11 @@ class LatticeNodes:
         ij, points = ij[reachable], points[reachable]
         node_of = np.full(lattice.free.shape, -1)
         node_of[ij[:, 0], ij[:, 1]] = np.arange(len(ij))
-        return cls(points, ij, node_of, _lattice_links(node_of, ij, points, setup.paths.mask),
+        return cls(points, ij, node_of, _lattice_links(node_of, ij, points, setup.paths),
                    setup.useful(points))
 
 
-def _lattice_links(node_of, ij, points, mask) -> np.ndarray:
+def _lattice_links(node_of, ij, points, paths: GridPaths) -> np.ndarray:
     """(N, 8) neighbour node per lattice step, −1 where absent or the straight link is blocked."""
     h, w = node_of.shape
     nb = ij[:, None, :] + LATTICE_STEPS[None]
@@ -1103,6 +1153,7 @@ def _lattice_links(node_of, ij, points, mask) -> np.ndarray:
     nb = np.clip(nb, 0, [h - 1, w - 1])
     found = np.where(inside, node_of[nb[..., 0], nb[..., 1]], -1)
     has = np.argwhere(found >= 0)
-    free = lines_free(mask, points[has[:, 0]], points[found[has[:, 0], has[:, 1]]])
+    free = lines_free(paths.mask, points[has[:, 0]], points[found[has[:, 0], has[:, 1]]],
+                      blocked_sums=paths.blocked_sums)
     found[has[~free, 0], has[~free, 1]] = -1
     return found

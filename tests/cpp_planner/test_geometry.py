@@ -189,3 +189,21 @@ def test_probe_indices_are_numpys():
             for count in range(1, 17):
                 expected = np.unique(np.linspace(lo, hi, count).astype(int)).tolist()
                 assert g._probe_indices(lo, hi, count) == expected
+
+
+def test_lines_free_box_shortcut_gives_the_sampled_answer():
+    """With ``blocked_sums`` (free boxes pass unsampled) = without, on random masks and
+    segments: integer and fractional ends, ends off the grid, both sample steps."""
+    rng = np.random.default_rng(9)
+    for trial in range(30):
+        h, w = (int(v) for v in rng.integers(5, 80, 2))
+        mask = rng.random((h, w)) < rng.uniform(0.9, 1.0)
+        if trial % 2:
+            mask = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        a = rng.uniform(-2, [h + 1, w + 1], (300, 2))
+        b = a + rng.normal(0, 8, (300, 2))
+        a[::2], b[::3] = np.rint(a[::2]), np.rint(b[::3])
+        for step_px in (0.25, 1.0):
+            plain = g.lines_free(mask, a, b, step_px=step_px)
+            boxed = g.lines_free(mask, a, b, step_px=step_px, blocked_sums=g.blocked_sums_of(mask))
+            np.testing.assert_array_equal(boxed, plain)
