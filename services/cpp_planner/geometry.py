@@ -47,9 +47,11 @@ P = TypeVar("P")
 
 _STEPS_8 = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))  # raster order
 _STEP_LENGTHS = np.hypot(*np.array(_STEPS_8, float).T)
-# each diagonal step of ``_STEPS_8`` and its two orthogonal steps (same row step, same col step)
-_DIAGONAL_SIDES = tuple((k, (_STEPS_8.index((dr, 0)), _STEPS_8.index((0, dc))))
-                        for k, (dr, dc) in enumerate(_STEPS_8) if dr and dc)
+_STEPS_ROW, _STEPS_COL = (np.array(v) for v in zip(*_STEPS_8, strict=True))
+# the diagonal steps of ``_STEPS_8`` and, for each, the orthogonal step of its row and its col
+_DIAGONALS = np.array([k for k, (dr, dc) in enumerate(_STEPS_8) if dr and dc])
+_DIAGONAL_ROWS = np.array([_STEPS_8.index((_STEPS_8[k][0], 0)) for k in _DIAGONALS])
+_DIAGONAL_COLS = np.array([_STEPS_8.index((0, _STEPS_8[k][1])) for k in _DIAGONALS])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -355,12 +357,15 @@ def _grid_graph(mask: np.ndarray, *, step_px: float = 1.0) -> tuple[csr_matrix, 
     n = len(nodes)
     index = np.full((h + 2) * (w + 2), -1, np.int32)
     index[nodes] = np.arange(n, dtype=np.int32)
-    offsets = np.array([dr * (w + 2) + dc for dr, dc in _STEPS_8])
-    valid = np.empty((n, 8), bool)
-    for k in range(8):
-        valid[:, k] = flat_padded.take(nodes + offsets[k])
-    for k, (vertical, sideways) in _DIAGONAL_SIDES:  # no corner cutting: a diagonal step
-        valid[:, k] &= valid[:, vertical] & valid[:, sideways]  # needs both orthogonal pixels
+    offsets = _STEPS_ROW * (w + 2) + _STEPS_COL
+    if n <= 65536:  # one (n, 8) gather
+        valid = flat_padded.take(nodes[:, None] + offsets[None, :])
+    else:  # a step at a time: no (n, 8) index temporary
+        valid = np.empty((n, 8), bool)
+        for k in range(8):
+            valid[:, k] = flat_padded.take(nodes + offsets[k])
+    # no corner cutting: a diagonal step needs both orthogonal pixels
+    valid[:, _DIAGONALS] &= valid[:, _DIAGONAL_ROWS] & valid[:, _DIAGONAL_COLS]
     edges = np.flatnonzero(valid.reshape(-1))  # node · 8 + step, ascending
     steps = edges & 7
     tails = index.take(nodes.take(edges >> 3) + offsets.take(steps))
@@ -400,12 +405,11 @@ class GridPaths:
         self.mask = np.asarray(traversable, bool)
         self.coarse_factor = int(coarse_factor)
         self.sight_px = float(sight_px)  # ``distances`` tests straight links only up to this
-        labels: np.ndarray
         if is_one_piece:
-            labels = self.mask.astype(np.int32)
+            self.labels = np.where(self.mask, np.int32(1), np.int32(-1))
         else:
             _, labels = cv2.connectedComponents(self.mask.astype(np.uint8), connectivity=4)
-        self.labels = np.where(self.mask, labels, -1)
+            self.labels = np.where(self.mask, labels, -1)
 
     @cached_property
     def blocked_sums(self) -> np.ndarray:
@@ -506,7 +510,7 @@ class GridPaths:
         blocked, so it is not tested again."""
         a = np.rint(np.asarray(a_rc, float)).astype(int)
         b = np.rint(np.asarray(b_rc, float)).astype(int)
-        la, lb = self.label_of(np.stack([a, b]))
+        la, lb = self._label_at(a), self._label_at(b)
         if la < 0 or la != lb:
             return None
         if not is_blocked and straight_line_free(self.mask, a, b):
@@ -515,11 +519,17 @@ class GridPaths:
         corridor = self._corridor(a, b)
         if corridor is not None:
             crop, offset = corridor
-            pixels = _dijkstra_pixels(crop, a - offset, b - offset)
+            pixels = _dijkstra_pixels(crop, a - offset, b - offset, is_cropped=True)
             pixels = None if pixels is None else pixels + offset
         if pixels is None:
             pixels = _dijkstra_pixels(self.labels == la, a, b)
         return None if pixels is None else _string_pull(self.mask, pixels)
+
+    def _label_at(self, px: np.ndarray) -> int:
+        """``label_of`` of one int pixel, without the arrays."""
+        r, c = int(px[0]), int(px[1])
+        h, w = self.labels.shape
+        return int(self.labels[r, c]) if 0 <= r < h and 0 <= c < w else -1
 
     @cached_property
     def _coarse_flat(self) -> np.ndarray:
@@ -530,8 +540,8 @@ class GridPaths:
         """Mask pixels within one coarse cell of the coarse shortest path a→b, cropped to their
         bounding box: (crop, (row, col) offset of the crop)."""
         graph, index = self._coarse
-        na, nb = (int(n) for n in self._coarse_nodes(np.stack([a, b])))
         k = self.coarse_factor
+        na, nb = int(index[a[0] // k, a[1] // k]), int(index[b[0] // k, b[1] // k])  # int pixels
         # a search bounded by a generous detour first: it explores a disc, not the whole map
         limit = 3.0 * float(np.hypot(*(b - a))) + 8.0 * k
         _, pred = dijkstra(graph, directed=True, indices=na, return_predecessors=True, limit=limit)
@@ -563,33 +573,37 @@ def _bounding_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
     return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
 
 
-def _dijkstra_pixels(mask: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+def _dijkstra_pixels(mask: np.ndarray, a: np.ndarray, b: np.ndarray, *,
+                     is_cropped: bool = False) -> np.ndarray | None:
     """Shortest 8-connected pixel chain a→b inside ``mask`` (both ends must be in it).
 
-    The graph is built on the bounding box of ``mask`` only (a corridor is a small part of it).
+    The graph is built on the bounding box of ``mask`` only (a corridor is a small part of it);
+    ``is_cropped``: the mask is already a small crop, taken whole. Both build the same graph
+    (its nodes are the True pixels in raster order, which empty border rows and columns do
+    not change), so the same chain.
     """
-    box = _bounding_box(mask)
+    box = (0, mask.shape[0], 0, mask.shape[1]) if is_cropped else _bounding_box(mask)
     if box is None:
         return None
     r0, r1, c0, c1 = box
-    a, b = np.asarray(a) - (r0, c0), np.asarray(b) - (r0, c0)
+    (ar, ac), (br, bc) = (int(a[0]) - r0, int(a[1]) - c0), (int(b[0]) - r0, int(b[1]) - c0)
     crop = mask[r0:r1, c0:c1]
-    if not (0 <= a[0] < crop.shape[0] and 0 <= a[1] < crop.shape[1]
-            and 0 <= b[0] < crop.shape[0] and 0 <= b[1] < crop.shape[1]):
+    if not (0 <= ar < crop.shape[0] and 0 <= ac < crop.shape[1]
+            and 0 <= br < crop.shape[0] and 0 <= bc < crop.shape[1]):
         return None
     graph, index = _grid_graph(crop)
-    ia, ib = int(index[a[0], a[1]]), int(index[b[0], b[1]])
+    ia, ib = int(index[ar, ac]), int(index[br, bc])
     if ia < 0 or ib < 0:
         return None
     _, pred = dijkstra(graph, directed=True, indices=ia, return_predecessors=True)
     if ib != ia and pred[ib] < 0:
         return None
-    flat = np.flatnonzero(index >= 0)
+    pred_list = pred.tolist()
     chain, node = [], ib
     while node >= 0:
-        chain.append(flat[node])
-        node = int(pred[node])
-    rows, cols = np.unravel_index(np.array(chain[::-1]), crop.shape)
+        chain.append(node)
+        node = pred_list[node]
+    rows, cols = np.divmod(np.flatnonzero(crop)[chain[::-1]], crop.shape[1])
     return np.stack([rows + r0, cols + c0], axis=1)
 
 
@@ -753,8 +767,8 @@ class NearestPixel:
     """The nearest True pixel of a mask for every pixel (one labelled distance transform)."""
 
     dist: np.ndarray  # float32 (H, W): distance to the nearest True pixel
-    labels: np.ndarray  # int32 (H, W): 1-based index into ``zero_rc``
-    zero_rc: np.ndarray  # int (K, 2): the True pixels in the raster order of ``labels``
+    labels: np.ndarray  # int32 (H, W): 1-based index into ``zero_flat``
+    zero_flat: np.ndarray  # int (K,): raster index of the True pixels, in the order of ``labels``
 
     @classmethod
     def of(cls, mask: np.ndarray) -> NearestPixel:
@@ -762,13 +776,14 @@ class NearestPixel:
             (~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE,
             labelType=cv2.DIST_LABEL_PIXEL,
         )
-        return cls(dist, labels, np.argwhere(mask))
+        return cls(dist, labels, np.flatnonzero(mask))  # not argwhere: the few snapped only
 
     def snap(self, rc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pts = np.rint(np.asarray(rc, float).reshape(-1, 2)).astype(int)
         pts = np.clip(pts, 0, np.array(self.dist.shape) - 1)
         label = self.labels[pts[:, 0], pts[:, 1]]
-        return self.zero_rc[label - 1], self.dist[pts[:, 0], pts[:, 1]].astype(float)
+        nearest = np.stack(np.divmod(self.zero_flat[label - 1], self.dist.shape[1]), axis=1)
+        return nearest, self.dist[pts[:, 0], pts[:, 1]].astype(float)
 
 
 def start_piece(centre_free: np.ndarray, start_rc: np.ndarray) -> np.ndarray:
@@ -795,22 +810,45 @@ def within_reach(points_rc: np.ndarray, cells_rc: np.ndarray, radius_px: float,
     not a transform of the whole grid. Many points (their discs more than ~2.5 grids: a disc
     pixel costs about 2 ns, a transformed one about 5.5) take the transform.
     """
-    pts = np.rint(np.asarray(points_rc, float)).astype(np.intp).reshape(-1, 2)
+    canvas = _DiscCanvas.of(shape, radius_px)
     cells = np.asarray(cells_rc).astype(np.intp).reshape(-1, 2)
-    h, w = shape
-    offsets = _disc_offsets(float(radius_px))
-    pad = int(np.abs(offsets).max(initial=0))
-    if len(pts) * len(offsets) > 2.5 * h * w:
-        seeds = np.ones(shape, np.uint8)
-        seeds[pts[:, 0], pts[:, 1]] = 0
-        dist = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-        return np.asarray(dist[cells[:, 0], cells[:, 1]] <= radius_px)
-    width = w + 2 * pad
-    canvas = np.zeros((h + 2 * pad) * width, bool)
-    flat_offsets = offsets[:, 0] * width + offsets[:, 1]
-    centres = (pts[:, 0] + pad) * width + pts[:, 1] + pad
-    canvas[(centres[:, None] + flat_offsets[None, :]).reshape(-1)] = True
-    return canvas[(cells[:, 0] + pad) * width + cells[:, 1] + pad]
+    return canvas.reached(points_rc, canvas.index(cells[:, 0], cells[:, 1]))
+
+
+@dataclass(frozen=True)
+class _DiscCanvas:
+    """An (H, W) grid padded by a disc's radius, for ``within_reach`` on raster indices."""
+
+    shape: tuple[int, int]
+    radius_px: float
+    pad: int
+    width: int  # W + 2·pad
+    flat_offsets: np.ndarray  # (K,) the disc's offsets as raster steps of the padded grid
+
+    @classmethod
+    def of(cls, shape: tuple[int, int], radius_px: float) -> _DiscCanvas:
+        offsets = _disc_offsets(float(radius_px))
+        pad = int(np.abs(offsets).max(initial=0))
+        width = shape[1] + 2 * pad
+        return cls(shape, float(radius_px), pad, width, offsets[:, 0] * width + offsets[:, 1])
+
+    def index(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Raster index in the padded grid of the (rows, cols) pixels."""
+        return (rows + self.pad) * self.width + (cols + self.pad)
+
+    def reached(self, points_rc: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """(M,) bool per cell (``index``): within the radius of one of the points."""
+        pts = np.rint(np.asarray(points_rc, float)).astype(np.intp).reshape(-1, 2)
+        h, w = self.shape
+        if len(pts) * len(self.flat_offsets) > 2.5 * h * w:
+            seeds = np.ones(self.shape, np.uint8)
+            seeds[pts[:, 0], pts[:, 1]] = 0
+            dist = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+            rows, cols = np.divmod(cells, self.width)
+            return np.asarray(dist[rows - self.pad, cols - self.pad] <= self.radius_px)
+        canvas = np.zeros((h + 2 * self.pad) * self.width, bool)
+        canvas[(self.index(pts[:, 0], pts[:, 1])[:, None] + self.flat_offsets).reshape(-1)] = True
+        return canvas[cells]
 
 
 @functools.lru_cache(maxsize=16)
@@ -937,21 +975,24 @@ class GridSetup:
         near = self._distance_to_walk(chosen) if is_walk else self._distance_to(chosen)
         reach = self.reach_px + tolerance_px
         h, w = self.coverable.shape
-        rows, cols = np.nonzero(self.coverable & (near > reach))  # raster order
+        rows, cols = np.divmod(np.flatnonzero(self.coverable & (near > reach)), w)  # raster order
+        canvas = _DiscCanvas.of((h, w), reach)  # ``within_reach`` on the missed cells' indices
+        cells = canvas.index(rows, cols)
         extra = [np.zeros((0, 2), int)]
         for k in range(rounds):
             if len(rows) == 0:
                 break  # every later round would find nothing either
             step = 1 if k == rounds - 1 else max(1, int(self.reach_px / 2**k))
-            on_lattice = (np.arange(h) % step == 0)[rows] & (np.arange(w) % step == 0)[cols]
+            on_lattice = ((np.arange(h) % step == 0)[rows] & (np.arange(w) % step == 0)[cols]
+                          if step > 1 else np.ones(len(rows), bool))
             if on_lattice.any():
                 snapped = self.snap(np.stack([rows[on_lattice], cols[on_lattice]], axis=1))
                 # np.unique(snapped, axis=0), through the raster index (the same order)
                 flat = np.unique(snapped[:, 0] * w + snapped[:, 1])
                 added = np.stack(np.divmod(flat, w), axis=1)
                 extra.append(added)
-                keep = ~within_reach(added, np.stack([rows, cols], axis=1), reach, (h, w))
-                rows, cols = rows[keep], cols[keep]
+                keep = ~canvas.reached(added, cells)
+                rows, cols, cells = rows[keep], cols[keep], cells[keep]
         return np.concatenate(extra)
 
     def _distance_to(self, points_rc: np.ndarray) -> np.ndarray:
