@@ -199,9 +199,8 @@ def _blocked_cell_centres(mask: np.ndarray, row_edges: np.ndarray, col_edges: np
         canvas[1 : 1 + dh, 1 + k * tile_w : 1 + k * tile_w + dw] = mask[r0 : r0 + dh, c0 : c0 + dw]
     dist = cv2.distanceTransform(canvas, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     local_r, local_c = np.arange(tile_h - 1), np.arange(tile_w - 1)
-    tiles = dist[1 + local_r[None, :, None],
-                 (1 + np.arange(len(blocked)) * tile_w)[:, None, None]
-                 + local_c[None, None, :]]  # (K, th, tw)
+    tiles = dist[1:tile_h, 1 : 1 + len(blocked) * tile_w].reshape(
+        tile_h - 1, len(blocked), tile_w)[:, :, : tile_w - 1].transpose(1, 0, 2)  # (K, th, tw)
     off_centre = np.hypot(local_r[None, :, None] - (heights // 2)[:, None, None],
                           local_c[None, None, :] - (widths // 2)[:, None, None])
     inside = ((local_r[None, :, None] < heights[:, None, None])
@@ -449,6 +448,9 @@ class GridPaths:
         dst = np.asarray(targets_rc, float).reshape(-1, 2)
         src_nodes, dst_nodes = self._coarse_nodes(src), self._coarse_nodes(dst)
         src_label, dst_label = self.label_of(src), self.label_of(dst)
+        if len(src) == 1 and src_nodes[0] >= 0 and out is None:
+            return self._distances_from(src, dst, int(src_nodes[0]), dst_nodes, int(src_label[0]),
+                                        dst_label)
         result = np.empty((len(src), len(dst))) if out is None else out
         one_piece = len(src_label) and len(dst_label) and src_label.min() >= 0 and (
             src_label.min() == src_label.max() == dst_label.min() == dst_label.max())
@@ -499,6 +501,22 @@ class GridPaths:
                 chunk[~same] = np.inf
             result[rows] = chunk
         return result
+
+    def _distances_from(self, src: np.ndarray, dst: np.ndarray, src_node: int,
+                        dst_nodes: np.ndarray, src_label: int,
+                        dst_label: np.ndarray) -> np.ndarray:
+        """``distances`` from one source (a walk's jump): the same steps without the chunks,
+        the sorting and the buffers that many sources need."""
+        coarse = dijkstra(self._coarse[0], directed=True, indices=src_node)[dst_nodes]
+        straight = cdist(src, dst)[0]
+        row = np.maximum(coarse, straight)
+        pairs = np.flatnonzero(np.isfinite(row) & (straight <= self.sight_px))
+        visible = pairs[lines_free(self.mask, np.broadcast_to(src, (len(pairs), 2)), dst[pairs],
+                                   step_px=1.0, blocked_sums=self.blocked_sums)]
+        row[visible] = straight[visible]
+        if not (src_label >= 0 and np.all(dst_label == src_label)):
+            row[(dst_label != src_label) | (src_label < 0)] = np.inf
+        return row[None, :]
 
     def distance(self, a_rc, b_rc) -> float:
         return float(self.distances(np.reshape(a_rc, (1, 2)), np.reshape(b_rc, (1, 2)))[0, 0])
@@ -789,10 +807,17 @@ class NearestPixel:
 def start_piece(centre_free: np.ndarray, start_rc: np.ndarray) -> np.ndarray:
     """bool (H, W): the piece of ``centre_free`` holding ``start_rc`` (a pixel of it).
 
-    4-connected, as ``GridPaths``: its paths never cut a corner.
+    4-connected, as ``GridPaths``: its paths never cut a corner. A flood fill from the start,
+    not a labelling of every piece: the same pixels, without the other pieces (nor OpenCV's
+    parallel labelling, whose idle worker threads spin on the CPU after it).
     """
-    _, labels = cv2.connectedComponents(centre_free.astype(np.uint8), connectivity=4)
-    return centre_free & (labels == labels[int(start_rc[0]), int(start_rc[1])])
+    r, c = int(start_rc[0]), int(start_rc[1])
+    if not centre_free[r, c]:
+        return np.zeros_like(centre_free, dtype=bool)
+    filled = np.zeros((centre_free.shape[0] + 2, centre_free.shape[1] + 2), np.uint8)
+    cv2.floodFill(centre_free.astype(np.uint8), filled, (c, r), 2, 0, 0,
+                  4 | cv2.FLOODFILL_MASK_ONLY | (1 << 8))
+    return filled[1:-1, 1:-1] > 0
 
 
 def _distance_to_mask(mask: np.ndarray) -> np.ndarray:
@@ -1095,7 +1120,7 @@ def nearest_neighbour_order(origin_rc: np.ndarray, points_rc: np.ndarray, *,
              if n <= block else None)
     penalty = np.zeros(n)  # 0 (adds nothing to a distance) or inf once visited
     for step in range(n):
-        k = int(np.argmin(here))
+        k = int(here.argmin())
         order[step] = k
         penalty[k] = np.inf
         row = table[k] if table is not None else np.hypot(*(pts - pts[k]).T)

@@ -101,8 +101,15 @@ class CoverageProblem:
 
 def erode_disk(mask: np.ndarray, radius_px: float) -> np.ndarray:
     """Cells at least ``radius_px`` from every non-mask cell (exact Euclidean distance transform)."""
-    dist = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    dist = cv2.distanceTransform(_as_uint8(mask), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     return dist > radius_px
+
+
+def _as_uint8(mask: np.ndarray) -> np.ndarray:
+    """``mask.astype(np.uint8)``, as a view when the mask is a contiguous bool array."""
+    if mask.dtype == bool and mask.flags.c_contiguous:
+        return mask.view(np.uint8)
+    return mask.astype(np.uint8)
 
 
 Algorithm = Callable[[CoverageProblem], np.ndarray]
@@ -115,6 +122,6 @@ def coverable_target(problem: CoverageProblem) -> np.ndarray:
     plan (it lies in the wall band), so no algorithm should chase it.
     """
     reach_px = problem.coverage_radius_m / problem.resolution_m
-    outside = (~problem.centre_free).astype(np.uint8)
+    outside = _as_uint8(~problem.centre_free)
     dist_to_centre = cv2.distanceTransform(outside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     return problem.target & problem.free & (dist_to_centre <= reach_px)

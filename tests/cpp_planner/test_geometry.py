@@ -207,3 +207,27 @@ def test_lines_free_box_shortcut_gives_the_sampled_answer():
             plain = g.lines_free(mask, a, b, step_px=step_px)
             boxed = g.lines_free(mask, a, b, step_px=step_px, blocked_sums=g.blocked_sums_of(mask))
             np.testing.assert_array_equal(boxed, plain)
+
+
+def test_start_piece_is_the_start_pixels_4_connected_component():
+    """The flood fill = the 4-connected labelling's component of the start (none off it)."""
+    rng = np.random.default_rng(13)
+    for _ in range(20):
+        mask = rng.random(tuple(int(v) for v in rng.integers(5, 60, 2))) < 0.6
+        _, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=4)
+        for r, c in rng.integers(0, mask.shape, (5, 2)):
+            expected = mask & (labels == labels[r, c]) if mask[r, c] else np.zeros_like(mask)
+            np.testing.assert_array_equal(g.start_piece(mask, np.array([r, c])), expected)
+
+
+def test_distances_from_one_source_are_the_rows_of_many():
+    """The one-source shortcut = the same source's row among several (chunked) sources, with
+    and without a sight limit, from inside and outside the mask."""
+    free = wall_room()
+    rng = np.random.default_rng(17)
+    pts = np.argwhere(np.ones_like(free))[rng.integers(0, free.size, 80)].astype(float)
+    for sight in (40.0, math.inf):
+        paths = g.GridPaths(free, sight_px=sight)
+        many = paths.distances(pts[:12], pts)
+        for k in range(12):
+            np.testing.assert_array_equal(paths.distances(pts[k], pts), many[k : k + 1])
