@@ -47,6 +47,7 @@ P = TypeVar("P")
 
 _STEPS_8 = ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1))  # raster order
 _STEP_LENGTHS = np.hypot(*np.array(_STEPS_8, float).T)
+_RING_3X3 = np.ones((3, 3), np.uint8)
 _STEPS_ROW, _STEPS_COL = (np.array(v) for v in zip(*_STEPS_8, strict=True))
 # the diagonal steps of ``_STEPS_8`` and, for each, the orthogonal step of its row and its col
 _DIAGONALS = np.array([k for k, (dr, dc) in enumerate(_STEPS_8) if dr and dc])
@@ -576,11 +577,12 @@ class GridPaths:
         r1, c1 = min(int(rows.max()) + 2, index.shape[0]), min(int(cols.max()) + 2, index.shape[1])
         cells = np.zeros((r1 - r0, c1 - c0), np.uint8)
         cells[rows - r0, cols - c0] = 1
-        cells = np.asarray(cv2.dilate(cells, np.ones((3, 3), np.uint8),
-                                      borderType=cv2.BORDER_CONSTANT, borderValue=0), np.uint8)
+        cells = cv2.dilate(cells, _RING_3X3, borderType=cv2.BORDER_CONSTANT, borderValue=0)
         crop = self.mask[r0 * k : r1 * k, c0 * k : c1 * k]
-        up = cells.repeat(k, axis=0).repeat(k, axis=1)[: crop.shape[0], : crop.shape[1]]
-        return crop & (up > 0), np.array([r0 * k, c0 * k])
+        # each corridor cell as its k × k pixels (nearest-neighbour upscaling by k, exactly)
+        up = cv2.resize(cells, (cells.shape[1] * k, cells.shape[0] * k),
+                        interpolation=cv2.INTER_NEAREST)[: crop.shape[0], : crop.shape[1]]
+        return crop & up.view(bool), np.array([r0 * k, c0 * k])
 
 
 def _bounding_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
@@ -616,11 +618,10 @@ def _dijkstra_pixels(mask: np.ndarray, a: np.ndarray, b: np.ndarray, *,
     _, pred = dijkstra(graph, directed=True, indices=ia, return_predecessors=True)
     if ib != ia and pred[ib] < 0:
         return None
-    pred_list = pred.tolist()
     chain, node = [], ib
     while node >= 0:
         chain.append(node)
-        node = pred_list[node]
+        node = int(pred[node])
     rows, cols = np.divmod(np.flatnonzero(crop)[chain[::-1]], crop.shape[1])
     return np.stack([rows + r0, cols + c0], axis=1)
 
@@ -692,14 +693,14 @@ def connect(points_rc: np.ndarray, paths: GridPaths) -> np.ndarray:
         return pts.copy()
     straight = lines_free(paths.mask, pts[:-1], pts[1:], blocked_sums=paths.blocked_sums)
     integral = np.all(pts == np.rint(pts), axis=1)  # then ``path`` would test the same link
-    out = [pts[:1]]
-    for k in range(len(pts) - 1):
-        if not straight[k]:
-            via = paths.path(pts[k], pts[k + 1], is_blocked=bool(integral[k] and integral[k + 1]))
-            if via is None:
-                raise ValueError(f"points {pts[k]} and {pts[k + 1]} are not connected")
-            out.append(via[1:-1].astype(float))
-        out.append(pts[k + 1 : k + 2])
+    out, start = [], 0
+    for k in np.flatnonzero(~straight).tolist():  # the runs of free links stay as they are
+        via = paths.path(pts[k], pts[k + 1], is_blocked=bool(integral[k] and integral[k + 1]))
+        if via is None:
+            raise ValueError(f"points {pts[k]} and {pts[k + 1]} are not connected")
+        out += [pts[start : k + 1], via[1:-1].astype(float)]
+        start = k + 1
+    out.append(pts[start:])
     return np.concatenate(out)
 
 
@@ -861,8 +862,16 @@ class _DiscCanvas:
         """Raster index in the padded grid of the (rows, cols) pixels."""
         return (rows + self.pad) * self.width + (cols + self.pad)
 
-    def reached(self, points_rc: np.ndarray, cells: np.ndarray) -> np.ndarray:
-        """(M,) bool per cell (``index``): within the radius of one of the points."""
+    def blank(self) -> np.ndarray:
+        """A padded canvas with no disc stamped on it (flat)."""
+        return np.zeros((self.shape[0] + 2 * self.pad) * self.width, bool)
+
+    def reached(self, points_rc: np.ndarray, cells: np.ndarray, *,
+                stamps: np.ndarray | None = None) -> np.ndarray:
+        """(M,) bool per cell (``index``): within the radius of one of the points.
+
+        ``stamps``: a ``blank()`` canvas to stamp on and keep, for calls on cells that no
+        earlier call's points reached (their earlier stamps then change no answer)."""
         pts = np.rint(np.asarray(points_rc, float)).astype(np.intp).reshape(-1, 2)
         h, w = self.shape
         if len(pts) * len(self.flat_offsets) > 2.5 * h * w:
@@ -871,7 +880,7 @@ class _DiscCanvas:
             dist = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
             rows, cols = np.divmod(cells, self.width)
             return np.asarray(dist[rows - self.pad, cols - self.pad] <= self.radius_px)
-        canvas = np.zeros((h + 2 * self.pad) * self.width, bool)
+        canvas = self.blank() if stamps is None else stamps
         canvas[(self.index(pts[:, 0], pts[:, 1])[:, None] + self.flat_offsets).reshape(-1)] = True
         return canvas[cells]
 
@@ -1003,6 +1012,7 @@ class GridSetup:
         rows, cols = np.divmod(np.flatnonzero(self.coverable & (near > reach)), w)  # raster order
         canvas = _DiscCanvas.of((h, w), reach)  # ``within_reach`` on the missed cells' indices
         cells = canvas.index(rows, cols)
+        stamps = canvas.blank()  # the rounds' discs, kept: a cell they reached is dropped
         extra = [np.zeros((0, 2), int)]
         for k in range(rounds):
             if len(rows) == 0:
@@ -1016,7 +1026,7 @@ class GridSetup:
                 flat = np.unique(snapped[:, 0] * w + snapped[:, 1])
                 added = np.stack(np.divmod(flat, w), axis=1)
                 extra.append(added)
-                keep = ~canvas.reached(added, cells)
+                keep = ~canvas.reached(added, cells, stamps=stamps)
                 rows, cols, cells = rows[keep], cols[keep], cells[keep]
         return np.concatenate(extra)
 
