@@ -249,8 +249,8 @@ def print_summary(summary: dict, *, as_json: bool) -> None:
     lines = [
         f"covnav demo: {summary['world']} / {summary['algorithm']} / {summary['local_planner']} / "
         f"{summary['localizer']}: mission {summary['mission_state']}",
-        f"  coverage {summary['coverage']:.3f} of {summary['region_m2']} m² (ground truth), "
-        f"{summary['coverage_reachable']:.3f} of the reachable band; tracker says "
+        f"  coverage {summary['coverage']:.4f} of {summary['region_m2']} m² (ground truth), "
+        f"{summary['coverage_reachable']:.4f} of the reachable band; tracker says "
         f"{summary['coverage_tracker']}",
         f"  {summary['sim_time_s']} s sim in {summary['wall_time_s']} s wall "
         f"(real-time factor {summary['sim_time_s'] / wall:.1f}x), path {summary['path_length_m']} m, "
