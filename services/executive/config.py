@@ -22,7 +22,7 @@ class ExecutiveConfig:
     pass_through_turn_rad: float = option(0.35, "heading change below which a waypoint is passed through")
     excursion_tolerance_m: float = option(0.08, "tolerance of wall-reach excursion waypoints [m]")
     wall_lanes: bool = option(True, "after a section's first plan, drive lanes with the robot's "
-                              "side 3.5 cm from each straight wall (the band no turning circle "
+                              "side 4.5 cm from each straight wall (the band no turning circle "
                               "reaches); only with a local planner that reverses")
     wall_lane_tolerance_m: float = option(0.05, "tolerance of the waypoints on wall lanes [m]")
     wall_lane_join_tolerance_m: float = option(0.25, "tolerance of a wall lane's first waypoint, "

@@ -186,7 +186,7 @@ def _follow_line(
     """Track the line previous waypoint → goal, forward or (``goal.reverse``) backward, for a
     goal flagged ``straight``; None when it does not apply or every arc is blocked.
 
-    A wall lane 3.5 cm from a wall leaves no room for the sampler's arcs (its smallest ω sample
+    A wall lane 4.5 cm from a wall leaves no room for the sampler's arcs (its smallest ω sample
     bends 0.24 m off within the horizon), and beside a wall any turn swings a corner toward it.
     So the speed is the approach speed and ω is chosen finely (a geometric series down from
     ``line_w_span_radps``): of the arcs that never come closer than the robot is now (once
