@@ -260,6 +260,14 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
         if mission.waypoint >= len(mission.plan):
             return Status.SUCCESS
         now = self.ports.now()
+        if self.goal is None and mission.plan_kind == WALL_LANES and not self.ports.planner_reverses():
+            # a forward-only planner was swapped in: it cannot drive the lanes' reverse legs, and
+            # beside a wall it cannot turn either; the section's replans cover what is left
+            mission.message = f"section {mission.section}: wall lanes dropped at waypoint " \
+                              f"{mission.waypoint}: the local planner now answering does not reverse"
+            log.warning(mission.message)
+            mission.waypoint = len(mission.plan)
+            return Status.SUCCESS
         if self.goal is None:
             self.goal = self._make_goal(now)
             self._send(now)

@@ -92,3 +92,26 @@ def test_a_section_without_wall_lanes_goes_on_to_its_replans():
     assert ports.plan_algorithms == [None, WALL_LANES, None, None]
     assert mission.plans == 2 and mission.sections_given_up == 0
     assert ports.plan_radii[2] == CFG.replan_robot_radius_m
+
+
+class SwapToForwardOnly(FakePorts):
+    """The local planner is swapped for a forward-only one after ``after`` goals."""
+
+    def __init__(self, *args, after: int, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.after = after
+
+    def send_goal(self, goal: m.Goal) -> None:
+        super().send_goal(goal)
+        if len({g.goal_id for g in self.sent if not g.cancel}) >= self.after:
+            self.reverses = False
+
+
+def test_a_swap_to_a_forward_only_planner_drops_the_rest_of_the_wall_lanes():
+    ports = SwapToForwardOnly([plan(3), lanes_reply(), plan(2), NO_PLAN], reverses=True,
+                              after=3 + 2)
+    mission = Mission("w5", "boustrophedon", 1)
+    assert run(ports, mission) == Status.SUCCESS
+    # two lane goals were sent before the swap was seen, none after; the replan still comes
+    assert sum(g.straight for g in ports.sent) == 0 and len(ports.sent) == 3 + 2 + 2
+    assert ports.plan_algorithms == [None, WALL_LANES, None, None]
