@@ -119,6 +119,12 @@ class RotatedGrid:
         )
         return cls(rotated > 0, forward, mask.shape)
 
+    def warp(self, mask: np.ndarray) -> np.ndarray:
+        """Another mask of the input's shape, rotated like this one (nearest neighbour)."""
+        h, w = self.mask.shape
+        return cv2.warpAffine(np.asarray(mask, np.uint8), self.forward, (w, h),
+                              flags=cv2.INTER_NEAREST) > 0
+
     def from_original(self, rc: np.ndarray) -> np.ndarray:
         """(N, 2) fractional (row, col) of the input mask → rotated (row, col)."""
         return _apply_affine(self.forward, rc)

@@ -101,10 +101,10 @@ def _lanes_along(problem: CoverageProblem, heading: float,
     res = problem.resolution_m
     grid = RotatedGrid.of(problem.free, heading)
     free = grid.mask
-    target = _warp(problem.target, grid)
+    target = grid.warp(problem.target)
     # turning space measured from the wall faces (centre_free measures to obstacle pixel centres)
-    turn = _warp(erode_disk(problem.free, (problem.robot_radius_m + params.turn_margin_m) / res
-                            + 0.5), grid)
+    turn = grid.warp(erode_disk(problem.free, (problem.robot_radius_m + params.turn_margin_m) / res
+                                + 0.5))
     half_len = problem.footprint_length_m / 2 / res
     half_wid = problem.footprint_width_m / 2 / res
     clearance = params.clearance_m / res
@@ -239,12 +239,6 @@ def _rectangle_free(free: np.ndarray, row: float, col: float, angle: float, half
 def _inside(mask: np.ndarray, rc: tuple[float, float]) -> bool:
     r, c = int(round(rc[0])), int(round(rc[1]))
     return 0 <= r < mask.shape[0] and 0 <= c < mask.shape[1] and bool(mask[r, c])
-
-
-def _warp(mask: np.ndarray, grid: RotatedGrid) -> np.ndarray:
-    """``mask`` (same shape as the grid's input) rotated like the grid."""
-    h, w = grid.mask.shape
-    return cv2.warpAffine(mask.astype(np.uint8), grid.forward, (w, h), flags=cv2.INTER_NEAREST) > 0
 
 
 def _tour(start: np.ndarray, options: list[list[tuple[np.ndarray, np.ndarray]]],

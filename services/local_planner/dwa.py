@@ -13,8 +13,8 @@ one-period constant-velocity arcs cannot (they overshoot turns and creep up to s
 One cycle (``dwa_control``), everything in the robot base frame:
 1. goal within the position tolerance → rotate in place to the goal yaw (if requested and the
    swept rectangle is free), else stop: ``GOAL_REACHED``;
-2. a ``straight`` goal (a wall lane) on the robot's heading, and the slide there free → track
-   the line from the previous waypoint, forward or backward; else a goal behind and roughly on
+2. a ``straight`` goal (a wall lane) roughly on the robot's heading and ahead along its line →
+   track the line from the previous waypoint, forward or backward; else a goal behind and roughly on
    the robot's axis, same heading → drive straight back to it (lane-end excursions);
 3. heading error to the goal large (or an in-place turn still under way) and the rotation is
    free → rotate in place; blocked → the shortest straight or arced move (backward first) after
@@ -228,7 +228,8 @@ def _follow_line(
     free = clearances.min(axis=1) >= min(float(current[0]), cfg.collision_margin_m) - 1e-4
     if not free.any():
         return None
-    lateral_m = np.abs((poses[..., 0] - frame.prev_x_m) * uy - (poses[..., 1] - frame.prev_y_m) * ux)
+    lateral_m = _line_offsets_m(poses, frame)
+    assert lateral_m is not None  # prev is set and the segment is long (checked above)
     heading_error = np.abs(wrap_angle_rad(poses[:, -1, 2] - heading_rad))
     cost = lateral_m.mean(axis=1) + lateral_m[:, -1] + cfg.line_heading_m_per_rad * heading_error
     cost[~free] = np.inf
@@ -392,11 +393,20 @@ def _trajectory_costs(
 
 def _lateral_offsets_m(poses: np.ndarray, frame: _Frame) -> np.ndarray:
     """Mean distance (capped at 1 m) of each trajectory from the line prev_waypoint → goal."""
-    if frame.prev_x_m is None or frame.prev_y_m is None:
+    offsets = _line_offsets_m(poses, frame)
+    if offsets is None:
         return np.zeros(poses.shape[0])
+    return np.minimum(offsets, 1.0).mean(axis=1)
+
+
+def _line_offsets_m(poses: np.ndarray, frame: _Frame) -> np.ndarray | None:
+    """Distance of every pose (..., 3) from the line prev_waypoint → goal; None without a
+    previous waypoint or when the segment is shorter than 5 cm."""
+    if frame.prev_x_m is None or frame.prev_y_m is None:
+        return None
     seg_x, seg_y = frame.goal_x_m - frame.prev_x_m, frame.goal_y_m - frame.prev_y_m
     length_m = math.hypot(seg_x, seg_y)
     if length_m < 0.05:
-        return np.zeros(poses.shape[0])
+        return None
     cross = (poses[..., 0] - frame.prev_x_m) * seg_y - (poses[..., 1] - frame.prev_y_m) * seg_x
-    return np.minimum(np.abs(cross) / length_m, 1.0).mean(axis=1)
+    return np.abs(cross) / length_m
