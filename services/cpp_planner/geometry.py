@@ -30,7 +30,7 @@ from typing import Any, TypeVar
 import cv2
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import connected_components, dijkstra
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
@@ -399,17 +399,22 @@ class GridPaths:
     of a Dijkstra path on the mask downsampled by ``coarse_factor`` (ipa: 0.25), never less than
     the straight distance. The coarse cells are free if any pixel is: the mask must not hold
     walls thinner than ``coarse_factor`` px between parts of one component (true for
-    ``centre_free``, whose obstacles are inflated by the robot radius). ``path`` returns a real
-    full-resolution path through the mask, string-pulled to straight free links.
+    ``centre_free``, whose obstacles are inflated by the robot radius). Building-size tables
+    take their far pairs from a graph of 2 × 2 coarse pieces (``_distances_two_level``).
+    ``path`` returns a real full-resolution path through the mask, string-pulled to straight
+    free links.
     """
 
     def __init__(
         self, traversable: np.ndarray, *, coarse_factor: int = 4, sight_px: float = math.inf,
-        is_one_piece: bool = False,
+        is_one_piece: bool = False, far_graph: bool | None = None,
     ) -> None:
-        """``is_one_piece``: the caller knows the mask is one 4-connected piece (label 1)."""
+        """``is_one_piece``: the caller knows the mask is one 4-connected piece (label 1).
+        ``far_graph``: take the far pairs of large tables from ``_far_graph`` (None: on
+        building-size graphs, ``_uses_far_graph``)."""
         self.mask = np.asarray(traversable, bool)
         self.coarse_factor = int(coarse_factor)
+        self.far_graph = far_graph  # None: by size (``_uses_far_graph``)
         self.sight_px = float(sight_px)  # ``distances`` tests straight links only up to this
         if is_one_piece:
             self.labels = np.where(self.mask, np.int32(1), np.int32(-1))
@@ -461,6 +466,14 @@ class GridPaths:
         result = np.empty((len(src), len(dst))) if out is None else out
         one_piece = len(src_label) and len(dst_label) and src_label.min() >= 0 and (
             src_label.min() == src_label.max() == dst_label.min() == dst_label.max())
+        if self._uses_far_graph(len(src) * len(dst)):
+            self._distances_two_level(src, dst, src_nodes, dst_nodes, result)
+            if not one_piece:
+                for lo in range(0, len(src), 256):
+                    block = src_label[lo : lo + 256, None]
+                    same = (block == dst_label[None, :]) & (block >= 0)
+                    result[lo : lo + 256][~same] = np.inf
+            return result
         # the pairs that may take the straight link: within sight (a k-d tree, not an (S, T)
         # scan; the radius has a pixel of slack, the exact test is on cdist's value below);
         # a small table is scanned (the same pairs: each is tested on its own)
@@ -508,6 +521,106 @@ class GridPaths:
                 chunk[~same] = np.inf
             result[rows] = chunk
         return result
+
+    def _uses_far_graph(self, pairs: int) -> bool:
+        """Whether ``distances`` takes its far pairs from ``_far_graph``: building-map tables
+        only (the HouseExpo plans keep the one-level lengths)."""
+        if self.far_graph is not None:
+            return self.far_graph
+        return pairs > FAR_GRAPH_MIN_PAIRS and self._coarse[0].shape[0] > FAR_GRAPH_MIN_NODES
+
+    @cached_property
+    def _far_graph(self) -> tuple[csr_matrix, np.ndarray, np.ndarray]:
+        """The coarse graph contracted 2 × 2, for the lengths of far pairs on building maps.
+
+        Its nodes are the pieces of each 2 × 2 group of coarse cells that the coarse graph joins
+        inside the group (a group that a wall splits gives two pieces, so no wall is crossed
+        that the coarse graph does not cross); two pieces are joined where a coarse edge joins
+        their cells, weighted by the straight distance between the pieces' centroids.
+        Returns (graph, piece of each coarse node, (P, 2) centroids in px)."""
+        graph, index = self._coarse
+        k = self.coarse_factor
+        cells = np.argwhere(index >= 0)  # raster order, the node order of ``_grid_graph``
+        group = (cells[:, 0] // 2) * (index.shape[1] // 2 + 1) + cells[:, 1] // 2
+        coo = graph.tocoo()
+        inside = group[coo.row] == group[coo.col]
+        n = graph.shape[0]
+        within = csr_matrix((np.ones(np.count_nonzero(inside)),
+                             (coo.row[inside], coo.col[inside])), shape=(n, n))
+        count, piece = connected_components(within, directed=False)
+        centres = cells * k + (k - 1) / 2.0
+        members = np.bincount(piece, minlength=count)
+        centroid = np.stack([np.bincount(piece, centres[:, 0], minlength=count),
+                             np.bincount(piece, centres[:, 1], minlength=count)],
+                            axis=1) / members[:, None]
+        a, b = piece[coo.row], piece[coo.col]
+        joined = np.unique(np.stack([a[a != b], b[a != b]], axis=1), axis=0)
+        weight = np.hypot(*(centroid[joined[:, 0]] - centroid[joined[:, 1]]).T)
+        far = csr_matrix((weight, (joined[:, 0], joined[:, 1])), shape=(count, count))
+        return far, piece, centroid
+
+    def _distances_two_level(self, src: np.ndarray, dst: np.ndarray, src_nodes: np.ndarray,
+                             dst_nodes: np.ndarray, result: np.ndarray) -> None:
+        """``distances`` of a building-size table: every pair as the longer of its straight
+        distance and the length between the two points' pieces of ``_far_graph`` (one Dijkstra
+        per source piece on a graph a quarter the size: about 1/16 of the coarse graph's
+        all-pairs work), then the pairs within ``near_px`` as the one-level rule has them
+        (coarse Dijkstra bounded by ``NEAR_LIMIT`` · near_px, straight where in sight).
+        Near pairs are the ones a tour's neighbour lists and moves compare; far ones match the
+        one-level lengths in the median, 0.86–1.18 × them for 98 % of the pairs 2.4–5 m apart
+        and 0.97–1.05 × beyond 20 m (lab_ipa, lab_intel; ``test_grid_paths_far``). Labels are
+        the caller's."""
+        far, piece, _ = self._far_graph
+        src_piece = piece[np.maximum(src_nodes, 0)]
+        dst_piece = piece[np.maximum(dst_nodes, 0)]
+        pieces, inverse = np.unique(src_piece, return_inverse=True)
+        table = np.empty((len(pieces), far.shape[0]))  # (at most 1/36 of the result's size)
+        for lo in range(0, len(pieces), 256):
+            table[lo : lo + 256] = dijkstra(far, directed=True, indices=pieces[lo : lo + 256])
+        # the result in tiles that stay in cache: a tile's gather, then its straight bound
+        cols = _FILL_COLUMNS
+        straight_buf = np.empty(_FILL_ROWS * cols)  # (cdist writes only C-contiguous arrays)
+        for lo in range(0, len(src), _FILL_ROWS):
+            rows = slice(lo, lo + _FILL_ROWS)
+            by_row = table[inverse[rows]]
+            for c in range(0, len(dst), cols):
+                tile = result[rows, c : c + cols]
+                np.take(by_row, dst_piece[c : c + cols], axis=1, out=tile, mode="clip")
+                straight = cdist(src[rows], dst[c : c + cols],
+                                 out=straight_buf[: tile.size].reshape(tile.shape))
+                np.maximum(tile, straight, out=tile)
+        near_px = max(self.sight_px if math.isfinite(self.sight_px) else 0.0,
+                      NEAR_CELLS * self.coarse_factor)
+        pairs = cKDTree(src).sparse_distance_matrix(cKDTree(dst), near_px,
+                                                    output_type="ndarray")
+        i, j = pairs["i"].astype(np.intp), pairs["j"].astype(np.intp)
+        on_graph = (src_nodes[i] >= 0) & (dst_nodes[j] >= 0)  # (the rest: off the mask)
+        i, j = i[on_graph], j[on_graph]
+        step = src[i] - dst[j]
+        straight = np.sqrt(step[:, 0] * step[:, 0] + step[:, 1] * step[:, 1])  # = cdist's
+        # the pairs by chunk of 256 source nodes (a 16-bit key: numpy's radix sort)
+        nodes, node_rank = np.unique(src_nodes[i], return_inverse=True)
+        chunk_of = (node_rank // 256).astype(np.uint16)
+        by_chunk = np.argsort(chunk_of, kind="stable")
+        i, j, straight = i[by_chunk], j[by_chunk], straight[by_chunk]
+        bounds = np.searchsorted(chunk_of[by_chunk], np.arange(-(-len(nodes) // 256) + 1))
+        graph = self._coarse[0]
+        for lo in range(0, len(nodes), 256):
+            chunk_nodes = nodes[lo : lo + 256]
+            at = slice(bounds[lo // 256], bounds[lo // 256 + 1])
+            bounded = dijkstra(graph, directed=True, indices=chunk_nodes,
+                               limit=NEAR_LIMIT * near_px)
+            rank = np.searchsorted(chunk_nodes, src_nodes[i[at]])
+            coarse = bounded[rank, dst_nodes[j[at]]]
+            near = np.isfinite(coarse)
+            pi, pj = i[at][near], j[at][near]
+            length = np.maximum(coarse[near], straight[at][near])
+            sight = straight[at][near] <= self.sight_px
+            seen = np.flatnonzero(sight)[lines_free(
+                self.mask, src[pi[sight]], dst[pj[sight]], step_px=1.0,
+                blocked_sums=self.blocked_sums)]
+            length[seen] = straight[at][near][seen]
+            result[pi, pj] = length
 
     def _distances_from(self, src: np.ndarray, dst: np.ndarray, src_node: int,
                         dst_nodes: np.ndarray, src_label: int,
@@ -903,6 +1016,12 @@ def _disc_offsets(radius_px: float) -> np.ndarray:
     offsets.setflags(write=False)
     return offsets
 
+
+FAR_GRAPH_MIN_PAIRS = 10_000_000  # a (S, T) table beyond this (about 3200²) ...
+FAR_GRAPH_MIN_NODES = 4_000  # ... on a coarse graph beyond this takes far pairs two-level
+NEAR_CELLS = 6  # pairs within this many coarse cells (or sight) get one-level lengths
+NEAR_LIMIT = 2.5  # their coarse Dijkstra stops at this × the near radius (beyond: far graph)
+_FILL_ROWS, _FILL_COLUMNS = 32, 4096  # a tile of the two-level fill (1 MB)
 
 COARSE_NODES_MAX = 6_000  # coarse cells of a 4× downsampled piece beyond which it is 8×
 

@@ -110,3 +110,20 @@ def test_large_padded_matrix_is_zero_filled_and_writable():
     assert not m[-1].any() and not m[:, -1].any()
     m[:-1, :-1] = 1.0
     assert m[0, 0] == 1.0 and m[-1, -1] == 0.0
+
+
+@pytest.mark.parametrize("first", [0, 137, 799])
+def test_candidate_nearest_neighbour_is_the_row_scan_with_ties(first):
+    """On a lattice (many equally near nodes) with a few detours, the candidate lists give the
+    row scan's order: the lowest index of equally near unvisited nodes, dead ends included."""
+    rows, cols = np.divmod(np.arange(800), 40)
+    pts = np.stack([rows * 8.0, cols * 7.0], axis=1)
+    dist = cdist(pts, pts)
+    rng = np.random.default_rng(first)
+    detour = rng.random(dist.shape) < 0.05
+    dist = np.where(detour | detour.T, dist * 1.5, dist)
+    candidates = grid_tsp.NearestCandidates.of(dist, pts)
+    assert candidates is not None
+    np.testing.assert_array_equal(
+        grid_tsp.nearest_neighbour(dist, first, candidates=candidates),
+        grid_tsp.nearest_neighbour(dist, first))

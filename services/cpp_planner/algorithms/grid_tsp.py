@@ -12,6 +12,8 @@ Defects of ipa fixed here:
 - ipa's default TSP solver is nearest neighbour ("often 10-15 % longer than Concorde"); here the
   nearest-neighbour path is improved by 2-opt and Or-opt moves until no move shortens it (both
   with 16-nearest-neighbour lists beyond 600 points, building maps).
+  On large tours the nearest-neighbour steps look among each node's straight-nearest nodes
+  first (``NearestCandidates``: the same steps as scanning the whole row).
 - ipa plans a closed tour back to the start; a coverage path need not return, so this plans an
   open path from the start (the last edge costs nothing).
 - ipa drops reachable cells of the wall band between grid points; extra points are added wherever a
@@ -98,8 +100,9 @@ def open_tour(dist: np.ndarray, first: int, *, rounds: int, is_padded: bool = Fa
     ``is_padded``: ``padded_matrix`` holding it).
     """
     core = dist[:-1, :-1] if is_padded else dist
-    return improve_open_path(nearest_neighbour(core, first), dist, rounds=rounds,
-                             is_padded=is_padded, points=points)
+    candidates = None if points is None else NearestCandidates.of(core, points)
+    return improve_open_path(nearest_neighbour(core, first, candidates=candidates), dist,
+                             rounds=rounds, is_padded=is_padded, points=points)
 
 
 def improve_open_path(order: np.ndarray, dist: np.ndarray, *, rounds: int,
@@ -130,17 +133,53 @@ def improve_open_path(order: np.ndarray, dist: np.ndarray, *, rounds: int,
     return tour[:-1]
 
 
-def nearest_neighbour(dist: np.ndarray, first: int) -> np.ndarray:
-    """Greedy order: from ``first`` always to the nearest unvisited node."""
+def nearest_neighbour(dist: np.ndarray, first: int, *,
+                      candidates: NearestCandidates | None = None) -> np.ndarray:
+    """Greedy order: from ``first`` always to the nearest unvisited node (the lowest index of
+    equally near ones). ``candidates``: lists that spare most steps the scan of a whole row."""
     n = len(dist)
     visited = np.zeros(n, bool)
     order = np.empty(n, int)
     node = first
     for k in range(n):
         order[k], visited[node] = node, True
-        if k < n - 1:
-            node = int(np.argmin(np.where(visited, np.inf, dist[node])))
+        if k == n - 1:
+            break
+        if candidates is not None:
+            ok = candidates.sure[node] & ~visited[candidates.nodes[node]]
+            at = int(ok.argmax())
+            if ok[at]:
+                node = int(candidates.nodes[node, at])
+                continue
+        node = int(np.argmin(np.where(visited, np.inf, dist[node])))
     return order
+
+
+@dataclass(frozen=True)
+class NearestCandidates:
+    """Each node's ``NEIGHBOUR_CANDIDATES`` straight-nearest nodes, ordered by length (then
+    index), for ``nearest_neighbour`` on large tours: when no length is shorter than the
+    straight distance, a listed node whose length is below the straight distance of the first
+    node left out (``sure``) is nearer than every node outside the list, so the first unvisited
+    sure one is the step a scan of the whole row would take."""
+
+    nodes: np.ndarray  # (n, m) int
+    sure: np.ndarray  # (n, m) bool
+
+    @classmethod
+    def of(cls, dist: np.ndarray, points: np.ndarray) -> NearestCandidates | None:
+        """None for small tours (a row scan is cheap) or too few points."""
+        n = len(points)
+        m = NEIGHBOUR_CANDIDATES
+        if n <= OR_OPT_FULL_SEARCH or n <= m + 1:
+            return None
+        straight, near = cKDTree(np.asarray(points, float)).query(points, k=m + 1)
+        near = near[:, :m]
+        length = dist[np.arange(n)[:, None], near]
+        by_length = np.lexsort((near, length), axis=1)
+        length = np.take_along_axis(length, by_length, axis=1)
+        return cls(nodes=np.take_along_axis(near, by_length, axis=1),
+                   sure=length < straight[:, m : m + 1])
 
 
 def path_length(dist: np.ndarray, order: np.ndarray) -> float:
