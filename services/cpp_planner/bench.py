@@ -112,6 +112,7 @@ class BenchConfig:
     exclude: tuple[str, ...] = ()
     is_scale: bool = False
     map_correction: int = MapCorrectionParams.closing_neighborhood_size  # ipa's; 0 = off
+    params: tuple[str, ...] = ()  # "algorithm.name=value": a planner parameter for every map
 
 
 def scale_defaults(cfg: BenchConfig, *, repo_root: Path) -> BenchConfig:
@@ -197,7 +198,24 @@ def build_parser() -> argparse.ArgumentParser:
                         f"keep its largest component (default {d.map_correction}; 0 = off)")
     p.add_argument("--scale", action="store_true", dest="is_scale",
                    help="ipa building maps, 0.05 m/px, compute time vs free area")
+    p.add_argument("--param", action="append", default=list(d.params), dest="params",
+                   metavar="ALGORITHM.NAME=VALUE",
+                   help="a planner parameter instead of its ipa default, e.g. "
+                        "boustrophedon.lane_spacing_m=0.57 (repeatable)")
     return p
+
+
+def algorithm_params(cfg: BenchConfig, algorithm: str) -> dict[str, float]:
+    """The ``--param`` values given for one algorithm (checked by ``config_from_args``)."""
+    return {name: float(value) for key, value in (p.split("=", 1) for p in cfg.params)
+            for owner, name in [key.split(".", 1)] if owner == algorithm}
+
+
+def _is_number(text: str) -> bool:
+    try:
+        return math.isfinite(float(text))
+    except ValueError:
+        return False
 
 
 def config_from_args(argv: list[str]) -> BenchConfig:
@@ -206,6 +224,13 @@ def config_from_args(argv: list[str]) -> BenchConfig:
     explicit = {k: v for k, v in args.items() if v is not None}
     explicit["maps"] = tuple(args["maps"])
     explicit["exclude"] = tuple(args["exclude"])
+    explicit["params"] = tuple(args["params"])
+    for given in explicit["params"]:
+        key, _, value = given.partition("=")
+        owner, _, name = key.partition(".")
+        if not (owner in ALGORITHM_NAMES and name and _is_number(value)):
+            raise ValueError(f"--param {given!r}: expected ALGORITHM.NAME=NUMBER with ALGORITHM "
+                             f"one of {list(ALGORITHM_NAMES)}")
     cfg = BenchConfig(**explicit)
     if cfg.is_scale:
         scaled = scale_defaults(cfg, repo_root=Path(__file__).resolve().parents[2])
@@ -325,7 +350,8 @@ def bench_map(path: Path, *, cfg: BenchConfig, algorithms: dict[str, Algorithm],
     for name, plan in algorithms.items():
         problem = CoverageProblem(free=grid.free, target=grid.free, resolution_m=grid.resolution_m,
                                   robot_radius_m=cfg.robot_radius_m,
-                                  coverage_radius_m=cfg.coverage_radius_m, start_rc=start_rc)
+                                  coverage_radius_m=cfg.coverage_radius_m, start_rc=start_rc,
+                                  params=algorithm_params(cfg, name))
         row = {**base, "algorithm": name}
         row.update(_plan_and_measure(plan, problem, timeout_s=cfg.timeout_s,
                                      figure_path=figure_dir / f"{grid.name}__{name}.png"

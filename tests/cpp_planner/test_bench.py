@@ -168,6 +168,25 @@ def test_bench_command_end_to_end(tmp_path):
     assert "2/2 maps" in done.stderr  # the progress bar
 
 
+@needs_data
+def test_param_option_reaches_the_planner_and_bad_ones_are_refused():
+    cfg = bench.config_from_args(["--maps", str(SMALL_ORIGINAL), "--resolution", "0.05",
+                                  "--param", "boustrophedon.lane_spacing_m=0.57"])
+    assert bench.algorithm_params(cfg, "boustrophedon") == {"lane_spacing_m": 0.57}
+    assert bench.algorithm_params(cfg, "grid_tsp") == {}
+    algorithms = {"boustrophedon": bench.resolve_algorithms("boustrophedon")[0]["boustrophedon"]}
+    wide, ipa = (bench.bench_map(SMALL_ORIGINAL, cfg=c, algorithms=algorithms, figure_dir=None)[0]
+                 for c in (cfg, bench.BenchConfig(resolution_m=0.05)))
+    assert wide["status"] == ipa["status"] == "OK"
+    assert wide["path_length_m"] < ipa["path_length_m"]  # lanes 0.57 m apart, not 0.42
+    for bad in ("lane_spacing_m=0.5", "nope.lane_spacing_m=0.5", "boustrophedon.x=abc"):
+        with pytest.raises(ValueError, match="ALGORITHM.NAME=NUMBER"):
+            bench.config_from_args(["--maps", "m", "--param", bad])
+    unknown = bench.BenchConfig(resolution_m=0.05, params=("boustrophedon.nope=1",))
+    row = bench.bench_map(SMALL_ORIGINAL, cfg=unknown, algorithms=algorithms, figure_dir=None)[0]
+    assert row["status"] == "INVALID_REQUEST" and "nope" in row["message"]
+
+
 def golden_metrics(name: str, plan, map_path: Path) -> dict:
     cfg = bench.BenchConfig(resolution_m=GOLDEN_RESOLUTION_M)
     row = bench.bench_map(map_path, cfg=cfg, algorithms={name: plan}, figure_dir=None)[0]

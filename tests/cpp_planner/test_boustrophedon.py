@@ -120,3 +120,13 @@ def test_failures_raise_the_contract_errors():
         b.plan(problem(free, cell_visiting_order=3))
     with pytest.raises(InvalidRequest):
         b.plan(problem(free, no_such_parameter=1.0))
+
+
+def test_split_long_links_keeps_the_path_and_bounds_the_steps():
+    path = np.array([[0.0, 0.0], [0.0, 5.0], [30.0, 5.0], [30.0, 6.0]])
+    split = b.split_long_links(path, max_step_px=7.0)
+    assert np.all(np.linalg.norm(np.diff(split, axis=0), axis=1) <= 7.0 + 1e-9)
+    assert all(any(np.allclose(p, q) for q in split) for p in path)  # every original point kept
+    length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
+    assert np.isclose(np.linalg.norm(np.diff(split, axis=0), axis=1).sum(), length)
+    assert len(split) == 4 + 4  # the 30 px link in five pieces

@@ -20,8 +20,10 @@ All geometry is in pixels of the problem grid, (row, col) image convention.
 6. Cells are visited along an open tour (nearest neighbour + 2-opt over grid-path distances
    between cell centres) that starts in the cell holding the start, or left to right.
 7. Every link that would leave ``centre_free`` follows a grid path; target cells that the
-   swept footprint still misses (slivers between lanes in non-convex merged cells) get one
-   extra pose each, inserted where it lengthens the path least.
+   swept footprint still misses (the wall band between lane ends, slivers between lanes in
+   non-convex merged cells) get one extra pose each, inserted where it lengthens the path
+   least (``insert_rounds`` rounds, re-measured each time), then out-and-back excursions for
+   what is left; long links are split to the lanes' pose spacing.
 
 Defects of ipa fixed here:
 - ipa joins consecutive cells with straight segments that may cross walls (its issue #38);
@@ -31,8 +33,11 @@ Defects of ipa fixed here:
 - ipa's tour uses the start cell only as the TSP's first node of a closed tour; here the order is
   an open tour from the start cell, improved by 2-opt, and it is the default (ipa's cfg/code
   default 1; its shipped yaml picks 2).
-- ipa emits a pose every path_eps pixels; here lane poses are at most ``max_pose_spacing_m``
+- ipa emits a pose every path_eps pixels; here poses are at most ``max_pose_spacing_m``
   apart (the local planner drives between them).
+- ipa's lanes are one grid spacing (coverage_radius·√2, the side of the square inside the
+  coverage disc) apart; ``lane_spacing_m`` sets another, e.g. just under 2·coverage_radius for
+  a footprint that works while it drives (mowing, cleaning): about 25 % fewer lanes.
 - ipa also erodes each cell by grid_obstacle_offset; ``centre_free`` already keeps the robot
   clear, and a further erosion would leave coverable target uncovered, so the offset only
   widens ``min_cell_width`` here.
@@ -54,6 +59,7 @@ from services.cpp_planner.geometry import (
     RotatedGrid,
     checked_target,
     connect,
+    insert_cheapest,
     lines_free,
     main_direction_rad,
     params_from,
@@ -76,6 +82,8 @@ class BoustrophedonParams:
     cell_visiting_order: int = TOUR  # 1 = tour from the start cell, 2 = left to right (by x)
     max_pose_spacing_m: float = 1.0  # ours; ipa emits a pose every path_eps = 6 px
     min_leftover_area_m2: float = 0.005  # ours: smaller missed target slivers get no excursion
+    lane_spacing_m: float = 0.0  # 0 = ipa's grid spacing, coverage_radius·√2 (see plan())
+    insert_rounds: int = 3  # ours: rounds of sliver points inserted before the excursions
 
     def __post_init__(self) -> None:
         if self.cell_visiting_order not in (TOUR, LEFT_TO_RIGHT):
@@ -85,6 +93,8 @@ class BoustrophedonParams:
             raise InvalidRequest("areas and offsets must be >= 0")
         if not self.max_pose_spacing_m > 0:
             raise InvalidRequest("max_pose_spacing_m must be > 0")
+        if self.lane_spacing_m < 0 or self.insert_rounds < 0:
+            raise InvalidRequest("lane_spacing_m and insert_rounds must be >= 0")
 
 
 def plan(problem: CoverageProblem) -> np.ndarray:
@@ -100,12 +110,15 @@ def plan(problem: CoverageProblem) -> np.ndarray:
         min_width_px=spacing_px / 2 + 2 * params.grid_obstacle_offset_m / problem.resolution_m,
     )
     max_step_px = params.max_pose_spacing_m / problem.resolution_m
-    sweeps = cell_sweeps(cells, rotated=rotated, scope=scope, spacing_px=spacing_px,
+    lane_px = params.lane_spacing_m / problem.resolution_m or spacing_px
+    sweeps = cell_sweeps(cells, rotated=rotated, scope=scope, spacing_px=lane_px,
                          max_step_px=max_step_px)
     order = visiting_order(sweeps, scope=scope, order=params.cell_visiting_order)
     points = connect(chain_sweeps([sweeps[k] for k in order], start_rc=scope.start_rc), scope.paths)
     min_leftover_px = params.min_leftover_area_m2 / problem.resolution_m**2
-    return poses_from_points(cover_leftovers(points, scope=scope, min_area_px=min_leftover_px))
+    covered = cover_leftovers(points, scope=scope, min_area_px=min_leftover_px,
+                              insert_rounds=params.insert_rounds)
+    return poses_from_points(split_long_links(covered, max_step_px=max_step_px))
 
 
 @dataclass(frozen=True)
@@ -390,31 +403,36 @@ def drop_repeats(points: np.ndarray) -> np.ndarray:
     return points[keep]
 
 
-def cover_leftovers(points: np.ndarray, *, scope: SweepScope, min_area_px: float) -> np.ndarray:
-    """Add out-and-back excursions until every missed target sliver of ``min_area_px`` is covered.
+def cover_leftovers(points: np.ndarray, *, scope: SweepScope, min_area_px: float,
+                    insert_rounds: int = 0) -> np.ndarray:
+    """Cover every missed target sliver of ``min_area_px``: first, for up to ``insert_rounds``
+    rounds, by inserting a point per sliver where it adds the least length (``insert_cheapest``:
+    neighbouring slivers become one chain, not a star of spikes), then by out-and-back
+    excursions for whatever is still missed.
 
-    Between the lane ends on the side without a zig-zag turn, a lane spacing of
-    coverage_radius·√2 leaves small lens-shaped slivers; notches between lanes leave others.
-    Each excursion a → p → a starts at the path point a nearest the sliver with a free view,
-    so every segment of the path is kept and coverage only grows.
+    Between the lane ends on the side without a zig-zag turn, lanes leave small lens-shaped
+    slivers of the wall band; notches between lanes leave others. An insertion bends a link, so
+    it may uncover cells that link swept: each round measures the path again. Each excursion
+    a → p → a starts at the path point a nearest the sliver with a free view, so every segment
+    of the path is kept and coverage only grows.
     """
     points = np.asarray(points, float)
+    for _ in range(insert_rounds):
+        covered = swept_disc_mask(scope.region.shape, points, radius_px=scope.reach_px,
+                                  is_swept=True)
+        found = _sliver_seeds(scope.target & ~covered, scope=scope, min_area_px=min_area_px)
+        if not found:
+            break
+        extra_points = np.array([p for p, _ in found])
+        points = connect(insert_cheapest(points, extra_points, scope.paths.mask), scope.paths)
     covered = swept_disc_mask(scope.region.shape, points, radius_px=scope.reach_px, is_swept=True)
     anchors, extra = [], []
     left = scope.target & ~covered
     while left.any():
-        n, blobs, stats, centroids = cv2.connectedComponentsWithStats(left.astype(np.uint8))
-        big = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= min_area_px]
-        if not big:
+        seeds = _sliver_seeds(left, scope=scope, min_area_px=min_area_px)
+        if not seeds:
             break
-        for blob in big:
-            # the blob's cells within its bounding box (same raster order as the whole image):
-            # thousands of slivers on a building map, each a scan of the whole image otherwise
-            col, row, width, height = stats[blob, :4]
-            box = blobs[row : row + height, col : col + width] == blob
-            cells = np.argwhere(box) + (row, col)
-            seed = cells[np.argmin(np.sum((cells - centroids[blob][::-1]) ** 2, axis=1))]
-            p = scope.nearest_rc[:, seed[0], seed[1]].astype(float)
+        for p, seed in seeds:
             at = excursion_anchor(points, p, free=scope.paths.mask)
             stamp_segment(covered, points[at], p, radius_px=scope.reach_px)  # in place
             covered[seed[0], seed[1]] = True  # always progress, whatever the rounding
@@ -427,6 +445,41 @@ def cover_leftovers(points: np.ndarray, *, scope: SweepScope, min_area_px: float
     if extra:
         points = connect(points, scope.paths)
     return repair_links(points, scope.paths)
+
+
+def split_long_links(points: np.ndarray, *, max_step_px: float) -> np.ndarray:
+    """The path with points added along every link longer than ``max_step_px`` (evenly): the
+    links of inserted sliver points and of the tour between cells get the lanes' pose spacing.
+    The added points lie on free straight links, so in free space."""
+    points = np.asarray(points, float)
+    if len(points) < 2:
+        return points
+    step = np.diff(points, axis=0)
+    pieces = np.maximum(1, np.ceil(np.hypot(*step.T) / max_step_px).astype(int))
+    if pieces.max() == 1:
+        return points
+    at = np.repeat(np.arange(len(step)), pieces)
+    t = (np.arange(len(at)) - np.repeat(np.cumsum(pieces) - pieces, pieces)) / pieces[at]
+    return np.concatenate([points[at] + t[:, None] * step[at], points[-1:]])
+
+
+def _sliver_seeds(left: np.ndarray, *, scope: SweepScope,
+                  min_area_px: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per missed sliver of ``min_area_px`` or more: (the region cell nearest its middle cell,
+    that middle cell: the sliver cell nearest its centroid)."""
+    n, blobs, stats, centroids = cv2.connectedComponentsWithStats(left.astype(np.uint8))
+    seeds = []
+    for blob in range(1, n):
+        if stats[blob, cv2.CC_STAT_AREA] < min_area_px:
+            continue
+        # the blob's cells within its bounding box (same raster order as the whole image):
+        # thousands of slivers on a building map, each a scan of the whole image otherwise
+        col, row, width, height = stats[blob, :4]
+        box = blobs[row : row + height, col : col + width] == blob
+        cells = np.argwhere(box) + (row, col)
+        seed = cells[np.argmin(np.sum((cells - centroids[blob][::-1]) ** 2, axis=1))]
+        seeds.append((scope.nearest_rc[:, seed[0], seed[1]].astype(float), seed))
+    return seeds
 
 
 def excursion_anchor(points: np.ndarray, p: np.ndarray, *, free: np.ndarray) -> int:
