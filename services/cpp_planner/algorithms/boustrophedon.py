@@ -118,7 +118,9 @@ def plan(problem: CoverageProblem) -> np.ndarray:
     min_leftover_px = params.min_leftover_area_m2 / problem.resolution_m**2
     covered = cover_leftovers(points, scope=scope, min_area_px=min_leftover_px,
                               insert_rounds=params.insert_rounds)
-    return poses_from_points(split_long_links(covered, max_step_px=max_step_px))
+    # the added points are rounded to pixels: the links are checked (and repaired) once more
+    split = np.rint(split_long_links(covered, max_step_px=max_step_px))
+    return poses_from_points(repair_links(drop_repeats(split), scope.paths))
 
 
 @dataclass(frozen=True)
