@@ -574,7 +574,7 @@ class GridPaths:
         src_piece = piece[np.maximum(src_nodes, 0)]
         dst_piece = piece[np.maximum(dst_nodes, 0)]
         pieces, inverse = np.unique(src_piece, return_inverse=True)
-        table = np.empty((len(pieces), far.shape[0]))  # (at most 1/36 of the result's size)
+        table = np.empty((len(pieces), far.shape[0]))  # (office_a: 2,565², 1/37 of the result)
         for lo in range(0, len(pieces), 256):
             table[lo : lo + 256] = dijkstra(far, directed=True, indices=pieces[lo : lo + 256])
         # the result in tiles that stay in cache: a tile's gather, then its straight bound
