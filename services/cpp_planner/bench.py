@@ -386,7 +386,7 @@ def _plan_and_measure(plan: Algorithm, problem: CoverageProblem, *, timeout_s: f
     result = plan_metrics(problem, poses, time_s=time_s)
     if figure_path is not None:
         covered = swept_disc_mask(problem.free.shape, poses[:, :2], is_swept=True,
-                                  radius_px=problem.coverage_radius_m / problem.resolution_m)
+                                  radius_px=problem.coverage_radius_px)
         title = (f"{figure_path.stem.replace('__', ' / ')}  {len(poses)} poses  "
                  f"C_path {result.coverage_path_pct:.1f}%  C_pose {result.coverage_pose_pct:.1f}%")
         figures.save_plan_figure(figure_path, problem.free, poses, target=problem.target,

@@ -1055,7 +1055,7 @@ class GridSetup:
         start = start_pixel(problem)
         target = checked_target(problem)
         piece = start_piece(problem.centre_free, start)
-        reach_px = problem.coverage_radius_m / problem.resolution_m
+        reach_px = problem.coverage_radius_px
         if np.count_nonzero(piece) < np.count_nonzero(problem.centre_free):
             target = target & (_distance_to_mask(piece) <= reach_px)
         # else the piece is all of ``centre_free``: ``coverable_target`` already kept just the

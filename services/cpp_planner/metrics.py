@@ -86,7 +86,7 @@ def plan_metrics(problem: CoverageProblem, poses: np.ndarray, *, time_s: float) 
     target = problem.target & problem.free
     reachable = coverable_target(problem)
     accessible = accessible_target(problem)
-    radius_px = problem.coverage_radius_m / problem.resolution_m
+    radius_px = problem.coverage_radius_px
     pose_covered = swept_disc_mask(target.shape, poses[:, :2], radius_px=radius_px, is_swept=False)
     path_covered = swept_disc_mask(target.shape, poses[:, :2], radius_px=radius_px, is_swept=True)
     lengths_px, n_unreachable = link_lengths_px(problem, poses[:, :2])
@@ -134,7 +134,7 @@ def accessible_target(problem: CoverageProblem) -> np.ndarray:
     component = labels == labels[start[0], start[1]]
     dist_px = cv2.distanceTransform((~component).astype(np.uint8), cv2.DIST_L2,
                                     cv2.DIST_MASK_PRECISE)
-    reach_px = problem.coverage_radius_m / problem.resolution_m
+    reach_px = problem.coverage_radius_px
     return problem.target & problem.free & (dist_px <= reach_px)
 
 

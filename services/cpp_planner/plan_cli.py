@@ -149,7 +149,7 @@ def _region_mask(path: str, shape: tuple[int, int]) -> np.ndarray:
 def _save_figure(cfg: PlanConfig, problem: CoverageProblem, poses: np.ndarray, *,
                  coverage_path_pct: float) -> None:
     covered = swept_disc_mask(problem.free.shape, poses[:, :2], is_swept=True,
-                              radius_px=problem.coverage_radius_m / problem.resolution_m)
+                              radius_px=problem.coverage_radius_px)
     title = (f"{Path(cfg.map_path).stem} / {cfg.algorithm}  {len(poses)} poses  "
              f"C_path {coverage_path_pct:.1f}%")
     assert cfg.png_path is not None

@@ -94,9 +94,25 @@ class CoverageProblem:
         return erode_disk(self.free, self.robot_radius_m / self.resolution_m)
 
     @property
+    def coverage_radius_px(self) -> float:
+        """The coverage radius in pixels (``px_length``)."""
+        return px_length(self.coverage_radius_m, self.resolution_m)
+
+    @property
     def grid_spacing_px(self) -> float:
         """ipa's grid spacing: coverage_radius·√2, in pixels."""
         return self.coverage_radius_m * np.sqrt(2.0) / self.resolution_m
+
+
+def px_length(length_m: float, resolution_m: float) -> float:
+    """``length_m`` in pixels, a ratio within 1e-9 of a whole number being that number.
+
+    0.3 m at 0.05 m/px is 5.999999999999999 px in floating point: a disc of that radius leaves
+    out every cell exactly 6 px away, which on a building map is a one-pixel rim along every
+    wall, 3 % of the area, that no plan could cover."""
+    ratio = length_m / resolution_m
+    whole = round(ratio)
+    return float(whole) if abs(ratio - whole) < 1e-9 else ratio
 
 
 def erode_disk(mask: np.ndarray, radius_px: float) -> np.ndarray:
@@ -121,7 +137,7 @@ def coverable_target(problem: CoverageProblem) -> np.ndarray:
     A cell farther than the coverage radius from every admissible centre cannot be covered by any
     plan (it lies in the wall band), so no algorithm should chase it.
     """
-    reach_px = problem.coverage_radius_m / problem.resolution_m
+    reach_px = problem.coverage_radius_px
     outside = _as_uint8(~problem.centre_free)
     dist_to_centre = cv2.distanceTransform(outside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     return problem.target & problem.free & (dist_to_centre <= reach_px)

@@ -72,3 +72,22 @@ def test_two_level_lengths_are_infinite_between_pieces():
                 for far in (False, True))
     np.testing.assert_array_equal(np.isfinite(one), np.isfinite(two))
     assert not np.isfinite(two).all()
+
+
+@pytest.mark.parametrize("algorithm", ["grid_tsp", "convex_spp"])
+def test_building_map_tour_through_the_far_graph_is_a_valid_plan(algorithm):
+    """lab_intel (7,800 grid points, 4,400 coarse cells) takes the two-level table by size:
+    the plan is still in centre_free, every link free, ≥ 99 % swept, from the start."""
+    from services.cpp_planner.bench import _import_plan
+    from services.cpp_planner.geometry import start_pixel
+    from services.cpp_planner.metrics import plan_metrics
+
+    problem = problem_for("lab_intel")
+    setup = g.GridSetup.of(problem)
+    points = grid_tsp._coverage_points(problem, setup, grid_tsp.GridTspParams())
+    assert setup.paths._uses_far_graph(len(points) ** 2)
+    poses = np.asarray(_import_plan(algorithm)(problem), float)
+    metrics = plan_metrics(problem, poses, time_s=0.0)
+    assert metrics.n_poses_outside == 0 and metrics.n_links_blocked == 0
+    assert np.allclose(poses[0, :2], start_pixel(problem), atol=setup.reach_px)
+    assert metrics.coverage_path_pct >= 99.0

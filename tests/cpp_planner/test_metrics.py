@@ -110,3 +110,19 @@ def test_connected_coverage_ignores_rooms_behind_a_doorway_narrower_than_the_rob
     assert m.coverage_path_pct == pytest.approx(100.0)  # the accessible area is the left room
     assert m.coverage_path_reachable_pct < 55.0
     assert m.coverage_path_free_pct < 55.0
+
+
+def test_radius_in_pixels_is_whole_when_the_ratio_is():
+    """0.3 m / 0.05 m/px is 5.999999999999999 in floating point; a disc of that radius left out
+    every cell exactly 6 px away (a one-pixel rim along the walls of every building map)."""
+    from services.cpp_planner.problem import px_length
+
+    assert 0.3 / 0.05 < 6.0 and px_length(0.3, 0.05) == 6.0
+    assert px_length(0.3, 0.015) == 20.0 and px_length(0.31, 0.05) == pytest.approx(6.2)
+    free = np.ones((40, 40), bool)
+    problem = CoverageProblem(free=free, target=free, resolution_m=0.05, robot_radius_m=0.3,
+                              coverage_radius_m=0.3, start_rc=(20.0, 20.0))
+    assert problem.coverage_radius_px == 6.0
+    covered = swept_disc_mask(free.shape, np.array([[20.0, 20.0]]),
+                              radius_px=problem.coverage_radius_px, is_swept=False)
+    assert covered[20, 26] and covered[26, 20] and not covered[20, 27]

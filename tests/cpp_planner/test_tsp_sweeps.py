@@ -127,3 +127,20 @@ def test_candidate_nearest_neighbour_is_the_row_scan_with_ties(first):
     np.testing.assert_array_equal(
         grid_tsp.nearest_neighbour(dist, first, candidates=candidates),
         grid_tsp.nearest_neighbour(dist, first))
+
+
+@pytest.mark.parametrize("seed", [4, 5])
+def test_dont_look_bits_give_a_tour_as_short_as_the_full_sweeps(seed, monkeypatch):
+    """Large tours (building maps) skip the Or-opt segments whose ends did not change: the tour
+    is a permutation from the same first node, within 1 % of the full sweeps' length, and the
+    full sweeps find almost nothing left to improve on it."""
+    pts, dist = _instance(seed, 900)
+    full = grid_tsp.open_tour(dist, 7, rounds=100, points=pts)
+    monkeypatch.setattr(grid_tsp, "DONT_LOOK_MIN", 500)
+    fast = grid_tsp.open_tour(dist, 7, rounds=100, points=pts)
+    assert fast[0] == 7 and sorted(fast) == list(range(len(dist)))
+    length_fast, length_full = grid_tsp.path_length(dist, fast), grid_tsp.path_length(dist, full)
+    assert length_fast <= 1.01 * length_full
+    monkeypatch.setattr(grid_tsp, "DONT_LOOK_MIN", 10**9)
+    polished = grid_tsp.improve_open_path(fast, dist, rounds=100, points=pts)
+    assert grid_tsp.path_length(dist, polished) >= 0.995 * length_fast

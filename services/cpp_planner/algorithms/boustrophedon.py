@@ -118,8 +118,13 @@ def plan(problem: CoverageProblem) -> np.ndarray:
     min_leftover_px = params.min_leftover_area_m2 / problem.resolution_m**2
     covered = cover_leftovers(points, scope=scope, min_area_px=min_leftover_px,
                               insert_rounds=params.insert_rounds)
-    # the added points are rounded to pixels: the links are checked (and repaired) once more
+    # the added points are rounded to pixels (one may round off the mask beside a link that
+    # grazes a corner: it is left out), and the links are checked (and repaired) once more
     split = np.rint(split_long_links(covered, max_step_px=max_step_px))
+    rows, cols = split.astype(int).T
+    on_mask = scope.paths.mask[rows, cols]
+    on_mask[0] = True  # the start: the centre_free cell nearest the requested start
+    split = split[on_mask]
     return poses_from_points(repair_links(drop_repeats(split), scope.paths))
 
 
@@ -141,7 +146,7 @@ class SweepScope:
         start_rc = start_pixel(problem)
         paths = GridPaths(problem.centre_free)
         piece = paths.labels == paths.labels[start_rc[0], start_rc[1]]
-        reach_px = problem.coverage_radius_m / problem.resolution_m
+        reach_px = problem.coverage_radius_px
         region = piece & (distance_to(coverable) <= reach_px)
         target = coverable & (distance_to(region) <= reach_px)
         if not target.any():

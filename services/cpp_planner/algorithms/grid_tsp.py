@@ -13,7 +13,8 @@ Defects of ipa fixed here:
   nearest-neighbour path is improved by 2-opt and Or-opt moves until no move shortens it (both
   with 16-nearest-neighbour lists beyond 600 points, building maps).
   On large tours the nearest-neighbour steps look among each node's straight-nearest nodes
-  first (``NearestCandidates``: the same steps as scanning the whole row).
+  first (``NearestCandidates``: the same steps as scanning the whole row), and beyond 4,000
+  nodes Or-opt keeps don't-look bits (``_or_opt_sweep_awake``).
 - ipa plans a closed tour back to the start; a coverage path need not return, so this plans an
   open path from the start (the last edge costs nothing).
 - ipa drops reachable cells of the wall band between grid points; extra points are added wherever a
@@ -122,15 +123,22 @@ def improve_open_path(order: np.ndarray, dist: np.ndarray, *, rounds: int,
     n = len(with_end) - 1
     tour = np.append(np.asarray(order, int), n)
     near = _neighbour_lists(with_end, points)
+    awake = np.ones((3, n + 1), bool) if near is not None and n > DONT_LOOK_MIN else None
     for _ in range(rounds):
         if near is None:
             improved = _two_opt_sweep(tour, with_end)
         else:
-            improved = _two_opt_sweep_near(tour, with_end, near=near)
-        improved |= _or_opt_sweep(tour, with_end, near=near)
+            improved = _two_opt_sweep_near(tour, with_end, near=near, awake=awake)
+        if awake is None or near is None:
+            improved |= _or_opt_sweep(tour, with_end, near=near)
+        else:
+            improved |= _or_opt_sweep_awake(tour, with_end, near=near, awake=awake)
         if not improved:
             break
     return tour[:-1]
+
+
+DONT_LOOK_MIN = 4000  # nodes; larger tours skip the Or-opt segments whose ends did not change
 
 
 def nearest_neighbour(dist: np.ndarray, first: int, *,
@@ -203,7 +211,8 @@ def _two_opt_sweep(tour: np.ndarray, dist: np.ndarray) -> bool:
     return improved
 
 
-def _two_opt_sweep_near(tour: np.ndarray, dist: np.ndarray, *, near: np.ndarray) -> bool:
+def _two_opt_sweep_near(tour: np.ndarray, dist: np.ndarray, *, near: np.ndarray,
+                        awake: np.ndarray | None = None) -> bool:
     """``_two_opt_sweep`` with neighbour lists (large tours): for the edge (a, b) at i, only
     the edges (c, d) whose c is one of a's nearest nodes are tried (the usual restriction of
     2-opt: a sweep costs O(n·k), not O(n²)); the best of them is applied, as in the full sweep.
@@ -226,6 +235,8 @@ def _two_opt_sweep_near(tour: np.ndarray, dist: np.ndarray, *, near: np.ndarray)
         i, k = found
         tour[i + 1 : k + 1] = tour[i + 1 : k + 1][::-1].copy()
         pos[tour[i + 1 : k + 1]] = np.arange(i + 1, k + 1)
+        if awake is not None:  # the two new edges' ends
+            _wake(awake, tour, np.array([i, i + 1, k, k + 1]))
         improved = True
         i, block = i + 1, _BLOCK_MIN
     return improved
@@ -317,12 +328,68 @@ def _or_opt_sweep(tour: np.ndarray, dist: np.ndarray, *, near: np.ndarray | None
     return improved
 
 
+def _or_opt_sweep_awake(tour: np.ndarray, dist: np.ndarray, *, near: np.ndarray,
+                        awake: np.ndarray) -> bool:
+    """``_or_opt_sweep`` (neighbour lists) with don't-look bits, for large tours: a segment is
+    tried only while the bit of its first node for its length is set. A segment tried without
+    a move clears its bit; a move sets the bits of the nodes within three places of the ends
+    of every edge it changed (the segments that use those edges). The first sweep tries every
+    segment, as the plain sweep; later ones only the few near the last changes (office_a: 16
+    sweeps of 0.2 s each before). The moves are those of the plain sweep while every bit is
+    set; the final tour is a local optimum for the segments tried, not a copy of the plain
+    sweep's."""
+    improved = False
+    n = len(tour)
+    pos = np.empty(n, int)
+    pos[tour] = np.arange(n)
+    for length in (1, 2, 3):
+        bits = awake[length - 1]
+        i = 1
+        while i + length < n:
+            at = i + np.flatnonzero(bits[tour[i : n - length]])
+            if len(at) == 0:
+                break
+            block, start, first = _BLOCK_MIN, 0, None
+            while start < len(at):
+                chunk = at[start : start + block]
+                first = _first_segment_move_at(tour, dist, near, pos, chunk, length)
+                if first is not None:
+                    bits[tour[chunk[chunk < first]]] = False
+                    break
+                bits[tour[chunk]] = False
+                start, block = start + len(chunk), min(2 * block, _BLOCK_MAX)
+            if first is None:
+                break
+            ends = np.array([first - 1, first, first + length - 1, first + length])
+            touched = tour[ends]  # prev, head, tail, next: their places change
+            if _move_segment(tour, dist, first, length, near=near, pos=pos):
+                pos[tour] = np.arange(n)
+                improved = True
+                _wake(awake, tour, np.concatenate([pos[touched], pos[touched] + 1]))
+            else:
+                bits[tour[first]] = False
+            i = first
+    return improved
+
+
+def _wake(awake: np.ndarray, tour: np.ndarray, places: np.ndarray) -> None:
+    """Set the don't-look bits (every length) of the nodes from three places before to one
+    after each of ``places``: the segments whose ends or neighbours sit there."""
+    near = (np.asarray(places)[:, None] + np.arange(-3, 2)[None, :]).ravel()
+    near = near[(near >= 1) & (near < len(tour) - 1)]
+    awake[:, tour[near]] = True
+
+
 def _first_segment_move(tour, dist, near, pos, lo: int, hi: int, length: int) -> int | None:
     """The first i in [lo, hi) where ``_move_segment`` (neighbour lists) would move the segment
     tour[i : i+length]: its arithmetic for a block of positions at once (numpy), so that the
     sweep calls it only where it moves (the tour before i is what the plain loop would see)."""
+    return _first_segment_move_at(tour, dist, near, pos, np.arange(lo, hi), length)
+
+
+def _first_segment_move_at(tour, dist, near, pos, at: np.ndarray, length: int) -> int | None:
+    """``_first_segment_move`` over the ascending positions ``at``."""
     n = len(tour)
-    at = np.arange(lo, hi)
     head, tail = tour[at], tour[at + length - 1]
     prev, nxt = tour[at - 1], tour[at + length]
     saved = dist[prev, head] + dist[tail, nxt] - dist[prev, nxt]
@@ -338,7 +405,7 @@ def _first_segment_move(tour, dist, near, pos, lo: int, hi: int, length: int) ->
     backward = np.where(valid, dist[u, t] + dist[h, v] - uv, np.inf).min(axis=1)
     cost = np.where(backward < forward, backward, forward)
     hit = np.flatnonzero(saved - cost > 1e-9)
-    return lo + int(hit[0]) if len(hit) else None
+    return int(at[hit[0]]) if len(hit) else None
 
 
 OR_OPT_FULL_SEARCH = 600  # nodes; larger tours use neighbour lists in Or-opt
