@@ -215,9 +215,10 @@ class AmclLocalizer:
         before = self._pf.last_recovery
         self._pf.update(odom, points, stamp=scan.stamp)
         if (rec := self._pf.last_recovery) is not before and rec is not None and rec.injected:
-            log.info("amcl: injected %d particles at %.2f s (p_random %.2f; best drawn %.3f vs "
-                     "belief %.3f log-likelihood per beam)", rec.injected, rec.stamp,
-                     rec.p_random, rec.candidate_ll, rec.best_ll)
+            log.info("amcl: injected %d particles (%d of them trickled) at %.2f s (p_random "
+                     "%.2f; best drawn %.3f vs belief %.3f log-likelihood per beam)",
+                     rec.injected, rec.trickled, rec.stamp, rec.p_random, rec.candidate_ll,
+                     rec.best_ll)
         map_from_odom = self._pf.map_from_odom
         estimate = self._pf.estimate
         if map_from_odom is None or estimate is None:  # first scan after (re)initialisation

@@ -269,12 +269,13 @@ def main(argv: list[str] | None = None) -> int:
 def write_trace(path: str, trace: list[tuple], rec: Recording) -> None:
     """The recovery trace as CSV, with the estimate's error against the nearest ground truth."""
     t = rec.truth[:, 0]
-    lines = ["stamp,w_slow,w_fast,p_random,drawn,injected,best_ll,candidate_ll,err_m"]
+    lines = ["stamp,w_slow,w_fast,p_random,drawn,injected,trickled,best_ll,candidate_ll,err_m"]
     for st, x, y, _yaw in trace:
         i = min(int(np.searchsorted(t, st.stamp)), len(t) - 1)
         err = math.hypot(x - rec.truth[i, 1], y - rec.truth[i, 2])
         lines.append(f"{st.stamp:.2f},{st.w_slow:.4f},{st.w_fast:.4f},{st.p_random:.3f},"
-                     f"{st.drawn},{st.injected},{st.best_ll:.3f},{st.candidate_ll:.3f},{err:.3f}")
+                     f"{st.drawn},{st.injected},{st.trickled},{st.best_ll:.3f},"
+                     f"{st.candidate_ll:.3f},{err:.3f}")
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text("\n".join(lines) + "\n")
     n_inj = sum(1 for st, *_ in trace if st.injected)

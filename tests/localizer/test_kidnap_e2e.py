@@ -1,7 +1,8 @@
 """End to end: real sim, perception and amcl localizer processes in a private Zenoh group. The
 robot turns on the spot in outdoor_open, the sim teleports it 3 m (a kidnapping its wheels do not
 see), and the localizer with its defaults — recovery by scored random-particle injection with
-refinement, behind the evidence gate — must find it again.
+refinement, behind the evidence gate, the best candidates entering as copies, and the trickle —
+must find it again.
 
 Deterministic pacing: this test is the robot's controller, and it stamps each cmd_vel with the
 stamp of the newest scan the localizer has filtered (its map_from_odom). The sim's controller
@@ -12,11 +13,13 @@ The check that every scan was filtered is part of the test. Seeds are fixed; the
 run-to-run variation is the sim tick at which the teleport request is served.
 
 Bounds are in sim time (message stamps); the wall-clock limits only stop a hung run. The
-recovery bound (RECOVER_WITHIN_SIM_S) holds with margin in every measured run: 12 runs (4 of
-them with two busy loops on the 2 cores) recovered in 0.30-5.26 s sim, median 1.5 s; offline
-replays of one recorded run, 16 filter seeds: 0.3-7.1 s. The live recovery *rate* over many
-kidnaps while driving is the bench's figure (``covnav bench localizer --kidnap``), not this
-test's.
+recovery bound (RECOVER_WITHIN_SIM_S): before the copies and the trickle (2026-12-15) 3 of 26
+runs failed — the filter settled on a wrong mode 0.4-1.3 m off along the one fence in range (or
+on the yard's mirror 18 m off) with no dip left, so nothing was drawn again; 16 of those runs
+recorded and replayed offline with 8 filter seeds each: 15/128 not recovered. Since: 32/32 live
+runs recovered in 0.32-1.80 s sim, median 0.67 s; the 128 replays 0.3-2.2 s, median 0.58 s.
+The live recovery *rate* over many kidnaps while driving is the bench's figure (``covnav bench
+localizer --kidnap``), not this test's.
 Not asserted: that a wrong pose is reported with a large covariance. It is not — the published
 covariance is the heaviest cluster's spread, and a filter settled on a wrong mode (e.g. 0.9 m
 off) reports a few cm; only recovery bounds the time it is confidently wrong."""

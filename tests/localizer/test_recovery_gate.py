@@ -135,8 +135,9 @@ def test_a_kidnapped_robot_passes_the_gate_and_recovers():
 def test_a_persistently_poor_fit_opens_the_gate(square):
     """The gate's second way open: the belief's best particle fitting well below its usual
     level for injection_poor_fit_updates updates in a row (a kidnapped filter sitting on a
-    mediocre pose), even when no candidate is clearly better than it."""
-    cfg = _defaults()
+    mediocre pose), even when no candidate is clearly better than it. Without the trickle,
+    which finds the robot after the first of these updates and ends the poor fit."""
+    cfg = _defaults(injection_trickle=0)
     pf = _tracking_filter(square, cfg, 0)
     rng = np.random.default_rng(3)
     elsewhere = np.array([3.0, 3.0, 1.0])  # the robot is here, the belief at TRUE_POSE

@@ -56,6 +56,28 @@ class AmclConfig:
     injection_refine: int = 0
     injection_refine_xy_m: float = 0.2
     injection_refine_yaw_rad: float = 0.03
+    # ours: the ``injection_copied`` best injected candidates enter as ``injection_copies``
+    # particles each (1 = each once, as AMCL). A single particle, even one on the true pose,
+    # rarely outlives its next motion update: an on-the-spot turn of 0.1 rad draws a yaw noise
+    # of ~1.5 deg (alpha1 0.05), which at 10-20 m ranges moves the beams off the sharp peak
+    # (sigma_hit 0.1 m), and KLD trimming keeps a random ~25 % of the set; its copies spread
+    # by the motion noise and some of them stay on the peak.
+    injection_copies: int = 1
+    injection_copied: int = 5
+    # ours: the trickle. At a resampling that injected nothing (no dip above injection_min_p, or
+    # the gate closed) score this many candidates (0 = off) — injection_trickle_local_share of
+    # them ~ N(estimate, local std-devs), the rest uniform over the free space —, refine the
+    # injection_copied best, and put in, as injection_copies particles each, those that fit the
+    # scan better than the belief's best particle by injection_gate_margin per beam (the
+    # evidence gate, without its poor-fit way open). A kidnapped filter that has settled on a
+    # wrong mode no longer dips (w_fast recovers on the concentrated cloud), so injection had
+    # stopped for good; the local share finds the neighbouring true pose along a direction the
+    # scan barely constrains (open ground, one long fence in range), where on-the-spot turns add
+    # almost no translation noise to explore it.
+    injection_trickle: int = 0
+    injection_trickle_local_share: float = 0.5
+    injection_trickle_local_xy_m: float = 1.0
+    injection_trickle_local_yaw_rad: float = 0.05
     # ours: inject only when p_random = 1 - w_fast / w_slow exceeds this (0 = whenever it is
     # positive, as AMCL). While tracking, p_random dips to ~0.07 indoors; in a symmetric room
     # scored candidates then land on the mirror poses and can win (a false relocalisation)
@@ -97,6 +119,11 @@ class AmclConfig:
                 or self.injection_max_candidates < 1 or self.injection_refine < 0 \
                 or min(self.injection_refine_xy_m, self.injection_refine_yaw_rad) < 0:
             raise ValueError("AmclConfig: injection_candidates >= 0, injection_beams >= 2")
+        if self.injection_copies < 1 or self.injection_copied < 1 or self.injection_trickle < 0 \
+                or not 0 <= self.injection_trickle_local_share <= 1 \
+                or min(self.injection_trickle_local_xy_m, self.injection_trickle_local_yaw_rad) < 0:
+            raise ValueError("AmclConfig: need injection_copies, _copied >= 1, injection_trickle "
+                             ">= 0, 0 <= injection_trickle_local_share <= 1, std-devs >= 0")
         if self.injection_poor_fit_nats < 0 or self.injection_poor_fit_updates < 1:
             raise ValueError("AmclConfig: need injection_poor_fit_nats >= 0, _updates >= 1")
         if self.injection_gate_margin < 0:

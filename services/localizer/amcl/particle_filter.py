@@ -18,7 +18,12 @@ Fox 2003 (KLD-sampling), as in ROS/Nav2 ``amcl``. Per filter update:
      ``injection_poor_fit_updates`` updates in a row (a kidnapped belief on a mediocre pose). The
      averages dip whenever the cloud spreads, also while it is right; in a symmetric room the
      mirror poses then fit as well as the belief and, without the gate, won (false
-     relocalisations). ``last_recovery`` / ``injected_total`` / ``gated_total`` report it.
+     relocalisations). The ``injection_copied`` best drawn particles enter as
+     ``injection_copies`` copies each, so that a candidate on the true pose outlives the next
+     motion noise. The trickle (``injection_trickle``): at a resampling that injected nothing,
+     a few scored candidates, near the estimate and uniform, and those of them that pass the
+     gate's margin enter (a filter settled on a wrong mode has no dip left to inject from).
+     ``last_recovery`` / ``injected_total`` / ``gated_total`` report it.
 
 The average likelihood that drives recovery is the weighted mean over particles of the per-beam
 geometric-mean likelihood exp(log L / K), so it does not depend on the beam or particle count
@@ -66,9 +71,10 @@ class RecoveryStats:
     w_fast: float
     p_random: float
     drawn: int  # injection candidates drawn at this resampling
-    injected: int  # of them, put into the particle set (all of them without the gate)
+    injected: int  # particles put into the set: drawn ones (all without the gate) or trickled
     best_ll: float
     candidate_ll: float
+    trickled: int = 0  # of the injected, from the trickle (AmclConfig.injection_trickle)
 
 
 class ParticleFilter:
@@ -288,6 +294,39 @@ class ParticleFilter:
         poses[:, 2] = np.arctan2(np.sin(poses[:, 2]), np.cos(poses[:, 2]))
         return poses
 
+    def _copy_best(self, poses: np.ndarray, ll: np.ndarray) -> np.ndarray:
+        """``poses`` (as many), the injection_copied best by ``ll`` as injection_copies copies
+        each in place of the worst ones, in random order (KLD trimming keeps a prefix)."""
+        cfg = self._cfg
+        order = np.argsort(-ll, kind="stable")
+        m = min(cfg.injection_copied, poses.shape[0])
+        out = np.concatenate([np.repeat(poses[order[:m]], cfg.injection_copies, axis=0),
+                              poses[order[m:]]])[: poses.shape[0]]
+        return out[self._rng.permutation(out.shape[0])]
+
+    def _trickle(self, best_ll: float) -> np.ndarray:
+        """The trickle's particles (see AmclConfig.injection_trickle): the refined best of the
+        scored local and uniform candidates that beat ``best_ll`` by the gate margin, each as
+        injection_copies copies; (0, 3) when none does."""
+        cfg, rng = self._cfg, self._rng
+        assert self._estimate is not None
+        n_local = int(round(cfg.injection_trickle * cfg.injection_trickle_local_share))
+        cand = np.concatenate([
+            self._free.sample(cfg.injection_trickle - n_local, rng=rng),
+            self._free.around(self._estimate.pose, n_local, rng=rng,
+                              std_xy_m=cfg.injection_trickle_local_xy_m,
+                              std_yaw_rad=cfg.injection_trickle_local_yaw_rad)])
+        if cand.shape[0] == 0:
+            return cand
+        beams = _select_beams(self._beams, max_beams=cfg.injection_beams)
+        log_l = self._injection_field.log_weights(cand, beams, combination=cfg.beam_combination)
+        m = min(cfg.injection_copied, cand.shape[0])
+        best = np.argpartition(-log_l, m - 1)[:m]
+        poses = self._refine(cand[best], log_l[best], beams)
+        ll = self._field.log_weights(poses, self._beams, combination=cfg.beam_combination)
+        better = ll / self._beams.shape[0] > best_ll + cfg.injection_gate_margin
+        return np.repeat(poses[better], cfg.injection_copies, axis=0)[: cfg.max_particles]
+
     def _resample(self) -> None:
         cfg, rng = self._cfg, self._rng
         assert self._particles is not None
@@ -311,12 +350,20 @@ class ParticleFilter:
                         and not cand_ll > best_ll + cfg.injection_gate_margin:  # NaN: closed
                     inject[:] = False
                     poses = poses[:0]
+                elif cfg.injection_copies > 1:
+                    poses = self._copy_best(poses, ll)
             candidates[inject] = poses
             injected = int(inject.sum())
-        self.injected_total += injected
         self.gated_total += drawn - injected
+        trickled = 0
+        if cfg.injection_trickle > 0 and injected == 0 and k > 0 and self._estimate is not None:
+            poses = self._trickle(best_ll)
+            trickled = poses.shape[0]
+            candidates[:trickled] = poses  # at the front: KLD trimming keeps a prefix
+            injected = trickled
+        self.injected_total += injected
         self.last_recovery = RecoveryStats(self._last_stamp, self._w_slow, self._w_fast,
-                                           p_random, drawn, injected, best_ll, cand_ll)
+                                           p_random, drawn, injected, best_ll, cand_ll, trickled)
         n = kld_sample_count(
             candidates, bin_xy_m=cfg.kld_bin_xy_m, bin_yaw_rad=cfg.kld_bin_yaw_rad,
             err=cfg.kld_err, z=cfg.kld_z, n_min=cfg.min_particles,
