@@ -130,3 +130,30 @@ def test_split_long_links_keeps_the_path_and_bounds_the_steps():
     length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
     assert np.isclose(np.linalg.norm(np.diff(split, axis=0), axis=1).sum(), length)
     assert len(split) == 4 + 4  # the 30 px link in five pieces
+
+
+@pytest.mark.parametrize("kind", ["pillar", "L"])
+def test_corners_chosen_together_never_lengthen_the_links(kind):
+    """``best_corners`` (dynamic programming over each cell's four ways in) gives links from
+    the start and between cells no longer in total than entering each cell at its nearest
+    corner, the zig-zags being the same lanes either way."""
+    from services.cpp_planner.geometry import RotatedGrid, main_direction_rad
+
+    prob = problem(room(kind))
+    params = b.BoustrophedonParams()
+    scope = b.SweepScope.of(prob)
+    rotated = RotatedGrid.of(scope.region, main_direction_rad(prob.free,
+                                                               resolution_m=prob.resolution_m))
+    cells = b.decompose_cells(rotated.mask, max_jump_px=prob.grid_spacing_px / 2)
+    sweeps = b.cell_sweeps(cells, rotated=rotated, scope=scope, spacing_px=prob.grid_spacing_px,
+                           max_step_px=params.max_pose_spacing_m / prob.resolution_m)
+    assert len(sweeps) >= 2
+    order = [sweeps[k] for k in b.visiting_order(sweeps, scope=scope, order=b.TOUR)]
+
+    def length(points: np.ndarray) -> float:
+        return float(sum(scope.paths.distance(p, q) for p, q in zip(points[:-1], points[1:])))
+
+    greedy = b.chain_sweeps(order, start_rc=scope.start_rc)
+    chosen = b.chain_sweeps(order, start_rc=scope.start_rc, paths=scope.paths)
+    assert np.allclose(chosen[0], scope.start_rc) and len(chosen) == len(greedy)
+    assert length(chosen) <= length(greedy) + 1e-6

@@ -114,7 +114,8 @@ def plan(problem: CoverageProblem) -> np.ndarray:
     sweeps = cell_sweeps(cells, rotated=rotated, scope=scope, spacing_px=lane_px,
                          max_step_px=max_step_px)
     order = visiting_order(sweeps, scope=scope, order=params.cell_visiting_order)
-    points = connect(chain_sweeps([sweeps[k] for k in order], start_rc=scope.start_rc), scope.paths)
+    points = connect(chain_sweeps([sweeps[k] for k in order], start_rc=scope.start_rc,
+                                  paths=scope.paths), scope.paths)
     min_leftover_px = params.min_leftover_area_m2 / problem.resolution_m**2
     covered = cover_leftovers(points, scope=scope, min_area_px=min_leftover_px,
                               insert_rounds=params.insert_rounds)
@@ -391,16 +392,50 @@ def open_tour(dist: np.ndarray, *, first: int) -> list[int]:
     return tour
 
 
-def chain_sweeps(sweeps: list[CellSweep], *, start_rc: np.ndarray) -> np.ndarray:
-    """(M, 2) points: the start, then each cell's zig-zag entered at its corner nearest so far."""
-    points = [np.asarray(start_rc, float)[None]]
+def chain_sweeps(sweeps: list[CellSweep], *, start_rc: np.ndarray,
+                 paths: GridPaths | None = None) -> np.ndarray:
+    """(M, 2) points: the start, then each cell's zig-zag in the given order.
+
+    Without ``paths`` each cell is entered at its corner nearest so far (greedy). With it the
+    corners of all cells are chosen together (``best_corners``): the entry of each zig-zag
+    decides where it ends, and so the length of the link to the next cell."""
     here = np.asarray(start_rc, float)
+    if paths is not None and len(sweeps) > 1:
+        chosen = best_corners(sweeps, start_rc=here, paths=paths)
+        zigzags = [s.zigzag(from_top=t, from_left=lf) for s, (t, lf) in zip(sweeps, chosen,
+                                                                            strict=True)]
+        return drop_repeats(np.concatenate([here[None], *zigzags]))
+    points = [here[None]]
     for sweep in sweeps:
         from_top, from_left, _ = min(sweep.corners(), key=lambda c: float(np.hypot(*(c[2] - here))))
         zigzag = sweep.zigzag(from_top=from_top, from_left=from_left)
         points.append(zigzag)
         here = zigzag[-1]
     return drop_repeats(np.concatenate(points))
+
+
+def best_corners(sweeps: list[CellSweep], *, start_rc: np.ndarray,
+                 paths: GridPaths) -> list[tuple[bool, bool]]:
+    """(from_top, from_left) per cell, in order, that make the links start → first entry and
+    each exit → next entry shortest in total (grid-path lengths; dynamic programming over the
+    four corners of each cell: 16 link lengths per pair of consecutive cells)."""
+    options = [[(t, lf) for t, lf, _ in s.corners()] for s in sweeps]
+    entries = [np.array([c[2] for c in s.corners()], float) for s in sweeps]
+    exits = [np.array([s.zigzag(from_top=t, from_left=lf)[-1] for t, lf in opts], float)
+             for s, opts in zip(sweeps, options, strict=True)]
+    cost = paths.distances(np.asarray(start_rc, float)[None], entries[0])[0]
+    cost = np.where(np.isfinite(cost), cost, 1e9)
+    back = []
+    for k in range(1, len(sweeps)):
+        link = paths.distances(exits[k - 1], entries[k])  # (4, 4): exit option → entry option
+        total = cost[:, None] + np.where(np.isfinite(link), link, 1e9)
+        back.append(np.argmin(total, axis=0))
+        cost = total.min(axis=0)
+    pick = [int(np.argmin(cost))]
+    for step in reversed(back):
+        pick.append(int(step[pick[-1]]))
+    pick.reverse()
+    return [options[k][c] for k, c in enumerate(pick)]
 
 
 def drop_repeats(points: np.ndarray) -> np.ndarray:
