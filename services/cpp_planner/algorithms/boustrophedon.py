@@ -16,9 +16,10 @@ All geometry is in pixels of the problem grid, (row, col) image convention.
    ``min_cell_width`` (= half grid spacing + 2·grid_obstacle_offset, as ipa) merge into their
    largest neighbour.
 5. Each cell is swept by lanes (rows of the rotated map) at most one grid spacing
-   (coverage_radius·√2, ipa) apart, in zig-zag, starting at the lane end nearest the robot.
+   (coverage_radius·√2, ipa) apart, in zig-zag, entered at one of its four corners.
 6. Cells are visited along an open tour (nearest neighbour + 2-opt over grid-path distances
-   between cell centres) that starts in the cell holding the start, or left to right.
+   between cell centres) that starts in the cell holding the start, or left to right; the
+   corners are chosen together for the shortest links (``best_corners``).
 7. Every link that would leave ``centre_free`` follows a grid path; target cells that the
    swept footprint still misses (the wall band between lane ends, slivers between lanes in
    non-convex merged cells) get one extra pose each, inserted where it lengthens the path
