@@ -151,7 +151,8 @@ def test_corners_chosen_together_never_lengthen_the_links(kind):
     order = [sweeps[k] for k in b.visiting_order(sweeps, scope=scope, order=b.TOUR)]
 
     def length(points: np.ndarray) -> float:
-        return float(sum(scope.paths.distance(p, q) for p, q in zip(points[:-1], points[1:])))
+        return float(sum(scope.paths.distance(p, q)
+                         for p, q in zip(points[:-1], points[1:], strict=True)))
 
     greedy = b.chain_sweeps(order, start_rc=scope.start_rc)
     chosen = b.chain_sweeps(order, start_rc=scope.start_rc, paths=scope.paths)
