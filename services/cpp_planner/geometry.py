@@ -574,7 +574,8 @@ class GridPaths:
         src_piece = piece[np.maximum(src_nodes, 0)]
         dst_piece = piece[np.maximum(dst_nodes, 0)]
         pieces, inverse = np.unique(src_piece, return_inverse=True)
-        table = np.empty((len(pieces), far.shape[0]))  # (office_a: 2,565², 1/37 of the result)
+        # (office_a: 2,565², 1/37 of the result; in the result's dtype, so tiles take from it)
+        table = np.empty((len(pieces), far.shape[0]), result.dtype)
         for lo in range(0, len(pieces), 256):
             table[lo : lo + 256] = dijkstra(far, directed=True, indices=pieces[lo : lo + 256])
         # the result in tiles that stay in cache: a tile's gather, then its straight bound

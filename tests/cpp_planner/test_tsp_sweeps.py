@@ -144,3 +144,19 @@ def test_dont_look_bits_give_a_tour_as_short_as_the_full_sweeps(seed, monkeypatc
     monkeypatch.setattr(grid_tsp, "DONT_LOOK_MIN", 10**9)
     polished = grid_tsp.improve_open_path(fast, dist, rounds=100, points=pts)
     assert grid_tsp.path_length(dist, polished) >= 0.995 * length_fast
+
+
+def test_a_float32_length_matrix_gives_a_tour_as_short():
+    """Building maps keep their lengths in float32 (``length_dtype``); the sweeps then take
+    only moves that gain more than ``FLOAT32_MIN_GAIN``: the tour ends (no cycling on rounding)
+    within 0.5 % of the float64 one."""
+    pts, dist = _instance(6, 900)
+    assert grid_tsp.length_dtype(grid_tsp.LARGE_TOUR + 1) is np.float32
+    assert grid_tsp.length_dtype(grid_tsp.LARGE_TOUR) is np.float64
+    padded = grid_tsp.padded_matrix(len(dist), dtype=np.float32)
+    padded[:-1, :-1] = dist
+    assert padded.dtype == np.float32 and not padded[-1].any()
+    tour32 = grid_tsp.open_tour(padded, 0, rounds=100, is_padded=True, points=pts)
+    tour64 = grid_tsp.open_tour(dist, 0, rounds=100, points=pts)
+    assert sorted(tour32) == list(range(len(dist))) and tour32[0] == 0
+    assert grid_tsp.path_length(dist, tour32) <= 1.005 * grid_tsp.path_length(dist, tour64)

@@ -43,6 +43,7 @@ from scipy.spatial import cKDTree
 from services.cpp_planner.algorithms.grid_tsp import (
     NearestCandidates,
     improve_open_path,
+    length_dtype,
     nearest_neighbour,
     padded_matrix,
 )
@@ -207,7 +208,8 @@ def turn_factors(from_rc: np.ndarray, to_rc: np.ndarray, axis_rad: float) -> np.
 def _tour(problem, setup: GridSetup, chosen: np.ndarray, params: ConvexSppParams) -> np.ndarray:
     """Open visiting order: best repetitive-NN tour, from the pose nearest the start, improved."""
     n = len(chosen)
-    padded = padded_matrix(n)  # the tour improvement's dummy end node: no copy of the matrix
+    # the tour improvement's dummy end node (no copy of the matrix); float32 on building maps
+    padded = padded_matrix(n, dtype=length_dtype(n))
     cost = padded[:-1, :-1]
     setup.paths.distances(chosen, chosen, out=cost)
     axis_rad = main_direction_rad(problem.free, resolution_m=problem.resolution_m)

@@ -49,28 +49,46 @@ def plan(problem: CoverageProblem) -> np.ndarray:
     setup = GridSetup.of(problem)
     points = _coverage_points(problem, setup, params)
     first = setup.nearest_to_start(points)
-    padded = padded_matrix(len(points))
+    padded = padded_matrix(len(points), dtype=length_dtype(len(points)))
     setup.paths.distances(points, points, out=padded[:-1, :-1])
     order = open_tour(padded, first, rounds=params.improvement_rounds, is_padded=True,
                       points=points)
     return setup.poses(points[order])
 
 
-def padded_matrix(n: int) -> np.ndarray:
+def padded_matrix(n: int, *, dtype: type = np.float64) -> np.ndarray:
     """(n + 1, n + 1) zeros: an (n, n) distance matrix goes in ``[:-1, :-1]``; the last row and
     column are the free dummy end node of ``improve_open_path`` (no copy of a building map's
     hundreds of MB to add it). Large ones are anonymous memory maps that ask the kernel for
     huge pages (``MADV_HUGEPAGE``; zero-filled like ``np.zeros``): writing a building map's
     1-2 GB matrix otherwise costs a page fault per 4 kB."""
-    size = (n + 1) * (n + 1) * 8
+    size = (n + 1) * (n + 1) * np.dtype(dtype).itemsize
     if size < HUGE_PAGE_MIN_BYTES or not hasattr(mmap, "MADV_HUGEPAGE"):
-        return np.zeros((n + 1, n + 1))
+        return np.zeros((n + 1, n + 1), dtype)
     buffer = mmap.mmap(-1, size)
     buffer.madvise(mmap.MADV_HUGEPAGE)
-    return np.frombuffer(buffer, dtype=np.float64).reshape(n + 1, n + 1)
+    return np.frombuffer(buffer, dtype=dtype).reshape(n + 1, n + 1)
 
 
 HUGE_PAGE_MIN_BYTES = 64 << 20
+
+
+def length_dtype(n: int) -> type:
+    """float32 for the length matrix of a tour beyond ``LARGE_TOUR`` nodes (a building map's
+    matrix is 1-2 GB in float64: half the memory to fault in, fill and read back), float64
+    otherwise. float32 keeps lengths to 0.001 px up to 8,000 px; the sweeps then take a move
+    only when it gains more than ``FLOAT32_MIN_GAIN`` px (``_min_gain``), so rounding cannot
+    make a move and its undoing both look like gains."""
+    return np.float32 if n > LARGE_TOUR else np.float64
+
+
+LARGE_TOUR = 4000  # nodes beyond which the length matrix is float32 (length_dtype)
+FLOAT32_MIN_GAIN = 0.01  # px: the least gain a move must make on a float32 matrix
+
+
+def _min_gain(dist: np.ndarray) -> float:
+    """The gain above which a sweep takes a move on ``dist``."""
+    return FLOAT32_MIN_GAIN if dist.dtype == np.float32 else 1e-9
 
 
 def _coverage_points(
@@ -118,7 +136,7 @@ def improve_open_path(order: np.ndarray, dist: np.ndarray, *, rounds: int,
         with_end = dist
     else:
         n = len(dist)
-        with_end = padded_matrix(n)  # a free dummy end node turns the open path into a tour
+        with_end = padded_matrix(n, dtype=dist.dtype.type)  # a free dummy end node: a tour
         with_end[:n, :n] = dist
     n = len(with_end) - 1
     tour = np.append(np.asarray(order, int), n)
@@ -204,7 +222,7 @@ def _two_opt_sweep(tour: np.ndarray, dist: np.ndarray) -> bool:
         c, d = tour[i + 2 : n - 1], tour[i + 3 : n]
         gain = dist[a, b] + dist[c, d] - dist[a, c] - dist[b, d]
         best = int(np.argmax(gain))
-        if gain[best] > 1e-9:
+        if gain[best] > _min_gain(dist):
             j = i + 2 + best
             tour[i + 1 : j + 1] = tour[i + 1 : j + 1][::-1].copy()
             improved = True
@@ -246,7 +264,7 @@ _BLOCK_MIN, _BLOCK_MAX = 16, 1024  # positions evaluated at once by the neighbou
 
 
 def _first_two_opt(tour, dist, near, pos, lo: int, hi: int) -> tuple[int, int] | None:
-    """The first i in [lo, hi) whose best neighbour-list 2-opt move gains > 1e-9, and that
+    """The first i in [lo, hi) whose best neighbour-list 2-opt move gains > ``_min_gain``, and that
     move's k (reverse tour[i+1 : k+1]); the same arithmetic as one position at a time."""
     n = len(tour)
     at = np.arange(lo, hi)
@@ -257,7 +275,7 @@ def _first_two_opt(tour, dist, near, pos, lo: int, hi: int) -> tuple[int, int] |
     c, d = tour[jj], tour[jj + 1]
     gain = dist[a, b][:, None] + dist[c, d] - dist[a[:, None], c] - dist[b[:, None], d]
     gain = np.where(valid, gain, -np.inf)
-    hit = np.flatnonzero(gain.max(axis=1) > 1e-9)
+    hit = np.flatnonzero(gain.max(axis=1) > _min_gain(dist))
     if len(hit) == 0:
         return None
     row = int(hit[0])
@@ -404,7 +422,7 @@ def _first_segment_move_at(tour, dist, near, pos, at: np.ndarray, length: int) -
     forward = np.where(valid, dist[u, h] + dist[t, v] - uv, np.inf).min(axis=1)
     backward = np.where(valid, dist[u, t] + dist[h, v] - uv, np.inf).min(axis=1)
     cost = np.where(backward < forward, backward, forward)
-    hit = np.flatnonzero(saved - cost > 1e-9)
+    hit = np.flatnonzero(saved - cost > _min_gain(dist))
     return int(at[hit[0]]) if len(hit) else None
 
 
@@ -438,7 +456,7 @@ def _move_segment(tour: np.ndarray, dist: np.ndarray, i: int, length: int, *,
     k_fwd, k_bwd = int(np.argmin(forward)), int(np.argmin(backward))
     reverse = backward[k_bwd] < forward[k_fwd]
     best, cost = (k_bwd, backward[k_bwd]) if reverse else (k_fwd, forward[k_fwd])
-    if saved - cost <= 1e-9:
+    if saved - cost <= _min_gain(dist):
         return False
     k = int(edges[best])
     piece = seg[::-1].copy() if reverse else seg.copy()
