@@ -187,7 +187,8 @@ class NearestCandidates:
     index), for ``nearest_neighbour`` on large tours: when no length is shorter than the
     straight distance, a listed node whose length is below the straight distance of the first
     node left out (``sure``) is nearer than every node outside the list, so the first unvisited
-    sure one is the step a scan of the whole row would take."""
+    sure one is the step a scan of the whole row would take (on a float32 matrix, up to its
+    rounding: 0.001 px)."""
 
     nodes: np.ndarray  # (n, m) int
     sure: np.ndarray  # (n, m) bool
