@@ -136,12 +136,12 @@ def test_dont_look_bits_give_a_tour_as_short_as_the_full_sweeps(seed, monkeypatc
     full sweeps find almost nothing left to improve on it."""
     pts, dist = _instance(seed, 900)
     full = grid_tsp.open_tour(dist, 7, rounds=100, points=pts)
-    monkeypatch.setattr(grid_tsp, "DONT_LOOK_MIN", 500)
+    monkeypatch.setattr(grid_tsp, "LARGE_TOUR", 500)
     fast = grid_tsp.open_tour(dist, 7, rounds=100, points=pts)
     assert fast[0] == 7 and sorted(fast) == list(range(len(dist)))
     length_fast, length_full = grid_tsp.path_length(dist, fast), grid_tsp.path_length(dist, full)
     assert length_fast <= 1.01 * length_full
-    monkeypatch.setattr(grid_tsp, "DONT_LOOK_MIN", 10**9)
+    monkeypatch.setattr(grid_tsp, "LARGE_TOUR", 10**9)
     polished = grid_tsp.improve_open_path(fast, dist, rounds=100, points=pts)
     assert grid_tsp.path_length(dist, polished) >= 0.995 * length_fast
 

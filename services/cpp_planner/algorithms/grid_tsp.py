@@ -82,7 +82,7 @@ def length_dtype(n: int) -> type:
     return np.float32 if n > LARGE_TOUR else np.float64
 
 
-LARGE_TOUR = 4000  # nodes beyond which the length matrix is float32 (length_dtype)
+LARGE_TOUR = 4000  # nodes beyond which lengths are float32 and Or-opt keeps don't-look bits
 FLOAT32_MIN_GAIN = 0.01  # px: the least gain a move must make on a float32 matrix
 
 
@@ -141,7 +141,7 @@ def improve_open_path(order: np.ndarray, dist: np.ndarray, *, rounds: int,
     n = len(with_end) - 1
     tour = np.append(np.asarray(order, int), n)
     near = _neighbour_lists(with_end, points)
-    awake = np.ones((3, n + 1), bool) if near is not None and n > DONT_LOOK_MIN else None
+    awake = np.ones((3, n + 1), bool) if near is not None and n > LARGE_TOUR else None
     for _ in range(rounds):
         if near is None:
             improved = _two_opt_sweep(tour, with_end)
@@ -154,9 +154,6 @@ def improve_open_path(order: np.ndarray, dist: np.ndarray, *, rounds: int,
         if not improved:
             break
     return tour[:-1]
-
-
-DONT_LOOK_MIN = 4000  # nodes; larger tours skip the Or-opt segments whose ends did not change
 
 
 def nearest_neighbour(dist: np.ndarray, first: int, *,
