@@ -1,28 +1,47 @@
 # covnav: the two commands of a fresh machine are `make demo` and `make test`.
-# Both create the virtual environment .venv on first use (Python >= 3.10 with venv needed).
+# Both create the virtual environment .venv on first use (Python >= 3.10 with venv needed),
+# installing exactly the versions pinned, with hashes, in requirements-dev.txt (the lock).
 
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
+LOCK := requirements-dev.txt
+RUNTIME_LOCK := requirements.txt
+LATEST := .venv-latest
+PIP_COMPILE := $(BIN)/pip-compile --quiet --allow-unsafe --generate-hashes --strip-extras \
+	--no-emit-index-url --no-emit-find-links
 
-.PHONY: demo test lint unit e2e interfaces clean
+.PHONY: demo test lint lint-latest unit e2e interfaces lock clean
 
-$(STAMP): pyproject.toml
+# The lock pins pip and setuptools too; the project itself goes in editable, without its
+# dependencies (they all came from the lock) and built with the locked setuptools.
+$(STAMP): $(LOCK) pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet --require-hashes -r $(LOCK)
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/covnav demo
 
 test: lint $(STAMP)
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q --durations=15
 
 lint: $(STAMP)
 	$(BIN)/ruff check common services tests
 	$(BIN)/mypy
+
+# The same lint against the newest releases the ranges of pyproject.toml admit, in a venv of
+# its own (a preview of what `make lock` would bring in).
+lint-latest:
+	rm -rf $(LATEST)
+	$(PYTHON) -m venv $(LATEST)
+	$(LATEST)/bin/python -m pip install --quiet --upgrade pip
+	$(LATEST)/bin/python -m pip install --quiet '.[dev]'
+	$(LATEST)/bin/pip list --format=freeze
+	$(LATEST)/bin/ruff check common services tests
+	$(LATEST)/bin/mypy
 
 unit: $(STAMP)
 	$(BIN)/pytest -q -m "not e2e"
@@ -33,5 +52,11 @@ e2e: $(STAMP)
 interfaces: $(STAMP)
 	$(BIN)/covnav interfaces > docs/interfaces.md
 
+# Re-resolve both locks to the newest releases within pyproject.toml's ranges; then run
+# `make clean test demo` and commit the locks with what they changed (see README).
+lock: $(STAMP)
+	$(PIP_COMPILE) --upgrade --extra dev -o $(LOCK) pyproject.toml
+	$(PIP_COMPILE) --upgrade -o $(RUNTIME_LOCK) pyproject.toml
+
 clean:
-	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(LATEST) out .pytest_cache .mypy_cache .ruff_cache

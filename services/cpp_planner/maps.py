@@ -174,7 +174,8 @@ def _load_image(path: Path, *, resolution_m: float, is_lossy: bool) -> MapGrid:
 
 def _drop_border_regions(free: np.ndarray) -> np.ndarray:
     """Free mask without the 8-connected free regions that touch the image border."""
-    n_labels, labels = cv2.connectedComponents(free.astype(np.uint8), connectivity=8)
+    n_labels, found = cv2.connectedComponents(free.astype(np.uint8), connectivity=8)
+    labels = np.asarray(found, dtype=np.int32)
     border_labels = np.unique(np.concatenate(
         [labels[0, :], labels[-1, :], labels[:, 0], labels[:, -1]]))
     keep = np.ones(n_labels, bool)
