@@ -87,7 +87,8 @@ def load_world(name_or_path: str) -> World:
     if not path.suffix:
         path = WORLDS_DIR / f"{name_or_path}.yaml"
     if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in WORLDS_DIR.glob("*.yaml")))
+        known = ", ".join(known_worlds()) or f"none, {WORLDS_DIR} holds no world files: is covnav " \
+            "installed without its package data?"
         raise WorldError(f"unknown world {name_or_path!r} (known: {known}; or give a .yaml path)")
     try:
         raw = yaml.safe_load(path.read_text())
@@ -100,6 +101,11 @@ def load_world(name_or_path: str) -> World:
         return _parse(raw, path.stem)
     except (yaml.YAMLError, KeyError, TypeError, ValueError, IndexError) as exc:
         raise WorldError(f"world file {path}: {exc}") from exc
+
+
+def known_worlds() -> list[str]:
+    """The names of the bundled worlds (``worlds/*.yaml``), sorted."""
+    return sorted(p.stem for p in WORLDS_DIR.glob("*.yaml"))
 
 
 def _parse(raw: dict, default_name: str) -> World:

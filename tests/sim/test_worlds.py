@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from common.grid import load_map_yaml, save_map_yaml
+from services.sim import world as world_module
 from services.sim.export import main as export_main
 from services.sim.maps import build_map, build_region, iou
 from services.sim.world import WorldError, load_world, occupied_rectangles
@@ -92,8 +93,14 @@ def test_malformed_world_files_give_a_clear_error(tmp_path, text, reason):
 
 
 def test_unknown_world_name_lists_the_known_ones():
-    with pytest.raises(WorldError, match="indoor_square"):
+    with pytest.raises(WorldError, match=r"known: (\w+, )*indoor_square, (\w+, )*outdoor_open"):
         load_world("no_such_world")
+
+
+def test_no_bundled_worlds_says_the_package_data_is_missing(tmp_path, monkeypatch):
+    monkeypatch.setattr(world_module, "WORLDS_DIR", tmp_path)
+    with pytest.raises(WorldError, match="holds no world files: is covnav installed without"):
+        load_world("indoor_square")
 
 
 def test_export_writes_map_yaml_and_region_mask(tmp_path):
