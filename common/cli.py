@@ -1,7 +1,8 @@
 """The ``covnav`` command: run one service, bring the stack up, run the demo, benchmarks.
 
     covnav run <service> [options]     one service in the foreground (covnav run sim --help)
-    covnav up [-f compose.yaml]        every compose.yaml service as a local process
+    covnav up [-f compose.yaml]        every compose.yaml service as a local process (default:
+                                       the compose.yaml installed with covnav)
     covnav demo [options]              a full coverage mission end to end, with a summary
     covnav plan / covnav bench cpp     coverage planning from the command line / benchmark
     covnav interfaces                  the key-expression table (docs/interfaces.md)
@@ -24,6 +25,7 @@ BENCHES = {
     "sim": "services.sim.bench",
     "tracker": "services.coverage_tracker.bench",
 }
+COMPOSE_HELP = "compose file (default: the compose.yaml installed with covnav, common/compose.yaml)"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -54,7 +56,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command")
     sub.add_parser("run", help="run one service: covnav run <service> --help")
     up = sub.add_parser("up", help="start every compose.yaml service as a local process")
-    up.add_argument("-f", "--file", default="compose.yaml", help="compose file")
+    up.add_argument("-f", "--file", help=COMPOSE_HELP)
     up.add_argument("services", nargs="*", help="only these services (default: all)")
     up.add_argument("-e", "--env", action="append", default=[], metavar="KEY=VALUE",
                     help="extra environment for every service, e.g. COVNAV_SIM_SPEED=max")
@@ -77,7 +79,7 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--json", action="store_true", help="last stdout line: one JSON summary")
     demo.add_argument("--timeout", type=float, default=900.0, help="wall-clock limit [s]")
     demo.add_argument("--seed", type=int, default=0, help="simulator seed")
-    demo.add_argument("-f", "--file", default="compose.yaml", help="compose file")
+    demo.add_argument("-f", "--file", help=COMPOSE_HELP)
     demo.add_argument("--verbose", action="store_true", help="show every service's log")
     sub.add_parser("bench", help=f"benchmarks: covnav bench {{{','.join(BENCHES)}}} --help")
     sub.add_parser("plan", help="plan one map: covnav plan --help")

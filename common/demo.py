@@ -44,7 +44,7 @@ class DemoOptions:
     localizer: str = "ground_truth"
     record: str | None = None
     timeout_s: float = 900.0
-    compose: str = "compose.yaml"
+    compose: str | None = None  # compose file; None: the one installed with covnav
     seed: int = 0
     quiet: bool = True
     virtual_boundary: bool = True

@@ -1,10 +1,11 @@
 """``covnav up``: run every service of compose.yaml as a local process (no Docker).
 
 compose.yaml is the single source of truth: each service's ``command`` (``covnav run <name> ...``)
-and ``environment`` are used as they are. Logs are prefixed with the service name. A service that
-dies is reported and the others keep running (so one can be replaced by hand); Ctrl-C or SIGTERM
-stops them all (SIGTERM, then SIGKILL after a grace period), and children are also tied to this
-process with PR_SET_PDEATHSIG so that none outlives it.
+and ``environment`` are used as they are; by default the file installed with the package,
+``COMPOSE_FILE`` (the repository's compose.yaml is a symlink to it). Logs are prefixed with the
+service name. A service that dies is reported and the others keep running (so one can be replaced
+by hand); Ctrl-C or SIGTERM stops them all (SIGTERM, then SIGKILL after a grace period), and
+children are also tied to this process with PR_SET_PDEATHSIG so that none outlives it.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import yaml
 
 log = logging.getLogger("covnav.up")
 
+COMPOSE_FILE = Path(__file__).with_name("compose.yaml")
 GRACE_S = 5.0
 PR_SET_PDEATHSIG = 1
 
@@ -39,9 +41,10 @@ class ComposeError(ValueError):
     pass
 
 
-def load_compose(path: str | Path) -> list[ServiceSpec]:
-    """The services of a compose file whose command is ``covnav run ...``, in file order."""
-    path = Path(path)
+def load_compose(path: str | Path | None = None) -> list[ServiceSpec]:
+    """The services of a compose file (default ``COMPOSE_FILE``) whose command is
+    ``covnav run ...``, in file order."""
+    path = Path(path) if path is not None else COMPOSE_FILE
     try:
         doc = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:
@@ -164,7 +167,7 @@ def _signal_group(proc: subprocess.Popen, sig: int) -> None:
             pass
 
 
-def up(compose_path: str, *, only: list[str] | None, env: dict[str, str]) -> int:
+def up(compose_path: str | Path | None, *, only: list[str] | None, env: dict[str, str]) -> int:
     """Run the stack until Ctrl-C / SIGTERM; non-zero when a service died unexpectedly."""
     specs = load_compose(compose_path)
     if only:

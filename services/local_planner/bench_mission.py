@@ -77,7 +77,7 @@ def main() -> int:
         "COVNAV_LOCALIZER_METHOD": "ground_truth",
         "COVNAV_ZENOH_GROUP": group,
     }
-    specs = [s for s in load_compose("compose.yaml") if s.name in SERVICES]
+    specs = [s for s in load_compose() if s.name in SERVICES]
     if args.trace:
         specs = [
             replace(s, environment={**s.environment, "COVNAV_LOG_LEVEL": "DEBUG"})

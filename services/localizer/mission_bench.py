@@ -65,7 +65,7 @@ def localizer_stack(world: str, method: str, *, speed: str = "max", seed: int = 
     env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": world, "COVNAV_SIM_SPEED": speed,
            "COVNAV_SIM_SEED": str(seed), "COVNAV_LOCALIZER_METHOD": method,
            **start_env(world), **(extra_env or {})}
-    specs = [s for s in load_compose("compose.yaml") if s.name in DRIVE_SERVICES]
+    specs = [s for s in load_compose() if s.name in DRIVE_SERVICES]
     stack = Stack(specs, env=env, quiet=True, log_stream=sys.stderr)
     stack.start()
     try:
