@@ -11,7 +11,8 @@ from common.config import option
 class SimConfig:
     world: str = option("indoor_square", "world name (services/sim/worlds), world yaml path, or a "
                       "map_server yaml path (extruded as a from_map world)")
-    scenario: str = option("", "scenario yaml scripting obstacle events (services/sim/scenario.py)")
+    scenario: str = option("", "obstacle events: a bundled scenario's name (services/sim/scenarios, "
+                           "e.g. table_5_5) or a scenario yaml path (services/sim/scenario.py)")
     speed: str = option("1", "real-time factor: a number (1 = real time) or 'max'")
     start_paused: bool = option(False, "start paused (resume / step through the obstacles queryable)")
     seed: int = option(0, "seed for every random draw (noise, slip)")

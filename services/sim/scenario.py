@@ -28,6 +28,8 @@ import yaml
 
 from services.sim.world import Obstacle, WorldError, parse_obstacle
 
+SCENARIOS_DIR = Path(__file__).parent / "scenarios"
+
 
 @dataclass(frozen=True)
 class Event:
@@ -84,9 +86,16 @@ class Scenario:
         return self._armed[i]
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read a scenario file; WorldError with the reason when it does not validate."""
-    path = Path(path)
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A bundled scenario by name (``scenarios/<name>.yaml``) or a scenario file by path;
+    WorldError with the reason when it is missing or does not validate."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = SCENARIOS_DIR / f"{name_or_path}.yaml"
+        if not path.is_file():
+            known = ", ".join(sorted(p.stem for p in SCENARIOS_DIR.glob("*.yaml"))) or "none"
+            raise WorldError(f"unknown scenario {str(name_or_path)!r} (known: {known}; or give a "
+                             ".yaml path)")
     try:
         raw = yaml.safe_load(path.read_text())
         return Scenario([_parse_event(e) for e in raw["events"]])

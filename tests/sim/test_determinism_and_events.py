@@ -2,6 +2,7 @@
 Simulator; bad obstacle and command input leaves the simulator unchanged and running."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -78,10 +79,17 @@ def test_scenario_adds_at_time_and_removes_after_the_robot_passed(tmp_path):
     assert "box1" not in sim.extra
 
 
-def test_bundled_table_5_5_scenario_loads():
-    scenario = load_scenario("services/sim/scenarios/table_5_5.yaml")
+def test_bundled_table_5_5_scenario_loads_by_name_and_by_path():
+    scenario = load_scenario("table_5_5")
     assert [e.obstacle_id for e in scenario.events] == ["box1", "box1"]
     assert scenario.events[0].at_s == 60.0 and scenario.events[1].passed_within_m == 2.0
+    by_path = load_scenario(Path(__file__).parents[2] / "services/sim/scenarios/table_5_5.yaml")
+    assert [(e.obstacle_id, e.at_s) for e in by_path.events] == [("box1", 60.0), ("box1", 0.0)]
+
+
+def test_unknown_scenario_name_lists_the_bundled_ones():
+    with pytest.raises(WorldError, match=r"unknown scenario 'no_such' \(known: table_5_5"):
+        load_scenario("no_such")
 
 
 def test_malformed_scenario_is_a_clear_error(tmp_path):
