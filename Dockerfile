@@ -1,9 +1,15 @@
 # One image for every covnav service; compose.yaml picks the service by its command.
+# The dependencies come from the runtime lock (pinned, hashed); then covnav itself goes in without
+# them and not editable, and its sources are removed: the image runs the installed package only
+# (worlds, scenarios and compose.yaml are package data), so `covnav up` and `covnav demo` work in it.
 FROM python:3.11-slim
-WORKDIR /app
+WORKDIR /src
+COPY requirements.txt ./
+RUN pip install --no-cache-dir --require-hashes -r requirements.txt
 COPY pyproject.toml README.md ./
 COPY common ./common
 COPY services ./services
-RUN pip install --no-cache-dir .
+RUN pip install --no-cache-dir --no-deps . && rm -rf /src
+WORKDIR /app
 ENTRYPOINT []
 CMD ["covnav", "--help"]
