@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import typing
+from enum import Enum
 
 from common import messages as m
 from common.keys import ALIVE_TEMPLATE, KEYS
@@ -22,15 +23,54 @@ def markdown() -> str:
     lines += [f"| `{ALIVE_TEMPLATE}` | liveliness | token | | | | one per running service |", "",
               "## Messages", ""]
     for cls in m.all_message_types():
-        hints = typing.get_type_hints(cls)
-        fields = ", ".join(f"`{f.name}`: {_type_name(hints[f.name], f)}"
-                           for f in dataclasses.fields(cls))
-        lines.append(f"- **{cls.__name__}** — {fields}")
+        lines.append(f"- **{cls.__name__}** — {_fields(cls)}")
+    records, enums = _named_types(m.all_message_types())
+    if records:
+        lines += ["", "## Records inside messages", ""]
+        lines += [f"- **{cls.__name__}** — {_fields(cls)}" for cls in records]
+    if enums:
+        lines += ["", "## Enums (on the wire as their values)", ""]
+        lines += [f"- **{cls.__name__}** — {' | '.join(f'`{e.value}`' for e in cls)}"
+                  for cls in enums]
     return "\n".join(lines) + "\n"
 
 
-def _type_name(hint, f: dataclasses.Field) -> str:
-    if f.metadata.get("dtype"):
+def _fields(cls: type) -> str:
+    hints = typing.get_type_hints(cls)
+    return ", ".join(f"`{f.name}`: {_type_name(hints[f.name], f)}" for f in dataclasses.fields(cls))
+
+
+def _named_types(classes: list[type]) -> tuple[list[type], list[type[Enum]]]:
+    """The record dataclasses and enums that message fields name, each once, sorted by name."""
+    records: dict[str, type] = {}
+    enums: dict[str, type[Enum]] = {}
+
+    def visit(hint: typing.Any) -> None:
+        for arg in typing.get_args(hint):
+            visit(arg)
+        if isinstance(hint, type) and issubclass(hint, Enum):
+            enums[hint.__name__] = hint
+        elif isinstance(hint, type) and dataclasses.is_dataclass(hint) \
+                and not issubclass(hint, m.Message) and hint.__name__ not in records:
+            records[hint.__name__] = hint
+            for sub in typing.get_type_hints(hint).values():
+                visit(sub)
+
+    for cls in classes:
+        for hint in typing.get_type_hints(cls).values():
+            visit(hint)
+    return ([records[k] for k in sorted(records)], [enums[k] for k in sorted(enums)])
+
+
+def _type_name(hint, f: dataclasses.Field | None = None) -> str:
+    if f is not None and f.metadata.get("dtype"):
         cols = f.metadata.get("cols")
         return f"{f.metadata['dtype']}[{'N×' + str(cols) if cols else 'N'}]"
+    args = typing.get_args(hint)
+    origin = typing.get_origin(hint)
+    if origin is not None and args:
+        inner = ", ".join("..." if a is Ellipsis else _type_name(a) for a in args)
+        return f"{getattr(origin, '__name__', str(origin))}[{inner}]"
+    if hint is typing.Any:
+        return "Any"
     return getattr(hint, "__name__", str(hint).replace("typing.", ""))

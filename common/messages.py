@@ -15,7 +15,7 @@ import dataclasses
 import math
 import typing
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import Enum, StrEnum
 from typing import Any, ClassVar, TypeVar
 
 import msgpack
@@ -302,13 +302,41 @@ class Goal(Message):
     )
 
 
+class GoalFailure(StrEnum):
+    """Why a goal ended without being reached (``GoalStatus.failure``); NONE while it has not."""
+
+    NONE = "none"
+    TIMED_OUT = "timed_out"  # not reached within the goal's timeout
+    NO_PROGRESS = "no_progress"  # stuck after every recovery behaviour
+    OUTSIDE_AREA = "outside_area"  # refused: outside the area of interest
+    INVALID_INPUT = "invalid_input"  # the planner could not use its inputs
+    PREEMPTED = "preempted"  # replaced by a newer goal
+    CANCELED = "canceled"  # canceled on request
+    ABORTED = "aborted"  # aborted for a reason the planner did not classify
+
+
 @dataclass(frozen=True, kw_only=True)
 class GoalStatus(Message):
     goal_id: str = ""
     state: str = GoalState.ACTIVE.value
-    reason: str = ""
+    reason: str = ""  # free text for people; ``failure`` is the code
+    failure: GoalFailure = GoalFailure.NONE
     planner: str = ""
     reverses: bool = True  # the answering planner drives backwards (False: forward only)
+
+    @property
+    def failure_reason(self) -> GoalFailure:
+        """Why a goal in a failed state failed: ``failure``, or from the state where a planner
+        left it NONE; NONE for a goal that is active or succeeded."""
+        if self.state in (GoalState.ACTIVE.value, GoalState.SUCCEEDED.value):
+            return GoalFailure.NONE
+        if self.failure is not GoalFailure.NONE:
+            return self.failure
+        if self.state == GoalState.TIMED_OUT.value:
+            return GoalFailure.TIMED_OUT
+        if self.state == GoalState.CANCELED.value:
+            return GoalFailure.CANCELED
+        return GoalFailure.ABORTED
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -395,10 +423,46 @@ class AreaOfInterest(Message):
             raise MessageError(f"AreaOfInterest.resolution_m must be > 0 ({self.resolution_m})")
 
 
+class MissionState(StrEnum):
+    """A mission's state. SUCCEEDED: every section covered as far as the planner can tell;
+    INCOMPLETE: the tree finished but gave up at least one section (``sections_given_up``);
+    FAILED: nothing could be planned, or the tree failed."""
+
+    IDLE = "idle"
+    RUNNING = "running"
+    PAUSED = "paused"
+    SUCCEEDED = "succeeded"
+    INCOMPLETE = "incomplete"
+    FAILED = "failed"
+    CANCELED = "canceled"
+
+    @property
+    def finished(self) -> bool:
+        return self in (MissionState.SUCCEEDED, MissionState.INCOMPLETE, MissionState.FAILED,
+                        MissionState.CANCELED)
+
+
+class SectionGiveUp(StrEnum):
+    """Why the executive moved on from a section it had not finished."""
+
+    PLAN_CAP = "plan_cap"  # still uncovered after max_plans_per_section plans
+    PLANNER_FAILED = "planner_failed"  # the planner failed more often than planner_retries
+
+
+@dataclass(frozen=True, kw_only=True)
+class GivenUpSection:
+    """One section the executive gave up (a record inside ExecutiveState, not a message)."""
+
+    section: int = 0  # index, 0-based
+    reason: SectionGiveUp = SectionGiveUp.PLAN_CAP
+    plans: int = 0  # plans the section got
+    detail: str = ""  # for people, e.g. the planner's last code and message
+
+
 @dataclass(frozen=True, kw_only=True)
 class ExecutiveState(Message):
     mission_id: str = ""
-    mission_state: str = "idle"  # idle | running | paused | succeeded | failed | canceled
+    mission_state: MissionState = MissionState.IDLE
     message: str = ""
     section: int = 0
     sections_total: int = 0
@@ -407,6 +471,8 @@ class ExecutiveState(Message):
     waypoints_total: int = 0
     waypoints_reached: int = 0
     waypoints_failed: int = 0
+    waypoints_failed_by_reason: dict[GoalFailure, int] = field(default_factory=dict)
+    sections_given_up: list[GivenUpSection] = field(default_factory=list)
     tree: list[list[Any]] = field(default_factory=list)  # [name, status, depth] per behaviour
 
 
@@ -465,8 +531,12 @@ def _pack_value(value: Any) -> Any:
         return {"__nd__": [arr.dtype.str, list(arr.shape), arr.tobytes()]}
     if isinstance(value, Enum):
         return value.value
-    if isinstance(value, tuple):
-        return list(value)
+    if isinstance(value, (list, tuple)):
+        return [_pack_value(v) for v in value]
+    if isinstance(value, dict):
+        return {_pack_value(k): _pack_value(v) for k, v in value.items()}
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _pack_value(getattr(value, f.name)) for f in dataclasses.fields(value)}
     return value
 
 
@@ -474,7 +544,23 @@ def _coerce(value: Any, hint: Any, f: dataclasses.Field, owner: str) -> Any:
     where = f"{owner}.{f.name}"
     if f.metadata.get("dtype"):
         return _unpack_array(value, f.metadata, where)
+    return _coerce_value(value, hint, where)
+
+
+def _coerce_value(value: Any, hint: Any, where: str) -> Any:
+    """``value`` as the type ``hint`` names, element by element for lists and maps."""
     origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if hint is Any:
+        return value
+    if isinstance(hint, type) and issubclass(hint, Enum):
+        try:
+            return hint(value)
+        except ValueError:
+            raise MessageError(f"{where} must be one of {[e.value for e in hint]}, "
+                               f"got {value!r}") from None
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        return _coerce_record(value, hint, where)
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise MessageError(f"{where} must be a number")
@@ -504,12 +590,28 @@ def _coerce(value: Any, hint: Any, f: dataclasses.Field, owner: str) -> Any:
     if origin is dict:
         if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
             raise MessageError(f"{where} must be a map with string keys")
-        return dict(value)
+        key_hint, value_hint = args or (str, Any)
+        return {_coerce_value(k, key_hint, f"{where} key"): _coerce_value(v, value_hint,
+                                                                          f"{where}[{k!r}]")
+                for k, v in value.items()}
     if origin is list:
         if not isinstance(value, list):
             raise MessageError(f"{where} must be a list")
-        return value
+        item_hint = args[0] if args else Any
+        return [_coerce_value(v, item_hint, f"{where}[{i}]") for i, v in enumerate(value)]
     raise MessageError(f"{where}: unsupported field type {hint}")
+
+
+def _coerce_record(value: Any, cls: type, where: str) -> Any:
+    """A record (a frozen dataclass inside a message) from its map; absent fields take defaults."""
+    if not isinstance(value, dict):
+        raise MessageError(f"{where} must be a map ({cls.__name__})")
+    hints = _hints(cls)
+    unknown = set(value) - {f.name for f in dataclasses.fields(cls)}
+    if unknown:
+        raise MessageError(f"{where}: unknown fields {sorted(unknown)} for {cls.__name__}")
+    return cls(**{f.name: _coerce_value(value[f.name], hints[f.name], f"{where}.{f.name}")
+                  for f in dataclasses.fields(cls) if f.name in value})
 
 
 def _unpack_array(value: Any, meta: typing.Mapping[str, Any], where: str) -> np.ndarray:

@@ -92,7 +92,8 @@ class GoalRunner:
         """Take a goal message; returns the status to publish now (if any)."""
         if goal.cancel:
             if self.active and self.active.goal_id == goal.goal_id:
-                return self._finish(stamp_s, m.GoalState.CANCELED, "canceled by request")
+                return self._finish(stamp_s, m.GoalState.CANCELED, "canceled by request",
+                                    failure=m.GoalFailure.CANCELED)
             return None
         if goal.goal_id in self.finished:
             return self.finished[goal.goal_id]
@@ -118,16 +119,19 @@ class GoalRunner:
             self.guard.reset(stamp_s=stamp_s, state=state, goal_distance_m=_distance_m(state, pose))
         if preempted is not None:
             self._remember(
-                self._status(stamp_s, m.GoalState.CANCELED, "preempted", goal_id=preempted.goal_id)
+                self._status(stamp_s, m.GoalState.CANCELED, "preempted", goal_id=preempted.goal_id,
+                             failure=m.GoalFailure.PREEMPTED)
             )
         return self._status(stamp_s, m.GoalState.ACTIVE, "accepted")
 
-    def reject(self, goal: m.Goal, stamp_s: float, reason: str) -> m.GoalStatus:
-        """Refuse a goal without touching the active one: ABORTED with ``reason``, remembered so
-        that a re-sent copy gets the same answer."""
+    def reject(self, goal: m.Goal, stamp_s: float, reason: str, *,
+               failure: m.GoalFailure) -> m.GoalStatus:
+        """Refuse a goal without touching the active one: ABORTED with ``reason`` and
+        ``failure``, remembered so that a re-sent copy gets the same answer."""
         if goal.goal_id in self.finished:
             return self.finished[goal.goal_id]
-        status = self._status(stamp_s, m.GoalState.ABORTED, reason, goal_id=goal.goal_id)
+        status = self._status(stamp_s, m.GoalState.ABORTED, reason, goal_id=goal.goal_id,
+                              failure=failure)
         self._remember(status)
         return status
 
@@ -143,7 +147,8 @@ class GoalRunner:
             return stop, self._finish(stamp_s, m.GoalState.SUCCEEDED, "reached")
         if stamp_s - goal.accepted_s > goal.timeout_s:
             return stop, self._finish(
-                stamp_s, m.GoalState.TIMED_OUT, f"not reached within {goal.timeout_s:.0f} s"
+                stamp_s, m.GoalState.TIMED_OUT, f"not reached within {goal.timeout_s:.0f} s",
+                failure=m.GoalFailure.TIMED_OUT,
             )
         decision = self.guard.step(
             stamp_s=stamp_s,
@@ -152,7 +157,9 @@ class GoalRunner:
             goal_distance_m=_distance_m(state, goal.pose),
         )
         if decision.action is GuardAction.GIVE_UP:
-            return stop, self._finish(stamp_s, m.GoalState.ABORTED, decision.reason)
+            return stop, self._finish(
+                stamp_s, m.GoalState.ABORTED, decision.reason, failure=m.GoalFailure.NO_PROGRESS
+            )
         target, prev = self._aim(state, goal, obstacles)
         if target is not goal.pose and goal_reached(state, target):
             return stop, self._finish(stamp_s, m.GoalState.SUCCEEDED, "reached (turn room)")
@@ -161,7 +168,10 @@ class GoalRunner:
                 decision.command if decision.command else self.plan(state, target, obstacles, prev)
             )
         except InvalidInputError as exc:
-            return stop, self._finish(stamp_s, m.GoalState.ABORTED, f"invalid input: {exc}")
+            return stop, self._finish(
+                stamp_s, m.GoalState.ABORTED, f"invalid input: {exc}",
+                failure=m.GoalFailure.INVALID_INPUT,
+            )
         if command.reason is Reason.GOAL_REACHED:
             return stop, self._finish(stamp_s, m.GoalState.SUCCEEDED, "reached")
         if command.reason is Reason.YAW_BLOCKED:
@@ -199,8 +209,11 @@ class GoalRunner:
     def heartbeat(self, stamp_s: float) -> m.GoalStatus | None:
         return self._status(stamp_s, m.GoalState.ACTIVE, "") if self.active else None
 
-    def _finish(self, stamp_s: float, state: m.GoalState, reason: str) -> m.GoalStatus:
-        status = self._status(stamp_s, state, reason)
+    def _finish(
+        self, stamp_s: float, state: m.GoalState, reason: str, *,
+        failure: m.GoalFailure = m.GoalFailure.NONE,
+    ) -> m.GoalStatus:
+        status = self._status(stamp_s, state, reason, failure=failure)
         self._remember(status)
         self.active = None
         return status
@@ -211,12 +224,13 @@ class GoalRunner:
             self.finished.popitem(last=False)
 
     def _status(
-        self, stamp_s: float, state: m.GoalState, reason: str, goal_id: str | None = None
+        self, stamp_s: float, state: m.GoalState, reason: str, goal_id: str | None = None, *,
+        failure: m.GoalFailure = m.GoalFailure.NONE,
     ) -> m.GoalStatus:
         gid = goal_id if goal_id is not None else (self.active.goal_id if self.active else "")
         return m.GoalStatus(
-            stamp=stamp_s, goal_id=gid, state=state.value, reason=reason, planner=self.planner_name,
-            reverses=not self.forward_only,
+            stamp=stamp_s, goal_id=gid, state=state.value, reason=reason, failure=failure,
+            planner=self.planner_name, reverses=not self.forward_only,
         )
 
 

@@ -66,7 +66,7 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
             status: m.GoalStatus | None
             if not goal.cancel and not boundary.admits(goal.x_m, goal.y_m):
                 status = runner.reject(goal, pose.stamp, "goal outside the area of interest "
-                                       "(virtual boundary on)")
+                                       "(virtual boundary on)", failure=m.GoalFailure.OUTSIDE_AREA)
                 node.drops.reject("goal", f"goal {goal.goal_id} outside the area of interest")
             else:
                 status = runner.offer(goal, pose.stamp, state)

@@ -85,3 +85,46 @@ def test_every_key_names_a_message_type_and_a_unique_expression():
     for k in KEYS.values():
         assert issubclass(k.message, m.Message)
         assert (k.kind == "queryable") == (k.reply is not None)
+
+
+def test_enums_records_and_typed_maps_round_trip():
+    state = m.ExecutiveState(
+        stamp=3.0, mission_state=m.MissionState.INCOMPLETE,
+        waypoints_failed_by_reason={m.GoalFailure.TIMED_OUT: 2, m.GoalFailure.NO_PROGRESS: 1},
+        sections_given_up=[m.GivenUpSection(section=1, reason=m.SectionGiveUp.PLAN_CAP, plans=4,
+                                            detail="still uncovered after 4 plans")],
+        tree=[["Mission", "RUNNING", 0]])
+    back = m.decode(m.encode(state), m.ExecutiveState)
+    assert back == state
+    assert back.mission_state is m.MissionState.INCOMPLETE
+    assert all(isinstance(k, m.GoalFailure) for k in back.waypoints_failed_by_reason)
+    assert back.sections_given_up[0].reason is m.SectionGiveUp.PLAN_CAP
+
+
+@pytest.mark.parametrize("field_name, value, match", [
+    ("mission_state", "done", "mission_state must be one of"),
+    ("waypoints_failed_by_reason", {"lost": 1}, "key must be one of"),
+    ("waypoints_failed_by_reason", {"timed_out": "two"}, "must be an integer"),
+    ("sections_given_up", [{"section": 0, "reason": "bored"}], r"sections_given_up\[0\]\.reason"),
+    ("sections_given_up", [{"section": 0, "colour": "red"}], "unknown fields"),
+    ("sections_given_up", ["section 0"], "must be a map"),
+])
+def test_bad_enum_values_and_records_are_rejected(field_name, value, match):
+    body = msgpack.unpackb(m.encode(m.ExecutiveState(stamp=1.0)))
+    body[field_name] = value
+    with pytest.raises(m.MessageError, match=match):
+        m.decode(msgpack.packb(body), m.ExecutiveState)
+
+
+@pytest.mark.parametrize("state, failure, expected", [
+    (m.GoalState.SUCCEEDED, m.GoalFailure.NONE, m.GoalFailure.NONE),
+    (m.GoalState.ACTIVE, m.GoalFailure.NONE, m.GoalFailure.NONE),
+    (m.GoalState.ABORTED, m.GoalFailure.NO_PROGRESS, m.GoalFailure.NO_PROGRESS),
+    (m.GoalState.ABORTED, m.GoalFailure.NONE, m.GoalFailure.ABORTED),
+    (m.GoalState.TIMED_OUT, m.GoalFailure.NONE, m.GoalFailure.TIMED_OUT),
+    (m.GoalState.CANCELED, m.GoalFailure.PREEMPTED, m.GoalFailure.PREEMPTED),
+    (m.GoalState.CANCELED, m.GoalFailure.NONE, m.GoalFailure.CANCELED),
+])
+def test_goal_status_failure_reason(state, failure, expected):
+    status = m.GoalStatus(stamp=0.0, state=state.value, failure=failure)
+    assert status.failure_reason is expected

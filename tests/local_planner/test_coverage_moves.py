@@ -99,7 +99,7 @@ def test_forward_only_runner_never_reverses_even_in_recovery():
             break
         state = move(state, command)
     assert final is not None and final.state == "aborted"
-    assert "rotate, wait" in final.reason
+    assert final.failure is m.GoalFailure.NO_PROGRESS and "rotate, wait" in final.reason
     assert min(c.v_mps for c in commands) >= 0.0
 
 
