@@ -43,7 +43,7 @@ class ExecutiveLoop:
         self.state_pub = node.publisher("executive_state")
         self.mission: Mission | None = None
         self.root: py_trees.behaviour.Behaviour | None = None
-        self.state = "idle"
+        self.state = m.MissionState.IDLE
         self.next_tick = 0.0
         self.next_state = 0.0
 
@@ -53,12 +53,12 @@ class ExecutiveLoop:
         if clock is None or clock.stamp < self.next_tick:
             return False
         self.next_tick = clock.stamp + 1.0 / self.cfg.tick_hz
-        if self.state == "running":
+        if self.state is m.MissionState.RUNNING:
             self._tick()
         if clock.stamp >= self.next_state:
             self.next_state = clock.stamp + 1.0 / self.cfg.state_hz
             self.state_pub.put(self._state_msg())
-            if self.state in ("running", "paused"):
+            if self.state in (m.MissionState.RUNNING, m.MissionState.PAUSED):
                 self.ports.publish_area()  # late joiners (a swapped-in local planner) get it too
         return True
 
@@ -69,15 +69,17 @@ class ExecutiveLoop:
         if self.root.status == Status.SUCCESS:
             self._end(outcome(self.mission))
         elif self.root.status == Status.FAILURE:
-            self._end("failed")
+            self._end(m.MissionState.FAILED)
 
-    def _end(self, state: str) -> None:
+    def _end(self, state: m.MissionState) -> None:
         self.state = state
         mission = self.mission
         assert mission is not None
-        log.info("mission %s %s: %d plans, %d/%d waypoints reached, %d sections given up",
-                 mission.mission_id, state, mission.plans, mission.waypoints_reached,
-                 mission.waypoints_total, mission.sections_given_up)
+        log.info("mission %s %s: %d plans, %d/%d waypoints reached (failed by reason: %s), "
+                 "sections given up: %s", mission.mission_id, state.value, mission.plans,
+                 mission.waypoints_reached, mission.waypoints_total,
+                 {k.value: v for k, v in mission.waypoints_failed_by_reason.items()} or "none",
+                 [f"{g.section} {g.reason.value}" for g in mission.sections_given_up] or "none")
         self.state_pub.put(self._state_msg())
 
     def _on_command(self, req: m.Message) -> m.ExecutiveState:
@@ -87,21 +89,24 @@ class ExecutiveLoop:
         if req.command in ("pause", "resume", "cancel") and self.root is None:
             return self._state_msg(f"no mission to {req.command}")
         assert self.root is not None or req.command == "status"
-        if req.command == "pause" and self.state == "running" and self.root is not None:
+        if req.command == "pause" and self.state is m.MissionState.RUNNING \
+                and self.root is not None:
             self.root.stop(Status.INVALID)  # cancels the current goal; resume replans
-            self.state = "paused"
-        elif req.command == "resume" and self.state == "paused":
-            self.state = "running"
+            self.state = m.MissionState.PAUSED
+        elif req.command == "resume" and self.state is m.MissionState.PAUSED:
+            self.state = m.MissionState.RUNNING
         elif req.command == "cancel" and self.root is not None:
             self.root.stop(Status.INVALID)
-            self.state = "canceled"
+            self.state = m.MissionState.CANCELED
         elif req.command != "status":
-            return self._state_msg(f"cannot {req.command!r} while {self.state}")
+            return self._state_msg(f"cannot {req.command!r} while {self.state.value}")
         return self._state_msg()
 
     def _start(self, req: m.MissionCommand) -> m.ExecutiveState:
-        if self.state in ("running", "paused") and self.mission is not None:
-            return self._state_msg(f"mission {self.mission.mission_id} is {self.state}; cancel first")
+        if self.state in (m.MissionState.RUNNING, m.MissionState.PAUSED) \
+                and self.mission is not None:
+            return self._state_msg(f"mission {self.mission.mission_id} is {self.state.value}; "
+                                   f"cancel first")
         try:
             region = decode_png(req.region_png) > 127 if req.region_png else None
         except ValueError as exc:
@@ -120,7 +125,7 @@ class ExecutiveLoop:
         self.ports.set_area(req.mission_id, region)
         self.mission = Mission(req.mission_id, req.algorithm, max(1, req.sections), region)
         self.root = create_root(self.cfg, self.mission, self.ports)
-        self.state = "running"
+        self.state = m.MissionState.RUNNING
         log.info("mission %s started: %s, %d sections", req.mission_id, req.algorithm, req.sections)
         return self._state_msg()
 
@@ -137,6 +142,8 @@ class ExecutiveLoop:
             sections_total=len(mission.sections), plans=mission.plans,
             waypoint_index=mission.waypoint, waypoints_total=mission.waypoints_total,
             waypoints_reached=mission.waypoints_reached, waypoints_failed=mission.waypoints_failed,
+            waypoints_failed_by_reason=dict(sorted(mission.waypoints_failed_by_reason.items())),
+            sections_given_up=list(mission.sections_given_up),
             tree=snapshot(self.root) if self.root is not None else [])
 
 

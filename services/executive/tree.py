@@ -73,12 +73,23 @@ class Mission:
     waypoints_total: int = 0
     waypoints_reached: int = 0
     waypoints_failed: int = 0
-    sections_given_up: int = 0
+    waypoints_failed_by_reason: dict[m.GoalFailure, int] = field(default_factory=dict)
+    sections_given_up: list[m.GivenUpSection] = field(default_factory=list)
     message: str = ""
 
     @property
     def all_sections_done(self) -> bool:
         return bool(self.sections) and self.section >= len(self.sections)
+
+    def give_up_section(self, reason: m.SectionGiveUp, detail: str) -> None:
+        """Record the current section as given up (``detail`` for people) and move on."""
+        self.sections_given_up.append(m.GivenUpSection(
+            section=self.section, reason=reason, plans=self.plans_in_section, detail=detail))
+        self.next_section(f"section {self.section} given up: {detail}")
+
+    def count_failed_waypoint(self, reason: m.GoalFailure) -> None:
+        self.waypoints_failed += 1
+        self.waypoints_failed_by_reason[reason] = self.waypoints_failed_by_reason.get(reason, 0) + 1
 
     def next_section(self, why: str) -> None:
         self.plan = np.zeros((0, 3))
@@ -91,13 +102,16 @@ class Mission:
         self.message = why
 
 
-def outcome(mission: Mission) -> str:
-    """The state of a mission whose tree finished: "failed" when not one section got a plan (the
-    planner failed every time), else "succeeded" (a section given up after some plans has been
-    covered as far as the planner could)."""
-    if mission.sections and mission.plans == 0 and mission.sections_given_up == len(mission.sections):
-        return "failed"
-    return "succeeded"
+def outcome(mission: Mission) -> m.MissionState:
+    """The state of a mission whose tree finished: FAILED when not one section got a plan (the
+    planner failed every time), INCOMPLETE when a section was given up (``sections_given_up``
+    says which and why), else SUCCEEDED (every section ended with nothing coverable left)."""
+    given_up = len(mission.sections_given_up)
+    if mission.sections and mission.plans == 0 and given_up == len(mission.sections):
+        return m.MissionState.FAILED
+    if given_up:
+        return m.MissionState.INCOMPLETE
+    return m.MissionState.SUCCEEDED
 
 
 def create_root(cfg: ExecutiveConfig, mission: Mission, ports: Ports) -> py_trees.behaviour.Behaviour:
@@ -161,9 +175,9 @@ class ComputePlan(py_trees.behaviour.Behaviour):
         if mission.all_sections_done:
             return
         if mission.plans_in_section >= self.cfg.max_plans_per_section:
-            mission.sections_given_up += 1
-            mission.next_section(f"section {mission.section} still uncovered after "
-                                 f"{self.cfg.max_plans_per_section} plans; moving on")
+            mission.give_up_section(m.SectionGiveUp.PLAN_CAP, f"still uncovered after "
+                                    f"{self.cfg.max_plans_per_section} plans")
+            log.warning(mission.message)
             return
         pose = self.ports.robot_pose()
         if pose is None:
@@ -212,8 +226,10 @@ class ComputePlan(py_trees.behaviour.Behaviour):
             mission.failures_in_section += 1
             mission.message = f"planner: {reply.code} {reply.message}"
             if mission.failures_in_section > self.cfg.planner_retries:
-                mission.sections_given_up += 1
-                mission.next_section(f"section {mission.section} given up: {reply.code}")
+                mission.give_up_section(m.SectionGiveUp.PLANNER_FAILED,
+                                        f"planner failed {mission.failures_in_section} times, "
+                                        f"last: {reply.code} {reply.message}".rstrip())
+                log.warning(mission.message)
             return Status.SUCCESS
         mission.plan = reply.poses
         mission.plans += 1
@@ -281,7 +297,8 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
             self._advance()
         elif state in (m.GoalState.ABORTED.value, m.GoalState.TIMED_OUT.value,
                        m.GoalState.CANCELED.value):
-            mission.waypoints_failed += 1
+            assert status is not None
+            mission.count_failed_waypoint(status.failure_reason)
             goal = self.goal
             mission.message = (f"waypoint {mission.waypoint} ({goal.x_m:.2f}, {goal.y_m:.2f}"
                                f"{', reverse' if goal.reverse else ''}): {state} ({reason})")

@@ -50,7 +50,8 @@ def test_mission_completes_through_a_planner_swap_and_a_tracker_kill(stack_log, 
             mission_id = f"disrupt-{uuid.uuid4().hex[:6]}"
             reply = node.request("mission", m.MissionCommand(stamp=0.0, command="start",
                                                              mission_id=mission_id), timeout_s=10.0)
-            assert isinstance(reply, m.ExecutiveState) and reply.mission_state == "running", reply
+            assert isinstance(reply, m.ExecutiveState), reply
+            assert reply.mission_state is m.MissionState.RUNNING, reply
 
             def fraction() -> float:
                 p = progress.peek()
@@ -62,8 +63,7 @@ def test_mission_completes_through_a_planner_swap_and_a_tracker_kill(stack_log, 
             final = None
             while time.monotonic() < deadline:
                 st = state.take_new(0.5) or state.peek()
-                if st is not None and st.mission_id == mission_id and \
-                        st.mission_state in ("succeeded", "failed", "canceled"):
+                if st is not None and st.mission_id == mission_id and st.mission_state.finished:
                     final = st
                     break
                 if not swapped and fraction() >= SWAP_AT:
@@ -86,7 +86,10 @@ def test_mission_completes_through_a_planner_swap_and_a_tracker_kill(stack_log, 
                     killed = True
             assert swapped and killed, f"mission ended before the disruptions ({fraction():.2f})"
             assert final is not None, "mission did not end in time"
-            assert final.mission_state == "succeeded", final
+            # the swapped-in pure_pursuit cannot drive the wall lanes, so its replans may run
+            # into the cap (INCOMPLETE, plan_cap); anything else is a failure of the recovery
+            assert final.mission_state in (m.MissionState.SUCCEEDED, m.MissionState.INCOMPLETE) \
+                and all(g.reason is m.SectionGiveUp.PLAN_CAP for g in final.sections_given_up), final
             assert after_kill >= before_kill - 0.05, (before_kill, after_kill)
             assert fraction() >= 0.88
             gt = truth.peek()

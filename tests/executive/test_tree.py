@@ -24,7 +24,8 @@ class FakePorts:
     """A robot that reaches (or fails) every goal one tick after it is sent."""
 
     def __init__(self, plans: list[m.CoveragePlanReply], fail_goals: set[int] = frozenset(),
-                 silent_goals: int = 0, reverses: bool = False) -> None:
+                 silent_goals: int = 0, reverses: bool = False,
+                 failures: dict[int, tuple[m.GoalState, m.GoalFailure]] | None = None) -> None:
         image = np.full((40, 60), FREE_PX, np.uint8)
         self.known = KnownMap(OccupancyMap(image, GridSpec(0.1, 0.0, 0.0, 60, 40)),
                               np.ones((40, 60), bool))
@@ -36,6 +37,7 @@ class FakePorts:
         self.sent: list[m.Goal] = []
         self.status: dict[str, m.GoalStatus] = {}
         self.fail_goals = fail_goals
+        self.failures = failures or {}  # goal index -> how it ends (else by fail_goals)
         self.silent_goals = silent_goals  # the first N sends get no answer (a planner swap)
         self.t = 0.0
 
@@ -66,7 +68,11 @@ class FakePorts:
             return
         index = len({g.goal_id for g in self.sent if not g.cancel}) - 1
         state = "aborted" if index in self.fail_goals else "succeeded"
-        self.status[goal.goal_id] = m.GoalStatus(stamp=self.t, goal_id=goal.goal_id, state=state)
+        failure = m.GoalFailure.NONE
+        if index in self.failures:
+            state, failure = self.failures[index][0].value, self.failures[index][1]
+        self.status[goal.goal_id] = m.GoalStatus(stamp=self.t, goal_id=goal.goal_id, state=state,
+                                                 failure=failure)
 
     def goal_status(self, goal_id):
         return self.status.get(goal_id)
@@ -141,7 +147,7 @@ def test_a_section_that_never_finishes_is_given_up_after_the_cap():
     ports = FakePorts([plan(1)] * 10)
     mission = Mission("m5", "boustrophedon", 1)
     assert run(ports, mission, cfg) == Status.SUCCESS
-    assert mission.plans == 3 and mission.sections_given_up == 1
+    assert mission.plans == 3 and len(mission.sections_given_up) == 1
 
 
 def test_planner_errors_are_retried_then_the_section_is_given_up():
@@ -149,15 +155,50 @@ def test_planner_errors_are_retried_then_the_section_is_given_up():
     ports = FakePorts([error] * 3)
     mission = Mission("m6", "convex_spp", 1)
     assert run(ports, mission, ExecutiveConfig(planner_retries=2)) == Status.SUCCESS
-    assert mission.sections_given_up == 1 and "TIMEOUT" in mission.message
-    assert outcome(mission) == "failed"  # nothing was ever planned: not a success
+    [given_up] = mission.sections_given_up
+    assert given_up.reason is m.SectionGiveUp.PLANNER_FAILED and "TIMEOUT" in given_up.detail
+    assert "TIMEOUT" in mission.message
+    assert outcome(mission) is m.MissionState.FAILED  # nothing was ever planned: not a success
 
 
-def test_a_mission_with_plans_succeeds_even_if_a_section_is_given_up():
+def test_a_section_given_up_at_the_replan_cap_makes_the_mission_incomplete():
     ports = FakePorts([plan(1)] * 10)
     mission = Mission("m8", "boustrophedon", 1)
     assert run(ports, mission, ExecutiveConfig(max_plans_per_section=2)) == Status.SUCCESS
-    assert mission.sections_given_up == 1 and outcome(mission) == "succeeded"
+    assert outcome(mission) is m.MissionState.INCOMPLETE
+    assert mission.sections_given_up == [m.GivenUpSection(
+        section=0, reason=m.SectionGiveUp.PLAN_CAP, plans=2, detail="still uncovered after 2 plans")]
+
+
+def test_only_the_section_given_up_is_reported_and_the_others_still_run():
+    # section 0 is covered after one plan; section 1 never finishes and hits the cap of 2
+    ports = FakePorts([plan(2), NO_PLAN, plan(1), plan(1), plan(1)])
+    mission = Mission("m9", "boustrophedon", 2)
+    assert run(ports, mission, ExecutiveConfig(max_plans_per_section=2)) == Status.SUCCESS
+    assert [(g.section, g.reason) for g in mission.sections_given_up] == [(1, m.SectionGiveUp.PLAN_CAP)]
+    assert outcome(mission) is m.MissionState.INCOMPLETE and mission.plans == 3
+
+
+def test_a_mission_that_covers_every_section_succeeds():
+    ports = FakePorts([plan(2), NO_PLAN, plan(2), NO_PLAN])
+    mission = Mission("m10", "boustrophedon", 2)
+    assert run(ports, mission) == Status.SUCCESS
+    assert mission.sections_given_up == [] and outcome(mission) is m.MissionState.SUCCEEDED
+
+
+def test_failed_waypoints_are_counted_by_their_reason():
+    ports = FakePorts([plan(5), NO_PLAN], failures={
+        0: (m.GoalState.TIMED_OUT, m.GoalFailure.TIMED_OUT),
+        2: (m.GoalState.ABORTED, m.GoalFailure.NO_PROGRESS),
+        3: (m.GoalState.TIMED_OUT, m.GoalFailure.TIMED_OUT),
+        4: (m.GoalState.ABORTED, m.GoalFailure.NONE)})  # a planner that gives no code
+    mission = Mission("m11", "boustrophedon", 1)
+    assert run(ports, mission) == Status.SUCCESS
+    assert mission.waypoints_failed == 4 and mission.waypoints_reached == 1
+    assert mission.waypoints_failed_by_reason == {
+        m.GoalFailure.TIMED_OUT: 2, m.GoalFailure.NO_PROGRESS: 1, m.GoalFailure.ABORTED: 1}
+    # failed waypoints alone do not make a mission incomplete: the replans cover what they left
+    assert outcome(mission) is m.MissionState.SUCCEEDED
 
 
 def test_snapshot_lists_the_tree_in_order():

@@ -90,7 +90,7 @@ def test_a_section_without_wall_lanes_goes_on_to_its_replans():
     assert run(ports, mission) == Status.SUCCESS
     # asked once per section, not counted as a plan; the replan after it still comes
     assert ports.plan_algorithms == [None, WALL_LANES, None, None]
-    assert mission.plans == 2 and mission.sections_given_up == 0
+    assert mission.plans == 2 and mission.sections_given_up == []
     assert ports.plan_radii[2] == CFG.replan_robot_radius_m
 
 
