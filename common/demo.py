@@ -30,7 +30,6 @@ from common.robot import PANTHER
 from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
 from services.sim.world import load_world
 
-TERMINAL = ("succeeded", "failed", "canceled")
 SERVICES_UP_TIMEOUT_S = 60.0
 
 
@@ -163,13 +162,16 @@ def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> dic
         raise RuntimeError(f"executive refused the mission: {reply.mission_state} {reply.message}")
     print(f"demo: mission {mission_id} started ({opts.algorithm}, {opts.sections} section(s), "
           f"{opts.local_planner}, {opts.localizer})", file=sys.stderr, flush=True)
-    final = _follow(node, stack, opts, wall_t0, mission_id, truth, evaluator, state, progress)
+    final, timed_out = _follow(node, stack, opts, wall_t0, mission_id, truth, evaluator, state,
+                               progress)
     for gt in truth.drain():
         evaluator.add(gt)
-    return _summary(opts, known, evaluator, final, progress.peek(), clock.peek())
+    return _summary(opts, known, evaluator, final, progress.peek(), clock.peek(),
+                    timed_out=timed_out)
 
 
 def _follow(node, stack, opts, wall_t0, mission_id, truth, evaluator, state, progress):
+    """The mission's final state, and whether the demo ran out of time (and canceled it)."""
     last_print = 0.0
     while True:
         for gt in truth.drain():
@@ -177,14 +179,14 @@ def _follow(node, stack, opts, wall_t0, mission_id, truth, evaluator, state, pro
         st = state.take_new(0.2)
         st = st or state.peek()
         now = time.monotonic()
-        if st is not None and st.mission_id == mission_id and st.mission_state in TERMINAL:
-            return st
+        if st is not None and st.mission_id == mission_id and st.mission_state.finished:
+            return st, False
         if now - wall_t0 > opts.timeout_s:
             print(f"demo: timeout after {opts.timeout_s:.0f} s wall; canceling", file=sys.stderr)
             try:
-                return node.request("mission", m.MissionCommand(stamp=0.0, command="cancel"))
+                return node.request("mission", m.MissionCommand(stamp=0.0, command="cancel")), True
             except RequestError:
-                return st
+                return st, True
         if now - last_print > 5.0 and st is not None:
             last_print = now
             p = progress.peek()
@@ -210,7 +212,8 @@ def _wait_for_services(node: Node, names: list[str]) -> None:
 
 
 def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.ExecutiveState | None,
-             progress: m.CoverageProgress | None, clock: m.Clock | None) -> dict:
+             progress: m.CoverageProgress | None, clock: m.Clock | None, *,
+             timed_out: bool) -> dict:
     free = known.occupancy.free
     region = known.region & free
     # With the virtual boundary on, the area's edge is a wall for the robot too.
@@ -224,7 +227,11 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
         "localizer": opts.localizer,
         "sections": opts.sections,
         "virtual_boundary": opts.virtual_boundary,
-        "mission_state": final.mission_state if final else "unknown",
+        "mission_state": final.mission_state.value if final else "unknown",
+        "timed_out": timed_out,
+        "sections_given_up": [
+            {"section": g.section, "reason": g.reason.value, "plans": g.plans, "detail": g.detail}
+            for g in (final.sections_given_up if final else [])],
         "coverage": round(covered_fraction(ev.track.covered, region), 4),
         "coverage_reachable": round(covered_fraction(ev.track.covered, reachable), 4),
         "coverage_tracker": round(progress.fraction, 4) if progress else None,
@@ -234,6 +241,8 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
         "waypoints_total": final.waypoints_total if final else 0,
         "waypoints_reached": final.waypoints_reached if final else 0,
         "waypoints_failed": final.waypoints_failed if final else 0,
+        "waypoints_failed_by_reason": {
+            reason.value: n for reason, n in (final.waypoints_failed_by_reason if final else {}).items()},
         "plans": final.plans if final else 0,
         "outside_region_fraction": round(ev.outside_samples / max(1, ev.samples), 4),
         **{k: v for k, v in ev.loc.summary().items()
@@ -256,8 +265,15 @@ def print_summary(summary: dict, *, as_json: bool) -> None:
         f"(real-time factor {summary['sim_time_s'] / wall:.1f}x), path {summary['path_length_m']} m, "
         f"collisions {summary['collisions']}",
         f"  waypoints {summary['waypoints_reached']}/{summary['waypoints_total']} reached "
-        f"({summary['waypoints_failed']} failed) over {summary['plans']} plan(s)",
+        f"({summary['waypoints_failed']} failed{_by_reason(summary)}) over {summary['plans']} plan(s)",
     ]
+    for given_up in summary.get("sections_given_up", []):
+        lines.append(f"  section {given_up['section']} given up ({given_up['reason']}) after "
+                     f"{given_up['plans']} plan(s): {given_up['detail']}")
+    if summary.get("timed_out"):
+        lines.append("  timed out: the demo canceled the mission at its wall-clock limit")
+    if summary.get("services_died"):
+        lines.append(f"  services died: {summary['services_died']}")
     if summary.get("service_cpu_s"):
         cpu = summary["service_cpu_s"]
         lines.append("  CPU s per service: " + ", ".join(
@@ -268,6 +284,20 @@ def print_summary(summary: dict, *, as_json: bool) -> None:
     print("\n".join(lines), file=sys.stderr if as_json else sys.stdout)
     if as_json:
         print(json.dumps(summary, default=_json_default))
+
+
+def exit_code(summary: dict) -> int:
+    """The demo's exit status: 0 only for a mission that succeeded within the time limit with
+    every service alive; 1 for one that failed, is incomplete, was canceled or timed out, or
+    where a service died (2, bad options, is argparse's before anything starts)."""
+    ok = summary["mission_state"] == m.MissionState.SUCCEEDED.value and not summary["timed_out"] \
+        and not summary["services_died"]
+    return 0 if ok else 1
+
+
+def _by_reason(summary: dict) -> str:
+    counts = summary.get("waypoints_failed_by_reason") or {}
+    return ": " + ", ".join(f"{n} {reason}" for reason, n in sorted(counts.items())) if counts else ""
 
 
 def _json_default(value):
