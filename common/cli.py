@@ -14,6 +14,8 @@ import importlib
 import math
 import sys
 
+from common import argtypes
+
 SERVICES = ("sim", "perception", "localizer", "cpp_planner", "local_planner", "coverage_tracker",
             "executive", "recorder")
 BENCHES = {
@@ -26,6 +28,11 @@ BENCHES = {
 }
 
 
+DEMO_EXIT_STATUS = ("exit status: 0 when the mission succeeded; 1 when it failed, is incomplete "
+                    "(a section given up), was canceled or timed out, or a service died; 2 for "
+                    "a bad option, before anything is started")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["run"]:
@@ -34,11 +41,13 @@ def main(argv: list[str] | None = None) -> int:
         return _bench(argv[1:])
     if argv[:1] == ["plan"]:
         return importlib.import_module("services.cpp_planner.plan_cli").main(argv[1:])
-    parser = _parser()
+    parser, subcommands = _parser()
     args = parser.parse_args(argv)
     if args.command == "up":
+        _check_up(subcommands["up"], args)
         return _up(args)
     if args.command == "demo":
+        _check_demo(subcommands["demo"], args)
         return _demo(args)
     if args.command == "interfaces":
         from common.interfaces import markdown
@@ -48,22 +57,31 @@ def main(argv: list[str] | None = None) -> int:
     return 2
 
 
-def _parser() -> argparse.ArgumentParser:
+def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    """The covnav parser and its ``up`` and ``demo`` subcommands' parsers (for checks that
+    need more than one option, after parsing)."""
+    from services.cpp_planner import algorithms
     parser = argparse.ArgumentParser(prog="covnav", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest="command")
+    sub = parser.add_subparsers(dest="command", help="the command (covnav <command> --help)")
     sub.add_parser("run", help="run one service: covnav run <service> --help")
     up = sub.add_parser("up", help="start every compose.yaml service as a local process")
-    up.add_argument("-f", "--file", default="compose.yaml", help="compose file")
+    up.add_argument("-f", "--file", default="compose.yaml", type=argtypes.compose_file,
+                    help="compose file")
     up.add_argument("services", nargs="*", help="only these services (default: all)")
     up.add_argument("-e", "--env", action="append", default=[], metavar="KEY=VALUE",
+                    type=argtypes.env_pair,
                     help="extra environment for every service, e.g. COVNAV_SIM_SPEED=max")
     demo = sub.add_parser("demo", help="run a full coverage mission and print a summary",
-                          formatter_class=_DefaultsHelp)
-    demo.add_argument("--world", default="indoor_square", help="world name or world yaml path")
-    demo.add_argument("--algorithm", default="boustrophedon", help="coverage planner")
-    demo.add_argument("--sections", type=int, default=1, help="sections the area is split into")
-    demo.add_argument("--speed", default="max", help="real-time factor (number) or 'max'")
+                          formatter_class=_DefaultsHelp, epilog=DEMO_EXIT_STATUS)
+    demo.add_argument("--world", default="indoor_square", type=argtypes.world,
+                      help="world name (services/sim/worlds) or world / map yaml path")
+    demo.add_argument("--algorithm", default="boustrophedon", choices=algorithms.names(),
+                      help="coverage planner")
+    demo.add_argument("--sections", type=argtypes.positive_int, default=1,
+                      help="sections the area is split into (>= 1)")
+    demo.add_argument("--speed", default="max", type=argtypes.speed,
+                      help="real-time factor (a number > 0) or 'max'")
     demo.add_argument("--local-planner", default="dwa", choices=["dwa", "pure_pursuit"],
                       help="dwa reverses and drives the wall lanes; pure_pursuit drives forward only")
     demo.add_argument("--localizer", default="ground_truth", help="localizer method")
@@ -73,16 +91,47 @@ def _parser() -> argparse.ArgumentParser:
                       "(default: the world's area)")
     demo.add_argument("--no-virtual-boundary", dest="virtual_boundary", action="store_false",
                       help="let the robot leave the area of interest (default: its edge is a wall)")
-    demo.add_argument("--record", metavar="FILE.rrd", help="record every stream to this file")
+    demo.add_argument("--record", metavar="FILE.rrd", type=argtypes.writable_file,
+                      help="record every stream to this file (missing directories are created)")
     demo.add_argument("--json", action="store_true", help="last stdout line: one JSON summary")
-    demo.add_argument("--timeout", type=float, default=900.0, help="wall-clock limit [s]")
-    demo.add_argument("--seed", type=int, default=0, help="simulator seed")
-    demo.add_argument("-f", "--file", default="compose.yaml", help="compose file")
+    demo.add_argument("--timeout", type=argtypes.positive_float, default=900.0,
+                      help="wall-clock limit [s]; when it runs out the mission is canceled "
+                      "and the demo exits 1")
+    demo.add_argument("--seed", type=argtypes.nonnegative_int, default=0,
+                      help="simulator seed (>= 0)")
+    demo.add_argument("-f", "--file", default="compose.yaml", type=argtypes.compose_file,
+                      help="compose file")
     demo.add_argument("--verbose", action="store_true", help="show every service's log")
     sub.add_parser("bench", help=f"benchmarks: covnav bench {{{','.join(BENCHES)}}} --help")
     sub.add_parser("plan", help="plan one map: covnav plan --help")
     sub.add_parser("interfaces", help="print the key-expression table as markdown")
-    return parser
+    return parser, {"up": up, "demo": demo}
+
+
+def _check_up(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Service names must be in the compose file (parser.error exits 2)."""
+    from common.launcher import load_compose
+    known = [spec.name for spec in load_compose(args.file)]
+    unknown = [name for name in args.services if name not in known]
+    if unknown:
+        parser.error(f"argument services: not in {args.file}: {', '.join(unknown)} "
+                     f"(known: {', '.join(known)})")
+
+
+def _check_demo(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """The localizer method must be one the localizer has, the region must overlap the world
+    (parser.error exits 2)."""
+    from services.localizer.config import METHODS
+    from services.sim.world import load_world
+    if args.localizer not in METHODS:
+        parser.error(f"argument --localizer: invalid choice: {args.localizer!r} "
+                     f"(choose from {', '.join(METHODS)})")
+    if args.region:
+        xmin, ymin, xmax, ymax = load_world(args.world).bounds_m
+        xs, ys = [p[0] for p in args.region], [p[1] for p in args.region]
+        if max(xs) <= xmin or min(xs) >= xmax or max(ys) <= ymin or min(ys) >= ymax:
+            parser.error(f"argument --region: lies outside the world {args.world} "
+                         f"(x {xmin:g}..{xmax:g}, y {ymin:g}..{ymax:g} m)")
 
 
 def _run(argv: list[str]) -> int:
@@ -110,12 +159,7 @@ def _bench(argv: list[str]) -> int:
 def _up(args: argparse.Namespace) -> int:
     from common.launcher import ComposeError, up
     try:
-        env = dict(item.split("=", 1) for item in args.env)
-    except ValueError:
-        print("covnav up: -e takes KEY=VALUE", file=sys.stderr)
-        return 2
-    try:
-        return up(args.file, only=args.services or None, env=env)
+        return up(args.file, only=args.services or None, env=dict(args.env))
     except ComposeError as exc:
         print(f"covnav up: {exc}", file=sys.stderr)
         return 2
@@ -150,7 +194,7 @@ def _region_arg(text: str) -> tuple[tuple[float, float], ...]:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from common.demo import DemoOptions, print_summary, run_demo
+    from common.demo import DemoOptions, exit_code, print_summary, run_demo
     opts = DemoOptions(world=args.world, algorithm=args.algorithm, sections=args.sections,
                        speed=args.speed, local_planner=args.local_planner, localizer=args.localizer,
                        record=args.record, timeout_s=args.timeout, compose=args.file,
@@ -161,9 +205,11 @@ def _demo(args: argparse.Namespace) -> int:
     except (RuntimeError, ValueError) as exc:
         print(f"covnav demo: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # run_demo has stopped the stack on the way out
+        print("covnav demo: interrupted; no summary", file=sys.stderr)
+        return 130
     print_summary(summary, as_json=args.json)
-    ok = summary["mission_state"] == "succeeded" and not summary["services_died"]
-    return 0 if ok else 1
+    return exit_code(summary)
 
 
 if __name__ == "__main__":

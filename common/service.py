@@ -23,12 +23,15 @@ import typing
 from collections.abc import Callable
 from typing import Any, TypeVar
 
+from common import argtypes
 from common.bus import BusConfig, Node, bus_from_env
 
 C = TypeVar("C")
 StepFn = Callable[[float], bool]
 
 log = logging.getLogger("covnav.service")
+
+LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR", "CRITICAL")
 
 
 def config_parser(service: str, config_cls: type, description: str) -> argparse.ArgumentParser:
@@ -37,11 +40,15 @@ def config_parser(service: str, config_cls: type, description: str) -> argparse.
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     hints = typing.get_type_hints(config_cls)
     group = parser.add_argument_group(f"{service} options (env COVNAV_{service.upper()}_<NAME>)")
+    env_errors = []
     for f in dataclasses.fields(config_cls):
         env_name = f"COVNAV_{service.upper()}_{f.name.upper()}"
         default = _field_default(f)
         if env_name in os.environ:
-            default = _parse_value(os.environ[env_name], hints[f.name], env_name)
+            try:
+                default = _parse_value(os.environ[env_name], hints[f.name], env_name)
+            except argparse.ArgumentTypeError as exc:
+                env_errors.append(str(exc))
         help_text = f.metadata.get("help", "")
         flag = "--" + f.name.replace("_", "-")
         if hints[f.name] is bool:
@@ -49,7 +56,7 @@ def config_parser(service: str, config_cls: type, description: str) -> argparse.
                                help=help_text)
         else:
             group.add_argument(flag, default=default, help=help_text,
-                               type=_value_parser(hints[f.name], flag))
+                               type=_value_parser(hints[f.name]))
     env_bus = bus_from_env()
     bus = parser.add_argument_group("bus (env COVNAV_ROBOT, COVNAV_ZENOH_MODE/CONNECT/LISTEN/GROUP)")
     bus.add_argument("--robot", default=env_bus.robot, help="robot id")
@@ -62,14 +69,18 @@ def config_parser(service: str, config_cls: type, description: str) -> argparse.
     bus.add_argument("--group", default=env_bus.multicast_group,
                      help="multicast scouting group (peers only meet peers of the same group)")
     run = parser.add_argument_group("run")
-    run.add_argument("--max-steps", type=int, default=0, help="stop after N loop steps (0 = run)")
-    run.add_argument("--log-level", default=os.environ.get("COVNAV_LOG_LEVEL", "INFO"))
+    run.add_argument("--max-steps", type=argtypes.nonnegative_int, default=0,
+                     help="stop after N loop steps (0 = run)")
+    run.add_argument("--log-level", default=os.environ.get("COVNAV_LOG_LEVEL", "INFO").upper(),
+                     type=str.upper, choices=LOG_LEVELS, help="log level (env COVNAV_LOG_LEVEL)")
+    if env_errors:
+        parser.error("; ".join(env_errors))
     return parser
 
 
-def _value_parser(hint: Any, where: str) -> Callable[[str], Any]:
+def _value_parser(hint: Any) -> Callable[[str], Any]:
     def parse(text: str) -> Any:
-        return _parse_value(text, hint, where)
+        return _parse_value(text, hint, "")  # argparse names the option
     return parse
 
 
@@ -97,7 +108,9 @@ def _parse_value(text: str, hint: Any, where: str) -> Any:
             return tuple(float(v) for v in text.split(",") if v.strip())
         return text
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{where}: cannot read {text!r} as {hint}") from None
+        name = getattr(hint, "__name__", str(hint))
+        raise argparse.ArgumentTypeError(f"{where + ': ' if where else ''}cannot read {text!r} "
+                                         f"as {name}") from None
 
 
 def setup_logging(level: str, service: str) -> None:

@@ -176,15 +176,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algorithms", default=d.algorithms, help="all, or a,b,c")
     p.add_argument("--resolution", type=float, default=None, dest="resolution_m",
                    help=f"m/px for images and HouseExpo JSON (default {d.resolution_m})")
-    p.add_argument("--robot-radius", type=float, default=d.robot_radius_m, dest="robot_radius_m")
+    p.add_argument("--robot-radius", type=float, default=d.robot_radius_m, dest="robot_radius_m",
+                   help=f"robot radius [m] (default {d.robot_radius_m})")
     p.add_argument("--coverage-radius", type=float, default=d.coverage_radius_m,
-                   dest="coverage_radius_m")
+                   dest="coverage_radius_m",
+                   help=f"radius of the covering tool [m] (default {d.coverage_radius_m})")
     p.add_argument("--max-px", type=int, default=None, dest="max_px",
                    help=f"keep maps whose raster is ≤ N × N px (default {d.max_px})")
-    p.add_argument("--out", default=d.out_dir, dest="out_dir")
+    p.add_argument("--out", default=d.out_dir, dest="out_dir",
+                   help=f"folder for per-map results and figures (default {d.out_dir})")
     p.add_argument("--results", default=d.results_md, dest="results_md",
                    help="also write the summary markdown here (e.g. docs/results_cpp.md)")
-    p.add_argument("--json", action="store_true", dest="is_json")
+    p.add_argument("--json", action="store_true", dest="is_json",
+                   help="print the summary as one JSON line")
     p.add_argument("--jobs", type=int, default=d.jobs, help="worker processes (0 = all cores)")
     p.add_argument("--limit", type=int, default=d.limit, help="first N maps only")
     p.add_argument("--timeout-s", type=float, default=d.timeout_s, dest="timeout_s",

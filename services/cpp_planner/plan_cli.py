@@ -27,7 +27,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from services.cpp_planner import figures, maps
+from common import argtypes
+from services.cpp_planner import algorithms, figures, maps
 from services.cpp_planner.bench import resolve_algorithms, start_cell
 from services.cpp_planner.map_correction import MapCorrectionParams, correct_free_space
 from services.cpp_planner.metrics import plan_metrics, swept_disc_mask
@@ -88,21 +89,32 @@ def main(argv: list[str] | None = None) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     d = PlanConfig()
-    p = argparse.ArgumentParser(prog="covnav plan", description=__doc__.split("\n")[0])
-    p.add_argument("--map", required=True, dest="map_path")
-    p.add_argument("--algorithm", required=True)
+    p = argparse.ArgumentParser(prog="covnav plan", description=__doc__.split("\n")[0],
+                                epilog="exit status: 0 on a plan, 1 when the planner fails, "
+                                       "2 on bad arguments or an unreadable map")
+    p.add_argument("--map", required=True, dest="map_path", type=argtypes.existing_file,
+                   help="ROS map YAML, PNG/PGM/JPG image or HouseExpo JSON")
+    p.add_argument("--algorithm", required=True, choices=algorithms.names(),
+                   help="coverage planner: " + ", ".join(algorithms.names()))
     p.add_argument("--region", default=d.region_path, dest="region_path",
+                   type=argtypes.existing_file,
                    help="mask image of the map's size; pixels > 127 are to be covered")
-    p.add_argument("--robot-radius", type=float, default=d.robot_radius_m, dest="robot_radius_m")
-    p.add_argument("--coverage-radius", type=float, default=d.coverage_radius_m,
-                   dest="coverage_radius_m")
-    p.add_argument("--start", type=float, nargs=2, default=d.start_xy_m, dest="start_xy_m",
-                   metavar=("X", "Y"), help="start in the map frame, metres")
-    p.add_argument("--resolution", type=float, default=d.resolution_m, dest="resolution_m",
-                   help="m/px for plain images and HouseExpo JSON")
-    p.add_argument("--json", action="store_true", dest="is_json")
-    p.add_argument("--png", default=d.png_path, dest="png_path", help="write a figure here")
-    p.add_argument("--map-correction", type=int, default=d.map_correction, metavar="N",
+    p.add_argument("--robot-radius", type=argtypes.positive_float, default=d.robot_radius_m,
+                   dest="robot_radius_m", help=f"robot radius [m] (default {d.robot_radius_m})")
+    p.add_argument("--coverage-radius", type=argtypes.positive_float, default=d.coverage_radius_m,
+                   dest="coverage_radius_m",
+                   help=f"radius of the covering tool [m] (default {d.coverage_radius_m})")
+    p.add_argument("--start", type=argtypes.finite_float, nargs=2, default=d.start_xy_m,
+                   dest="start_xy_m", metavar=("X", "Y"), help="start in the map frame, metres")
+    p.add_argument("--resolution", type=argtypes.positive_float, default=d.resolution_m,
+                   dest="resolution_m",
+                   help=f"m/px for plain images and HouseExpo JSON (default {d.resolution_m})")
+    p.add_argument("--json", action="store_true", dest="is_json",
+                   help="print one JSON line (status, stats and the poses) instead of the metrics")
+    p.add_argument("--png", default=d.png_path, dest="png_path", type=argtypes.writable_file,
+                   help="write a figure here")
+    p.add_argument("--map-correction", type=argtypes.nonnegative_int, default=d.map_correction,
+                   metavar="N",
                    help="ipa's map correction: open the free space with N 3×3 iterations and "
                         f"keep one component (default {d.map_correction}; 0 = off)")
     return p

@@ -38,3 +38,12 @@ class ExecutiveConfig:
                                   "and have the local planner treat its edge as a wall (thesis "
                                   "future work); off = the area only says what to cover")
     map_timeout_s: float = option(30.0, "give up waiting for covnav/map after this many wall s")
+
+    def __post_init__(self) -> None:
+        if min(self.tick_hz, self.state_hz, self.goal_timeout_s, self.goal_resend_s,
+               self.plan_timeout_s, self.map_timeout_s) <= 0:
+            raise ValueError("rates and timeouts must be > 0")
+        if self.max_plans_per_section < 1:
+            raise ValueError(f"max_plans_per_section must be >= 1, got {self.max_plans_per_section}")
+        if self.planner_retries < 0:
+            raise ValueError(f"planner_retries must be >= 0, got {self.planner_retries}")

@@ -33,10 +33,11 @@ from services.local_planner.virtual_boundary import VirtualBoundary, merge_with_
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cycles", type=int, default=300)
+    parser = argparse.ArgumentParser(prog="covnav bench local_planner",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--cycles", type=int, default=300, help="timed control cycles per case")
     parser.add_argument("--spacing", type=float, default=0.05, help="cloud point spacing (m)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the randomised cases")
     parser.add_argument("--out", help="also write the figures to this markdown file")
     args = parser.parse_args(argv)
     world = _scene_points(args.spacing)

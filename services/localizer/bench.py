@@ -34,9 +34,10 @@ KIDNAP_TIMES_S = (20.0, 30.0, 40.0, 50.0)
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=50)
-    parser.add_argument("--seed", type=int, default=0)
+    parser = argparse.ArgumentParser(prog="covnav bench localizer",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=50, help="timed filter updates (median)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the accuracy, kidnap and mission runs")
     parser.add_argument("--drive", action="store_true",
                         help="live stack: lawnmower drive on ground truth, per localizer method")
     parser.add_argument("--mission", action="store_true",

@@ -34,8 +34,9 @@ SIZES = ((16, 512), (32, 512), (64, 1024))
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=50)
+    parser = argparse.ArgumentParser(prog="covnav bench perception",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=50, help="timed runs per stage (median)")
     parser.add_argument("--out", help="also write the figures to this markdown file")
     args = parser.parse_args(argv)
     mount, cfg = SensorMount(), PerceptionConfig()

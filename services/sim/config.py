@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from common.config import option
@@ -42,7 +43,7 @@ class SimConfig:
     def __post_init__(self) -> None:
         if self.speed != "max":
             try:
-                ok = float(self.speed) > 0
+                ok = math.isfinite(float(self.speed)) and float(self.speed) > 0
             except ValueError:
                 ok = False
             if not ok:

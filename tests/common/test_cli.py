@@ -1,8 +1,20 @@
-"""Every `covnav run <service>` and `covnav bench <name>` answers --help (the CLI wiring holds)."""
+"""Every `covnav run <service>` and `covnav bench <name>` answers --help (the CLI wiring holds);
+bad options of every command fail at parse time; the demo's exit status and summary."""
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
+import services.cpp_planner.algorithms  # noqa: F401 - imported here, not inside a timed parse
+import services.localizer.config  # noqa: F401
+import services.sim.world  # noqa: F401
 from common.cli import BENCHES, SERVICES, main
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("argv", [["run", s, "--help"] for s in SERVICES]
@@ -45,3 +57,141 @@ def test_polygon_mask_fills_the_cells_inside():
     assert x.min() > 0.9 and x.max() < 3.1 and y.min() > 0.9 and y.max() < 2.1
     with pytest.raises(ValueError):
         polygon_mask(spec, [(0.0, 0.0), (1.0, 1.0)])
+
+
+# --- bad options fail at parse time: exit 2, the option named, nothing started ---------------
+
+REJECTED = [
+    (["demo", "--algorithm", "nope"], "--algorithm"),
+    (["demo", "--algorithm", "wall_lanes"], "--algorithm"),  # a finishing pass, not a planner
+    (["demo", "--speed", "fast"], "--speed"),
+    (["demo", "--speed", "0"], "--speed"),
+    (["demo", "--speed", "-2"], "--speed"),
+    (["demo", "--speed", "nan"], "--speed"),
+    (["demo", "--speed", "inf"], "--speed"),
+    (["demo", "--sections", "0"], "--sections"),
+    (["demo", "--sections", "two"], "--sections"),
+    (["demo", "--timeout", "0"], "--timeout"),
+    (["demo", "--timeout", "-5"], "--timeout"),
+    (["demo", "--timeout", "inf"], "--timeout"),
+    (["demo", "--seed", "1.5"], "--seed"),
+    (["demo", "--seed", "-1"], "--seed"),
+    (["demo", "--world", "mars"], "--world"),
+    (["demo", "--world", "no/such/world.yaml"], "--world"),
+    (["demo", "--localizer", "magic"], "--localizer"),
+    (["demo", "--local-planner", "teb"], "--local-planner"),
+    (["demo", "--record", "/proc/covnav.rrd"], "--record"),
+    (["demo", "--record", "."], "--record"),
+    (["demo", "--region", "100,100 120,120"], "--region"),  # outside indoor_square
+    (["demo", "-f", "no_such_compose.yaml"], "--file"),
+    (["up", "teleporter"], "services"),
+    (["up", "-e", "COVNAV_SIM_SPEED"], "--env"),
+    (["up", "-f", "no_such_compose.yaml"], "--file"),
+    (["plan", "--map", "no_such_map.yaml", "--algorithm", "boustrophedon"], "--map"),
+    (["plan", "--map", "compose.yaml", "--algorithm", "nope"], "--algorithm"),
+    (["plan", "--map", "compose.yaml", "--algorithm", "boustrophedon", "--robot-radius", "0"],
+     "--robot-radius"),
+    (["plan", "--map", "compose.yaml", "--algorithm", "boustrophedon", "--coverage-radius", "-1"],
+     "--coverage-radius"),
+    (["plan", "--map", "compose.yaml", "--algorithm", "boustrophedon", "--resolution", "0"],
+     "--resolution"),
+    (["plan", "--map", "compose.yaml", "--algorithm", "boustrophedon", "--map-correction", "-1"],
+     "--map-correction"),
+    (["plan", "--map", "compose.yaml", "--algorithm", "boustrophedon", "--start", "1", "nan"],
+     "--start"),
+    (["plan", "--map", "compose.yaml", "--algorithm", "boustrophedon", "--region", "nope.png"],
+     "--region"),
+    (["plan", "--map", "compose.yaml", "--algorithm", "boustrophedon", "--png", "/proc/p.png"],
+     "--png"),
+    (["run", "sim", "--speed", "fast"], "speed"),
+    (["run", "sim", "--max-steps", "-1"], "--max-steps"),
+    (["run", "sim", "--log-level", "loud"], "--log-level"),
+    (["run", "executive", "--max-plans-per-section", "0"], "max_plans_per_section"),
+    (["run", "executive", "--tick-hz", "fast"], "--tick-hz"),
+]
+
+
+@pytest.fixture
+def nothing_starts(monkeypatch):
+    """Fail the test if a stack, a service or a planner would start."""
+    import common.launcher
+    import common.service
+    from services.cpp_planner import maps
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("started something for a bad option")
+
+    monkeypatch.setattr(common.launcher.Stack, "start", refuse)
+    monkeypatch.setattr(common.service, "Node", refuse)
+    monkeypatch.setattr(maps, "load_map", refuse)
+
+
+@pytest.mark.parametrize("argv, option", REJECTED, ids=[" ".join(a) for a, _ in REJECTED])
+def test_a_bad_option_exits_2_naming_it_before_anything_starts(argv, option, capsys,
+                                                                 nothing_starts):
+    t0 = time.perf_counter()
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    elapsed_s = time.perf_counter() - t0
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2, err
+    assert option in err and "error" in err, err
+    assert elapsed_s < 1.0
+
+
+def test_the_bad_option_fails_in_a_real_process_too():
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "common.cli", "demo", "--algorithm", "nope"],
+                          cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "argument --algorithm: invalid choice: 'nope'" in proc.stderr
+    assert "boustrophedon" in proc.stderr  # the names it could have been
+    assert time.monotonic() - t0 < 20.0  # no stack: nothing waits for services
+
+
+def test_plan_help_lists_the_algorithm_names(capsys):
+    from services.cpp_planner import algorithms
+    with pytest.raises(SystemExit):
+        main(["plan", "--help"])
+    out = capsys.readouterr().out
+    assert all(name in out for name in algorithms.names())
+
+
+# --- the demo's exit status ----------------------------------------------------------------
+
+def outcome(state: str, *, timed_out: bool = False, died: dict | None = None) -> dict:
+    return {"mission_state": state, "timed_out": timed_out, "services_died": died or {}}
+
+
+@pytest.mark.parametrize("summary, code", [
+    (outcome("succeeded"), 0),
+    (outcome("incomplete"), 1),
+    (outcome("failed"), 1),
+    (outcome("canceled"), 1),
+    (outcome("unknown"), 1),  # no executive state ever arrived
+    (outcome("running", timed_out=True), 1),  # the cancel at the time limit got no answer
+    (outcome("canceled", timed_out=True), 1),
+    (outcome("succeeded", died={"perception": -9}), 1),
+])
+def test_demo_exit_code(summary, code):
+    from common.demo import exit_code
+    assert exit_code(summary) == code
+
+
+def test_the_summary_says_what_was_given_up_and_why_waypoints_failed(capsys):
+    from common.demo import print_summary
+    summary = {
+        "world": "indoor_square", "algorithm": "boustrophedon", "local_planner": "pure_pursuit",
+        "localizer": "ground_truth", "mission_state": "incomplete", "coverage": 0.95,
+        "region_m2": 36.0, "coverage_reachable": 0.97, "coverage_tracker": 0.95,
+        "sim_time_s": 400.0, "wall_time_s": 40.0, "path_length_m": 300.0, "collisions": 0,
+        "waypoints_reached": 150, "waypoints_total": 153, "waypoints_failed": 3,
+        "waypoints_failed_by_reason": {"timed_out": 2, "no_progress": 1}, "plans": 4,
+        "sections_given_up": [{"section": 0, "reason": "plan_cap", "plans": 4,
+                               "detail": "still uncovered after 4 plans"}],
+        "timed_out": False, "services_died": {}, "rrd": None}
+    print_summary(summary, as_json=True)
+    out, err = capsys.readouterr()
+    assert "mission incomplete" in err
+    assert "(3 failed: 1 no_progress, 2 timed_out)" in err
+    assert "section 0 given up (plan_cap) after 4 plan(s): still uncovered after 4 plans" in err
+    assert json.loads(out)["waypoints_failed_by_reason"] == {"timed_out": 2, "no_progress": 1}

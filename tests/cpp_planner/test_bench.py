@@ -243,5 +243,6 @@ def test_plan_cli_prints_poses_in_the_map_frame(capsys):
     assert reply["status"] == "OK" and len(poses_m) == reply["stats"]["n_poses"] > 0
     assert poses_m[:, 0].min() > 0.1 and poses_m[:, 0].max() < 6.4  # inside the plan's bbox
     assert poses_m[:, 1].min() > 0.1 and poses_m[:, 1].max() < 4.8
-    assert plan_cli.main(argv[:3] + ["no_such_planner", "--json"]) == 2
-    assert json.loads(capsys.readouterr().out)["status"] == "UNKNOWN_ALGORITHM"
+    with pytest.raises(SystemExit) as exited:  # a bad option: argparse's usage error
+        plan_cli.main(argv[:3] + ["no_such_planner", "--json"])
+    assert exited.value.code == 2 and "--algorithm" in capsys.readouterr().err

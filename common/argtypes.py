@@ -1,0 +1,131 @@
+"""argparse ``type=`` checks for the covnav commands: a bad value fails at parse time (exit 2,
+the option named in the message) before anything is started.
+
+Each check returns the value as the command uses it, or raises ``argparse.ArgumentTypeError``
+with a one-line reason; argparse prefixes the option's name.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import tempfile
+from pathlib import Path
+
+ENV_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def positive_int(text: str) -> int:
+    value = _int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return value
+
+
+def nonnegative_int(text: str) -> int:
+    value = _int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    value = _float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
+    return value
+
+
+def nonnegative_float(text: str) -> float:
+    value = _float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text!r}")
+    return value
+
+
+def finite_float(text: str) -> float:
+    return _float(text)
+
+
+def speed(text: str) -> str:
+    """A real-time factor as the simulator takes it: a positive number or 'max'."""
+    from services.sim.config import SimConfig
+    try:
+        SimConfig(speed=text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def world(text: str) -> str:
+    """A world the simulator can load: a name in services/sim/worlds or a world / map yaml path."""
+    from services.sim.world import WorldError, load_world
+    try:
+        load_world(text)
+    except WorldError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def compose_file(text: str) -> str:
+    """A compose file with at least one ``covnav run`` service."""
+    from common.launcher import ComposeError, load_compose
+    try:
+        load_compose(text)
+    except ComposeError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def existing_file(text: str) -> str:
+    if not Path(text).is_file():
+        raise argparse.ArgumentTypeError(f"no such file: {text!r}")
+    return text
+
+
+def writable_file(text: str) -> str:
+    """A file path that can be created or overwritten: not a directory, and its nearest existing
+    parent is a directory a file can be created in (tried with a temporary file, which also
+    catches read-only and virtual file systems; missing parents are created later)."""
+    path = Path(text)
+    if not text or path.is_dir():
+        raise argparse.ArgumentTypeError(f"needs a file path, {text!r} is a directory")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{text!r} is not writable")
+    parent = path.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    try:
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"cannot create {text!r}: {parent} is not a writable "
+                                         f"directory ({exc.strerror})") from None
+    return text
+
+
+def env_pair(text: str) -> tuple[str, str]:
+    """``KEY=VALUE`` with KEY an environment variable name."""
+    key, sep, value = text.partition("=")
+    if not sep or not ENV_NAME.fullmatch(key):
+        raise argparse.ArgumentTypeError(f"takes KEY=VALUE with KEY a variable name, got {text!r}")
+    return key, value
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+
+
+def _float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
