@@ -111,6 +111,8 @@ class ExecutiveLoop:
             region = decode_png(req.region_png) > 127 if req.region_png else None
         except ValueError as exc:
             return self._state_msg(f"region: {exc}")
+        if req.sections < 1:
+            return self._state_msg(f"sections must be >= 1, got {req.sections}")
         if region is not None and region.shape != self.ports.known.region.shape:
             return self._state_msg(f"region is {region.shape}, map is {self.ports.known.region.shape}")
         try:
@@ -123,7 +125,7 @@ class ExecutiveLoop:
             return self._state_msg(f"coverage tracker refused the reset: {reset}")
         self.ports.mission = req
         self.ports.set_area(req.mission_id, region)
-        self.mission = Mission(req.mission_id, req.algorithm, max(1, req.sections), region)
+        self.mission = Mission(req.mission_id, req.algorithm, req.sections, region)
         self.root = create_root(self.cfg, self.mission, self.ports)
         self.state = m.MissionState.RUNNING
         log.info("mission %s started: %s, %d sections", req.mission_id, req.algorithm, req.sections)

@@ -6,7 +6,10 @@
     └── UntilAllSectionsCovered     decorator: SUCCESS only once every section is marked done
         └── CoverSection (sequence, memory)
             ├── ComputePlan         plan on what the tracker still shows uncovered in the section;
-            │                       "no coverable area" marks the section done
+            │                       "no coverable area" marks the section done; one still
+            │                       uncovered after max_plans_per_section plans, or whose planner
+            │                       failed more than planner_retries times, is given up
+            │                       (``outcome``: the mission ends incomplete)
             └── ExecutePlan         send each waypoint, wait for its result, next
 
 Behaviours talk to the world only through ``Ports`` (a bus in the service, fakes in tests), send
