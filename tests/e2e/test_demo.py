@@ -37,9 +37,10 @@ def test_demo_covers_indoor_square_without_collisions_and_records_every_stream(t
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     for field in ("world", "algorithm", "local_planner", "localizer", "coverage", "sim_time_s",
                   "wall_time_s", "path_length_m", "collisions", "waypoints_total",
-                  "waypoints_reached", "rrd", "virtual_boundary", "outside_region_fraction"):
+                  "waypoints_reached", "rrd", "virtual_boundary", "outside_region_fraction",
+                  "mission_state", "timed_out", "sections_given_up", "waypoints_failed_by_reason"):
         assert field in summary, field
-    assert summary["mission_state"] == "succeeded"
+    assert summary["mission_state"] == "succeeded" and summary["sections_given_up"] == []
     assert summary["coverage"] >= 0.90, summary
     assert summary["collisions"] == 0, summary
     assert summary["virtual_boundary"] is True and summary["outside_region_fraction"] == 0.0
