@@ -33,6 +33,8 @@ _KEYS = (
     Key("odom", "covnav/{robot}/sim/odom", m.Odometry, "pub", 50, False, doc="wheel odometry"),
     Key("ground_truth", "covnav/{robot}/sim/ground_truth", m.GroundTruth, "pub", 50, False,
         doc="true pose + collision count, evaluation only"),
+    Key("initial_pose", "covnav/{robot}/sim/initial_pose", m.InitialPose, "pub", 1, False,
+        doc="initial-pose hint (the world's start), re-published unchanged with its stamp"),
     Key("obstacles", "covnav/{robot}/sim/obstacles", m.ObstacleRequest, "queryable", 0, True,
         reply=m.Reply, doc="add/remove unmapped obstacles"),
     Key("cmd_vel", "covnav/{robot}/cmd_vel", m.CmdVel, "pub", 20, False, doc="velocity command"),

@@ -97,6 +97,23 @@ class GroundTruth(Message):
 
 
 @dataclass(frozen=True, kw_only=True)
+class InitialPose(Message):
+    """Initial-pose hint: at ``stamp`` the robot was at (x, y, yaw) in the map frame while its
+    odometry read (odom_x, odom_y, odom_yaw). Only a simulator knows this (the world's start);
+    a localizer without a belief may start from it: map_from_odom = pose ∘ odom⁻¹."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+    odom_x_m: float = 0.0
+    odom_y_m: float = 0.0
+    odom_yaw_rad: float = 0.0
+    source: str = ""  # who knows it, e.g. "sim world start"
+    finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad", "odom_x_m", "odom_y_m",
+                                                "odom_yaw_rad")
+
+
+@dataclass(frozen=True, kw_only=True)
 class ObstacleRequest(Message):
     """Add or remove an unmapped obstacle. ``shape`` is 'box' (size = x, y, z) or 'cylinder' (r, h)."""
 

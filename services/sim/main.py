@@ -1,7 +1,9 @@
 """sim: pybullet world + Panther-class robot + OS0-like lidar, and the owner of time.
 
 Reads:  covnav/<robot>/cmd_vel (CmdVel)
-Writes: covnav/<robot>/sim/clock, sim/lidar/points, sim/odom, sim/ground_truth
+Writes: covnav/<robot>/sim/clock, sim/lidar/points, sim/odom, sim/ground_truth,
+        sim/initial_pose (the world's start as an initial-pose hint, 1 Hz, the same stamp-0 message
+        each time, until a teleport withdraws it)
 Serves: covnav/map (the world's a-priori map + area of interest), covnav/<robot>/sim/obstacles
         (add / remove / clear unmapped obstacles; pause / resume / step sim time)
 Also writes the map as PNG + YAML (map_server conventions) and the area-of-interest mask under

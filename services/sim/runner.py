@@ -60,7 +60,7 @@ class SimLoop:
         self.cmd: Latest[m.CmdVel] = Latest()
         node.subscribe("cmd_vel", self.cmd)
         self.pubs = {name: node.publisher(name)
-                     for name in ("clock", "lidar", "odom", "ground_truth")}
+                     for name in ("clock", "lidar", "odom", "ground_truth", "initial_pose")}
         self.map_q = node.queryable("map")
         self.obstacle_q = node.queryable("obstacles")
         self.paused = cfg.start_paused

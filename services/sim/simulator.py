@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from common import messages as m
+from common.keys import key
 from common.robot import PANTHER
 from services.sim.config import SimConfig
 from services.sim.lidar import Lidar, LidarModel
@@ -25,6 +26,7 @@ from services.sim.scenario import Scenario
 from services.sim.world import SHAPES, Obstacle, World
 
 MAX_OBSTACLE_SIZE_M = 50.0
+INITIAL_POSE_SOURCE = "sim world start"
 ABSURD_SPEED_MPS = 20.0
 ABSURD_TURN_RADPS = 20.0
 
@@ -69,6 +71,14 @@ class Simulator:
         self.physics_per_tick = max(1, round(cfg.physics_hz / cfg.odom_hz))
         self.ticks = 0
         self.sim_t = 0.0
+        # The initial-pose hint: at t = 0 the robot stands at the world's start and odometry
+        # reads zero. Re-published unchanged at its key's rate, so a localizer that starts (or
+        # restarts) later still gets it; withdrawn by a teleport, after which it is wrong.
+        x0, y0, yaw0 = world.start
+        self.initial_pose: m.InitialPose | None = m.InitialPose(
+            stamp=0.0, x_m=float(x0), y_m=float(y0), yaw_rad=float(yaw0),
+            source=INITIAL_POSE_SOURCE)
+        self.initial_pose_hz = key("initial_pose").rate_hz
 
     # --- inputs ----------------------------------------------------------------------------------
 
@@ -104,7 +114,8 @@ class Simulator:
         self._sync_scene()
 
     def teleport(self, x_m: float, y_m: float, yaw_rad: float) -> None:
-        """Move the robot to (x, y, yaw) at once (a kidnapping: odometry does not see it).
+        """Move the robot to (x, y, yaw) at once (a kidnapping: odometry does not see it; the
+        initial-pose hint is withdrawn, it would now mislead a localizer that starts from it).
         ObstacleError, robot unmoved: a pose that is not finite, outside the world, or where the
         body would overlap an obstacle (mapped or not)."""
         if not all(math.isfinite(v) for v in (x_m, y_m, yaw_rad)):
@@ -116,6 +127,7 @@ class Simulator:
         if not self.physics.teleport(x_m, y_m, yaw_rad):
             raise ObstacleError("IN_OBSTACLE", f"teleport pose ({x_m:.2f}, {y_m:.2f}, "
                                 f"{yaw_rad:.2f}) would put the robot inside an obstacle")
+        self.initial_pose = None
 
     def _sync_scene(self) -> None:
         self.scene.set_obstacles(self.world.obstacles + tuple(self.physics.bodies.values()))
@@ -157,6 +169,10 @@ class Simulator:
         messages = self._state_messages()
         if _revolutions(self.sim_t, self.cfg.lidar_hz) > _revolutions(before_s, self.cfg.lidar_hz):
             messages["lidar"] = self.scan()
+        hint_due = self.ticks == 1 or (_revolutions(self.sim_t, self.initial_pose_hz)
+                                       > _revolutions(before_s, self.initial_pose_hz))
+        if hint_due and self.initial_pose is not None:
+            messages["initial_pose"] = self.initial_pose
         return Tick(self.sim_t, messages, events)
 
     def _run_scenario(self) -> tuple[str, ...]:

@@ -30,7 +30,7 @@ def _stream(seed: int) -> list[bytes]:
 
 def test_same_seed_gives_identical_streams_and_another_seed_does_not():
     a, b, c = _stream(7), _stream(7), _stream(8)
-    assert len(a) == len(b) == 220
+    assert len(a) == len(b) == 223  # 100 x (odom, ground truth), 20 lidar, 3 initial-pose hints
     assert a == b
     assert a != c
 
