@@ -21,7 +21,7 @@ services:
     command: ["covnav", "run", "sim"]
     x-covnav-io:
       in: [cmd_vel]
-      out: [clock, lidar, odom, ground_truth]
+      out: [clock, lidar, odom, ground_truth, initial_pose]
       serves: [map, obstacles]
   perception:
     <<: *covnav
@@ -31,9 +31,11 @@ services:
       out: [scan, cloud2d]
   localizer:
     <<: *covnav
+    # AMCL by default, started from the sim's initial-pose hint (COVNAV_LOCALIZER_METHOD=
+    # ground_truth, a debugging aid, reads ground_truth instead)
     command: ["covnav", "run", "localizer"]
     x-covnav-io:
-      in: [ground_truth, odom, scan, map]
+      in: [initial_pose, odom, scan, map]
       out: [pose, map_from_odom]
       serves: [localizer_cmd]
   cpp_planner:

@@ -1,8 +1,8 @@
 """The localizer's ``amcl`` method: the particle filter between the bus and the pose stream.
 
 Reads:  covnav/map (once, at start), covnav/<robot>/sim/odom (Odometry),
-        covnav/<robot>/perception/scan (LaserScan), and covnav/<robot>/sim/ground_truth only with
-        ``--init-from-ground-truth`` (the first message becomes the initial pose).
+        covnav/<robot>/perception/scan (LaserScan), covnav/<robot>/sim/initial_pose
+        (InitialPose, the simulator's initial-pose hint; taken only while there is no belief).
 Writes: covnav/<robot>/localizer/pose (PoseEstimate, source "amcl"): by default at every
         odometry sample (map_from_odom ∘ odom, stamped with the odometry's stamp, 50 Hz in the
         sim) so that consumers paced by the pose run at that rate; with
@@ -13,6 +13,10 @@ Serves: covnav/<robot>/localizer/command (LocalizerCommand → Reply): ``set_pos
         (from a shell: ``python -m services.localizer.command global_localise``; at start:
         ``--start-global``). Kidnap recovery without a command: random-particle injection
         (AmclConfig.use_recovery, α_slow / α_fast) when the scan stops matching the belief.
+
+Where the belief starts (``services/localizer/initial_pose.py``): ``--initial-pose x,y,yaw`` if
+given; else the initial-pose hint, whenever it comes while there is no belief; with no hint
+within ``--initial-pose-wait-s`` of sim time, global localisation. A command always wins.
 
 Per scan: the odometry at the scan's stamp (interpolated in a short history), the scan's returns
 as base-frame points, ``ParticleFilter.update`` (it filters only after the robot moved enough),
@@ -46,6 +50,7 @@ from services.localizer.amcl import (
 from services.localizer.amcl.particle_filter import RecoveryStats
 from services.localizer.amcl.pose2d import compose
 from services.localizer.config import LocalizerConfig
+from services.localizer.initial_pose import StartAction, StartPolicy
 from services.localizer.odom_history import OdomHistory
 
 log = logging.getLogger("covnav.localizer")
@@ -60,7 +65,7 @@ def make_amcl_loop(node: Node, cfg: LocalizerConfig):
     loc = AmclLocalizer(known.occupancy, cfg)
     odom = node.subscribe("odom", Fifo[m.Odometry](512))
     scans = node.subscribe("scan", Latest[m.LaserScan]())
-    truth = node.subscribe("ground_truth", Latest[m.GroundTruth]()) if cfg.init_from_ground_truth else None
+    hints = node.subscribe("initial_pose", Latest[m.InitialPose]())
     commands = node.queryable("localizer_cmd")
     pose_pub, correction_pub = node.publisher("pose"), node.publisher("map_from_odom")
     _start(loc, cfg, node)
@@ -77,8 +82,8 @@ def make_amcl_loop(node: Node, cfg: LocalizerConfig):
     def step(timeout_s: float) -> bool:
         commands.poll(handle, invalid)
         fed = _feed_odometry(loc, odom, node, timeout_s if cfg.pose_at_odom_rate else 0.0)
-        if truth is not None and loc.awaiting_initial_pose and (gt := truth.peek()) is not None:
-            _set_pose_or_count(loc, node, np.array([gt.x_m, gt.y_m, gt.yaw_rad]), "ground_truth")
+        if not loc.has_belief and (reason := loc.start(hints.peek())):
+            node.drops.reject("initial_pose", reason)
         scan = scans.take_new(0.0 if cfg.pose_at_odom_rate else timeout_s)
         if scan is not None:
             _feed_odometry(loc, odom, node, 0.0)
@@ -104,20 +109,16 @@ def _start(loc: AmclLocalizer, cfg: LocalizerConfig, node: Node) -> None:
     if cfg.start_global:
         loc.global_localise()
         log.info("amcl: global localisation at start")
-    elif cfg.init_from_ground_truth:
-        log.info("amcl: waiting for the first ground_truth message as the initial pose")
+    elif cfg.initial_pose:
+        pose = np.array(cfg.initial_pose, dtype=float)
+        try:
+            loc.set_pose(pose, loc.initial_covariance)
+            log.info("amcl: initial pose (%.2f, %.2f, %.3f) from --initial-pose", *pose)
+        except InitialPoseError as exc:
+            node.drops.reject("initial_pose/config", f"{exc}; the hint or global localisation")
     else:
-        pose = np.array([cfg.initial_x_m, cfg.initial_y_m, cfg.initial_yaw_rad])
-        _set_pose_or_count(loc, node, pose, "config")
-
-
-def _set_pose_or_count(loc: AmclLocalizer, node: Node, pose: np.ndarray, where: str) -> None:
-    try:
-        loc.set_pose(pose, loc.initial_covariance)
-        log.info("amcl: initial pose (%.2f, %.2f, %.3f) from %s", *pose, where)
-    except InitialPoseError as exc:
-        node.drops.reject(f"initial_pose/{where}", f"{exc}; waiting for a localizer command")
-        loc.hold_off_initial_pose()
+        log.info("amcl: waiting for the initial-pose hint (global localisation after %.1f s sim)",
+                 cfg.initial_pose_wait_s)
 
 
 def _feed_odometry(loc: AmclLocalizer, odom: Fifo[m.Odometry], node: Node,
@@ -151,12 +152,12 @@ class AmclLocalizer:
         self.initial_covariance = np.diag(
             [cfg.initial_std_xy_m**2, cfg.initial_std_xy_m**2, cfg.initial_std_yaw_rad**2])
         self._has_belief = False
-        self._initial_pose_refused = False
+        self._start = StartPolicy(wait_s=cfg.initial_pose_wait_s)
 
     @property
-    def awaiting_initial_pose(self) -> bool:
-        """No belief yet and no initial pose refused (a refused one is not retried)."""
-        return not (self._has_belief or self._initial_pose_refused)
+    def has_belief(self) -> bool:
+        """An initial pose, a command or global localisation has given the filter particles."""
+        return self._has_belief
 
     @property
     def last_recovery(self) -> RecoveryStats | None:
@@ -172,8 +173,24 @@ class AmclLocalizer:
         self._pf.initialise(pose, cov)
         self._has_belief = True
 
-    def hold_off_initial_pose(self) -> None:
-        self._initial_pose_refused = True
+    def start(self, hint: m.InitialPose | None) -> str:
+        """Without a belief: start from ``hint`` (moved on by the odometry since its stamp), or
+        localise globally once the wait for a hint is over (StartPolicy). Returns why a hint was
+        refused ("" otherwise); a refused hint makes the next call localise globally."""
+        decision = self._start.decide(has_belief=self._has_belief, hint=hint,
+                                      odom=self._odom.latest)
+        if decision.action is StartAction.HINT and decision.pose is not None:
+            try:
+                self.set_pose(decision.pose, self.initial_covariance)
+            except InitialPoseError as exc:
+                self._start.refuse_hint(str(exc))
+                return str(exc)
+            log.info("amcl: initial pose (%.2f, %.2f, %.3f) from the %s", *decision.pose,
+                     decision.reason)
+        elif decision.action is StartAction.GLOBAL:
+            self.global_localise()
+            log.info("amcl: global localisation: %s", decision.reason)
+        return ""
 
     def global_localise(self) -> None:
         self._pf.global_localise()

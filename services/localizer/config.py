@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from common.config import option
 from services.localizer.amcl import AmclConfig
 
-METHODS = ("ground_truth", "amcl", "odometry")
+METHODS = ("amcl", "odometry", "ground_truth")
 # env overrides that restore plain AMCL recovery (the defaults before 2026-12-15's evidence
 # gate: Nav2's update thresholds, uniform injection whenever w_fast < w_slow); for comparisons
 PLAIN_AMCL_FIELDS = ("update_min_d_m", "update_min_a_rad", "recovery_alpha_slow",
@@ -25,20 +25,23 @@ PLAIN_AMCL_PROFILE = {f"COVNAV_LOCALIZER_AMCL_{name.upper()}": str(getattr(AmclC
 
 @dataclass(frozen=True)
 class LocalizerConfig:
-    method: str = option("ground_truth", "ground_truth: republish the sim's true pose (baseline); "
-                                       "amcl: particle filter on odom + perception/scan + map; "
-                                       "odometry: dead reckoning from the initial pose")
+    method: str = option("amcl", "amcl: particle filter on odom + perception/scan + map; "
+                                 "odometry: dead reckoning from the initial pose (drift baseline); "
+                                 "ground_truth: republish the sim's true pose (a debugging aid)")
     position_std_m: float = option(0.01, "ground_truth: std-dev reported in the covariance [m]")
     yaw_std_rad: float = option(0.01, "ground_truth: std-dev reported in the covariance [rad]")
-    # amcl / odometry: where the belief starts (indoor_square's start pose; the sim world yaml's `start`)
-    initial_x_m: float = option(1.0, "amcl: initial pose x, map frame [m]")
-    initial_y_m: float = option(1.0, "amcl: initial pose y, map frame [m]")
-    initial_yaw_rad: float = option(0.0, "amcl: initial pose yaw, map frame [rad]")
+    # amcl / odometry: where the belief starts (services/localizer/initial_pose.py). Nobody has
+    # to say: the sim's initial-pose hint (sim/initial_pose), else global localisation.
+    initial_pose: tuple[float, ...] = option((), "amcl / odometry: explicit initial pose x,y,yaw "
+                                                 "(map frame [m, m, rad]); empty: the "
+                                                 "initial-pose hint, else global localisation")
+    initial_pose_wait_s: float = option(3.0, "amcl / odometry: without a belief, wait this long "
+                                             "for the initial-pose hint (sim s from the first "
+                                             "odometry; the sim sends it at 1 Hz), then amcl "
+                                             "localises globally")
     initial_std_xy_m: float = option(0.2, "amcl: initial pose std-dev in x and y [m]")
     initial_std_yaw_rad: float = option(0.1, "amcl: initial pose std-dev in yaw [rad]")
-    init_from_ground_truth: bool = option(False, "amcl: take the initial pose from the first "
-                                               "sim/ground_truth message instead (evaluation)")
-    start_global: bool = option(False, "amcl: start with global localisation (no initial pose)")
+    start_global: bool = option(False, "amcl: start with global localisation (ignore the hint)")
     seed: int = option(0, "amcl: seed of the particle filter's random generator")
     max_odom_gap_s: float = option(0.1, "amcl: reject a scan with no odometry this close [sim s]")
     odom_history_s: float = option(2.0, "amcl: odometry kept to match scan stamps [sim s]")
@@ -122,8 +125,12 @@ class LocalizerConfig:
             raise ValueError("initial std-devs must be >= 0")
         if not 0 < self.max_odom_gap_s < self.odom_history_s:
             raise ValueError("need 0 < max_odom_gap_s < odom_history_s")
-        if self.init_from_ground_truth and self.start_global:
-            raise ValueError("init_from_ground_truth and start_global exclude each other")
+        if len(self.initial_pose) not in (0, 3):
+            raise ValueError(f"initial_pose is x,y,yaw (3 numbers), got {self.initial_pose}")
+        if self.initial_pose and self.start_global:
+            raise ValueError("initial_pose and start_global exclude each other")
+        if not self.initial_pose_wait_s >= 0:
+            raise ValueError("initial_pose_wait_s must be >= 0")
         self.amcl()  # AmclConfig validates the overrides
 
 

@@ -1,57 +1,95 @@
 """The localizer's ``odometry`` method: dead reckoning from the initial pose, no correction.
 
-Reads:  covnav/<robot>/sim/odom (Odometry).
+Reads:  covnav/<robot>/sim/odom (Odometry), covnav/<robot>/sim/initial_pose (InitialPose).
 Writes: covnav/<robot>/localizer/pose (PoseEstimate, source "odometry") once per odometry
-        sample, stamped with it: the configured initial pose composed with the odometry moved
-        since the first sample. It is the baseline that shows how far odometry alone drifts
-        (``covnav bench localizer --mission`` runs it beside amcl). Samples that go back in time
-        are dropped and counted.
+        sample, stamped with it: the start composed with the odometry moved since. The start is
+        ``--initial-pose`` at the first sample, else the initial-pose hint (its pose at its own
+        odometry reading); there is no global localisation to fall back on, so without either
+        nothing is published (warned once after ``initial_pose_wait_s``). It is the baseline
+        that shows how far odometry alone drifts (``covnav bench localizer --mission`` runs it
+        beside amcl). Samples that go back in time are dropped and counted.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
 
 from common import messages as m
-from common.bus import Fifo, Node
+from common.bus import Fifo, Latest, Node
 from services.localizer.amcl import StampError
 from services.localizer.amcl.pose2d import compose, relative
 from services.localizer.config import LocalizerConfig
 
 SOURCE = "odometry"
+log = logging.getLogger("covnav.localizer")
 
 
-def make_odometry_loop(node: Node, cfg: LocalizerConfig):
-    odom = node.subscribe("odom", Fifo[m.Odometry](512))
-    pose_pub = node.publisher("pose")
-    reckoner = DeadReckoning(np.array([cfg.initial_x_m, cfg.initial_y_m, cfg.initial_yaw_rad]))
-    cov = np.diag([cfg.initial_std_xy_m**2, cfg.initial_std_xy_m**2, cfg.initial_std_yaw_rad**2])
+def make_odometry_loop(node: Node, cfg: LocalizerConfig) -> OdometryLoop:
+    return OdometryLoop(node, cfg)
 
-    def step(timeout_s: float) -> bool:
-        msg = odom.get(timeout_s)
+
+class OdometryLoop:
+    """The service's step: odometry in, dead-reckoned pose out, once a start is known."""
+
+    def __init__(self, node: Node, cfg: LocalizerConfig) -> None:
+        self.cfg, self.drops = cfg, node.drops
+        self.odom = node.subscribe("odom", Fifo[m.Odometry](512))
+        self.hints = node.subscribe("initial_pose", Latest[m.InitialPose]())
+        self.pose_pub = node.publisher("pose")
+        self.cov = np.diag([cfg.initial_std_xy_m**2, cfg.initial_std_xy_m**2,
+                            cfg.initial_std_yaw_rad**2])
+        self.reckoner = DeadReckoning(np.array(cfg.initial_pose)) if cfg.initial_pose else None
+        self.first_stamp = math.nan
+        self.warned = False
+
+    def step(self, timeout_s: float) -> bool:
+        msg = self.odom.get(timeout_s)
         if msg is None:
+            return False
+        reckoner = self.reckoner or self._from_hint(msg.stamp)
+        if reckoner is None:
             return False
         try:
             x, y, yaw = reckoner.pose_in_map(msg)
         except StampError as exc:
-            node.drops.reject("odom", str(exc))
+            self.drops.reject("odom", str(exc))
             return False
-        pose_pub.put(m.PoseEstimate(stamp=msg.stamp, x_m=x, y_m=y, yaw_rad=yaw, covariance=cov,
-                                    source=SOURCE))
+        self.pose_pub.put(m.PoseEstimate(stamp=msg.stamp, x_m=x, y_m=y, yaw_rad=yaw,
+                                         covariance=self.cov, source=SOURCE))
         return True
 
-    return step
+    def _from_hint(self, stamp: float) -> DeadReckoning | None:
+        hint = self.hints.peek()
+        if hint is not None:
+            log.info("odometry: starting from the initial-pose hint (%.2f, %.2f, %.3f)",
+                     hint.x_m, hint.y_m, hint.yaw_rad)
+            self.reckoner = DeadReckoning.from_hint(hint)
+            return self.reckoner
+        if math.isnan(self.first_stamp):
+            self.first_stamp = stamp
+        if stamp - self.first_stamp >= self.cfg.initial_pose_wait_s and not self.warned:
+            self.warned = True
+            log.warning("odometry: no initial-pose hint within %.1f s sim and no --initial-pose: "
+                        "no pose until a hint arrives", self.cfg.initial_pose_wait_s)
+        return None
 
 
 class DeadReckoning:
-    """Map pose = start pose ⊕ (odometry moved since the first sample)."""
+    """Map pose = start pose ⊕ (odometry moved since the start): the start's odometry is
+    ``odom_at_start``, or the first sample when that is None."""
 
-    def __init__(self, start_in_map: np.ndarray) -> None:
+    def __init__(self, start_in_map: np.ndarray, odom_at_start: np.ndarray | None = None) -> None:
         self._start_in_map = start_in_map
-        self._first_odom: np.ndarray | None = None
+        self._first_odom = odom_at_start
         self._last_stamp = -math.inf
+
+    @classmethod
+    def from_hint(cls, hint: m.InitialPose) -> DeadReckoning:
+        return cls(np.array([hint.x_m, hint.y_m, hint.yaw_rad]),
+                   np.array([hint.odom_x_m, hint.odom_y_m, hint.odom_yaw_rad]))
 
     def pose_in_map(self, msg: m.Odometry) -> tuple[float, float, float]:
         """StampError (state unchanged) when the sample does not move forward in time."""

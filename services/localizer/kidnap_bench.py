@@ -1,11 +1,12 @@
 """Kidnapped robot on the live stack: the sim teleports the robot while the amcl localizer runs.
 
-sim + perception + localizer (amcl with the service config plus ``extra_env``, initial pose =
-the world's start) in a private Zenoh group. The robot is steered on ground truth along the
-world's lawnmower route (``mission_bench.WORLDS``). Every ``period_s`` of sim time — once the
-robot is mid-lane, heading along it, with at least ``distance_m`` of the lane behind it — the sim teleports it
-``distance_m`` back along the lane (so it stays on the obstacle-free route), its heading turned
-by the next of ``TURNS_RAD``; the wheels (and odometry) do not notice. Per kidnapping: the
+sim + perception + localizer (amcl with the service config plus ``extra_env``, starting from
+the sim's initial-pose hint, the world's start) in a private Zenoh group. The robot is
+steered on ground truth along the world's lawnmower route (``mission_bench.WORLDS``). Every
+``period_s`` of sim time — once the robot is mid-lane, heading along it, with at least
+``distance_m`` of the lane behind it — the sim teleports it ``distance_m`` back along the lane
+(so it stays on the obstacle-free route), its heading turned by the next of ``TURNS_RAD``; the
+wheels (and odometry) do not notice. Per kidnapping: the
 localizer's error just before it, and the sim seconds until the error is below ``recovered_m``
 (first time, and first time it then stays below for ``hold_s``), within the time left before
 the next kidnapping. Time is sim time throughout (message stamps). The drive is paced on the

@@ -1,11 +1,13 @@
 """localizer: publishes the robot's pose in the map frame on covnav/<robot>/localizer/pose.
 
-method ground_truth — reads covnav/<robot>/sim/ground_truth (GroundTruth) and republishes it as
-the pose, with the configured covariance: the baseline every other localizer is measured against.
-method amcl — AMCL-class particle filter on odometry, perception/scan and the map; also writes
-covnav/<robot>/localizer/map_from_odom and serves covnav/<robot>/localizer/command
-(``set_pose`` / ``global_localise``); see ``services/localizer/amcl_node.py``.
+method amcl (the default) — AMCL-class particle filter on odometry, perception/scan and the map;
+also writes covnav/<robot>/localizer/map_from_odom and serves covnav/<robot>/localizer/command
+(``set_pose`` / ``global_localise``). Nobody has to tell it where the robot starts: it takes the
+simulator's initial-pose hint (covnav/<robot>/sim/initial_pose) while it has no belief, and
+localises globally when none comes; see ``services/localizer/amcl_node.py``.
 method odometry — dead reckoning from the initial pose (the drift baseline, no correction).
+method ground_truth — a debugging aid: reads covnav/<robot>/sim/ground_truth (GroundTruth) and
+republishes it as the pose, with the configured covariance. No real robot has it.
 Writes: covnav/<robot>/localizer/pose (PoseEstimate), stamped with the input's stamp.
 """
 

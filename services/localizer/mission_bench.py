@@ -8,9 +8,8 @@ Two measurements, each run once per localizer method (amcl, odometry = the drift
   and its ``loc_err_*`` fields, and, from a listener beside the demo in the same Zenoh group,
   the full error statistics (max, lost share) and the odometry-only drift of the same mission.
   The ground_truth localizer is the coverage reference.
-Per world (``WORLDS``): the lawnmower route (clear of the world's obstacles) and the start pose,
-which the amcl / odometry localizers are given as their initial pose (env overrides
-``COVNAV_LOCALIZER_INITIAL_*``; the localizer's own defaults are indoor_square's start).
+Per world (``WORLDS``): the lawnmower route (clear of the world's obstacles). The amcl /
+odometry localizers start as in the demo, from the sim's initial-pose hint (the world's start).
 Each stack runs in its own Zenoh multicast group, so other stacks on the host are not seen.
 Results go to stdout and, with ``--out``, to a markdown file.
 """
@@ -26,7 +25,7 @@ from dataclasses import dataclass
 
 from common import messages as m
 from common.bus import Fifo, Node, bus_from_env
-from common.demo import DemoOptions, localizer_start_env, private_group, run_demo
+from common.demo import DemoOptions, private_group, run_demo
 from common.launcher import Stack, load_compose
 from common.loc_eval import LocalizationErrors
 from services.localizer.drive_eval import ScanPacer, drive, lawnmower
@@ -52,19 +51,17 @@ WORLDS: dict[str, DriveRoute] = {
 }
 
 
-start_env = localizer_start_env  # the world's start pose as the localizer's initial pose
-
-
 @contextmanager
 def localizer_stack(world: str, method: str, *, speed: str = "max", seed: int = 0,
                     extra_env: dict[str, str] | None = None,
                     name: str = "localizer_bench") -> Iterator[Node]:
-    """sim + perception + localizer (``method``) in ``world`` on a private Zenoh group, the
-    localizer starting at the world's start pose; yields a Node on that group once all are up."""
+    """sim + perception + localizer (``method``) in ``world`` on a private Zenoh group (the
+    localizer starts from the sim's initial-pose hint); yields a Node on that group once all
+    are up."""
     group = private_group()
     env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": world, "COVNAV_SIM_SPEED": speed,
            "COVNAV_SIM_SEED": str(seed), "COVNAV_LOCALIZER_METHOD": method,
-           **start_env(world), **(extra_env or {})}
+           **(extra_env or {})}
     specs = [s for s in load_compose("compose.yaml") if s.name in DRIVE_SERVICES]
     stack = Stack(specs, env=env, quiet=True, log_stream=sys.stderr)
     stack.start()

@@ -142,7 +142,8 @@ def replay(rec: Recording, cfg: LocalizerConfig, pf_cfg: AmclConfig | None = Non
            scan_range_m: float | None = None, window_s: tuple[float, float] | None = None,
            kidnaps: tuple[tuple[float, float, float], ...] = (),
            trace: list[tuple] | None = None) -> LocalizationErrors:
-    """Feed the recording through the amcl localizer (initial pose from ``cfg``);
+    """Feed the recording through the amcl localizer (initial pose from ``cfg``, global
+    localisation without one);
     ``scan_range_m`` crops the scans again. Every pose at every odometry sample is scored.
     ``kidnaps``: (stamp, distance_m, turn_rad) — from that stamp on, odometry is moved rigidly so
     that it jumps ``distance_m`` back along its heading and turns by ``turn_rad``: the filter's
@@ -153,11 +154,10 @@ def replay(rec: Recording, cfg: LocalizerConfig, pf_cfg: AmclConfig | None = Non
     from services.localizer.amcl_node import AmclLocalizer
 
     loc = AmclLocalizer(_world_map(rec.world), cfg, pf_cfg)
-    if cfg.start_global:
+    if cfg.start_global or not cfg.initial_pose:
         loc.global_localise()
     else:
-        loc.set_pose(np.array([cfg.initial_x_m, cfg.initial_y_m, cfg.initial_yaw_rad]),
-                     loc.initial_covariance)
+        loc.set_pose(np.array(cfg.initial_pose, dtype=float), loc.initial_covariance)
     errors = LocalizationErrors()
     for t, x, y, yaw in rec.truth:
         errors.add_truth(m.GroundTruth(stamp=float(t), x_m=float(x), y_m=float(y),
@@ -345,8 +345,7 @@ def config_for(world: str, settings: list[str]) -> tuple[LocalizerConfig, AmclCo
     from services.sim.world import load_world
 
     x, y, yaw = load_world(world).start
-    values: dict[str, object] = {"method": "amcl", "initial_x_m": x, "initial_y_m": y,
-                                 "initial_yaw_rad": yaw}
+    values: dict[str, object] = {"method": "amcl", "initial_pose": (x, y, yaw)}
     pf_values: dict[str, object] = {}
     for kv in settings:
         name, value = kv.split("=", 1)

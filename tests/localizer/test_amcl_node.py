@@ -74,7 +74,7 @@ def test_scan_points_checks_length_and_values(room):
 
 
 def test_tracks_a_drive_from_an_offset_start_and_publishes_the_correction(room):
-    cfg = LocalizerConfig(method="amcl", initial_x_m=1.2, initial_y_m=0.85, initial_yaw_rad=0.08)
+    cfg = LocalizerConfig(method="amcl", initial_pose=(1.2, 0.85, 0.08))
     loc = AmclLocalizer(room, cfg)
     loc.set_pose(np.array([1.2, 0.85, 0.08]), loc.initial_covariance)
     out = straight_drive(room, loc, t0_s=0.0, seconds=6.0)

@@ -119,6 +119,7 @@ def room():
     return syn.room_map()
 
 
+@pytest.mark.e2e
 def test_running_localizer_rejects_bad_input_and_keeps_tracking(room, tmp_path):
     port, robot = _free_port(), f"t{os.getpid()}"
     bus = BusConfig(robot=robot, mode="router", listen=(f"tcp/127.0.0.1:{port}",),
@@ -129,7 +130,7 @@ def test_running_localizer_rejects_bad_input_and_keeps_tracking(room, tmp_path):
         proc = subprocess.Popen(
             [sys.executable, "-m", "services.localizer.main", "--method", "amcl", "--robot", robot,
              "--mode", "client", "--connect", f"tcp/127.0.0.1:{port}", "--listen", "",
-             "--initial-x-m", "1.1", "--initial-y-m", "0.9", "--no-pose-at-odom-rate"],
+             "--initial-pose", "1.1,0.9,0", "--no-pose-at-odom-rate"],
             cwd=REPO, stdout=log_file, stderr=subprocess.STDOUT)
         try:
             world.wait_for_subscribers(proc)
