@@ -49,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from services.localizer.config import METHODS
     parser = argparse.ArgumentParser(prog="covnav", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command")
@@ -66,7 +67,10 @@ def _parser() -> argparse.ArgumentParser:
     demo.add_argument("--speed", default="max", help="real-time factor (number) or 'max'")
     demo.add_argument("--local-planner", default="dwa", choices=["dwa", "pure_pursuit"],
                       help="dwa reverses and drives the wall lanes; pure_pursuit drives forward only")
-    demo.add_argument("--localizer", default="ground_truth", help="localizer method")
+    demo.add_argument("--localizer", default="amcl", choices=METHODS,
+                      help="amcl: particle filter, started from the sim's initial-pose hint; "
+                      "odometry: dead reckoning (the drift baseline); ground_truth: republish the "
+                      "sim's true pose, a debugging aid that no real robot has")
     demo.add_argument("--region", type=_region_arg, default=(), metavar="X,Y X,Y ...",
                       help="area of interest in map metres, one quoted argument: polygon "
                       "vertices, or two opposite corners of a box, e.g. --region \"6.5,20.5 13,26\" "

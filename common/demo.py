@@ -28,7 +28,6 @@ from common.loc_eval import LocalizationErrors
 from common.mapclient import KnownMap, fetch_map
 from common.robot import PANTHER
 from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
-from services.sim.world import load_world
 
 TERMINAL = ("succeeded", "failed", "canceled")
 SERVICES_UP_TIMEOUT_S = 60.0
@@ -41,7 +40,7 @@ class DemoOptions:
     sections: int = 1
     speed: str = "max"
     local_planner: str = "dwa"
-    localizer: str = "ground_truth"
+    localizer: str = "amcl"
     record: str | None = None
     timeout_s: float = 900.0
     compose: str = "compose.yaml"
@@ -99,18 +98,8 @@ def stack_env(opts: DemoOptions) -> dict[str, str]:
         "COVNAV_RECORDER_RRD": opts.record or "",
         "COVNAV_ZENOH_GROUP": group,
         "COVNAV_COVERAGE_TRACKER_STATE_PATH": f"out/demo/{group.split(':')[1]}/coverage_state.npz",
-        **localizer_start_env(opts.world),
     }
     return {**env, **opts.env}
-
-
-def localizer_start_env(world: str) -> dict[str, str]:
-    """The world's start pose as the localizer's initial pose (env overrides): the localizer
-    starts where the robot does."""
-    x, y, yaw = load_world(world).start
-    return {"COVNAV_LOCALIZER_INITIAL_X_M": repr(float(x)),
-            "COVNAV_LOCALIZER_INITIAL_Y_M": repr(float(y)),
-            "COVNAV_LOCALIZER_INITIAL_YAW_RAD": repr(float(yaw))}
 
 
 def private_group() -> str:
@@ -257,6 +246,7 @@ def print_summary(summary: dict, *, as_json: bool) -> None:
         f"collisions {summary['collisions']}",
         f"  waypoints {summary['waypoints_reached']}/{summary['waypoints_total']} reached "
         f"({summary['waypoints_failed']} failed) over {summary['plans']} plan(s)",
+        f"  localizer {summary['localizer']}: {_loc_error_text(summary)}",
     ]
     if summary.get("service_cpu_s"):
         cpu = summary["service_cpu_s"]
@@ -268,6 +258,19 @@ def print_summary(summary: dict, *, as_json: bool) -> None:
     print("\n".join(lines), file=sys.stderr if as_json else sys.stdout)
     if as_json:
         print(json.dumps(summary, default=_json_default))
+
+
+def _loc_error_text(summary: dict) -> str:
+    """The localisation error against ground truth, as far as it was scored."""
+    mean = summary.get("loc_err_mean_m")
+    if mean is None:
+        return "no pose scored against ground truth"
+    text = f"mean localisation error {1000 * mean:.1f} mm"
+    if (p95 := summary.get("loc_err_p95_m")) is not None:
+        text += f", p95 {1000 * p95:.1f} mm"
+    if (yaw := summary.get("loc_yaw_err_mean_deg")) is not None:
+        text += f", yaw {yaw:.2f}°"
+    return text + " (against ground truth)"
 
 
 def _json_default(value):
