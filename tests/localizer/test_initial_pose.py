@@ -15,6 +15,7 @@ from common import messages as m
 from services.localizer import synthetic as syn
 from services.localizer.amcl_node import AmclLocalizer
 from services.localizer.config import LocalizerConfig
+from services.localizer.dead_reckoning import DeadReckoning
 from services.localizer.initial_pose import StartAction, StartPolicy, pose_from_hint
 
 HINT = m.InitialPose(stamp=0.0, x_m=1.0, y_m=1.0, yaw_rad=0.0, source="sim world start")
@@ -136,3 +137,10 @@ def test_an_explicit_initial_pose_option_is_three_numbers():
     with pytest.raises(ValueError):
         LocalizerConfig(initial_pose=(1.0, 2.0, 0.0), start_global=True)
     assert LocalizerConfig().method == "amcl" and LocalizerConfig().initial_pose == ()
+
+
+def test_dead_reckoning_from_the_hint_starts_at_the_hints_odometry_not_the_first_sample():
+    hint = m.InitialPose(stamp=0.0, x_m=7.0, y_m=21.0, yaw_rad=0.0)  # odometry read zero then
+    reckoner = DeadReckoning.from_hint(hint)
+    # the first sample this localizer sees is 1 m on from the start (it started late)
+    assert reckoner.pose_in_map(odom_msg(30.0, (1.0, 0.0, 0.0))) == pytest.approx((8.0, 21.0, 0.0))
