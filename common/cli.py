@@ -63,6 +63,7 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     """The covnav parser and its ``up`` and ``demo`` subcommands' parsers (for checks that
     need more than one option, after parsing)."""
     from services.cpp_planner import algorithms
+    from services.localizer.config import METHODS
     parser = argparse.ArgumentParser(prog="covnav", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", help="the command (covnav <command> --help)")
@@ -85,7 +86,10 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
                       help="real-time factor (a number > 0) or 'max'")
     demo.add_argument("--local-planner", default="dwa", choices=["dwa", "pure_pursuit"],
                       help="dwa reverses and drives the wall lanes; pure_pursuit drives forward only")
-    demo.add_argument("--localizer", default="ground_truth", help="localizer method")
+    demo.add_argument("--localizer", default="amcl", choices=METHODS,
+                      help="amcl: particle filter, started from the sim's initial-pose hint; "
+                      "odometry: dead reckoning (the drift baseline); ground_truth: republish the "
+                      "sim's true pose, a debugging aid that no real robot has")
     demo.add_argument("--region", type=_region_arg, default=(), metavar="X,Y X,Y ...",
                       help="area of interest in map metres, one quoted argument: polygon "
                       "vertices, or two opposite corners of a box, e.g. --region \"6.5,20.5 13,26\" "
@@ -119,13 +123,8 @@ def _check_up(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None
 
 
 def _check_demo(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """The localizer method must be one the localizer has, the region must overlap the world
-    (parser.error exits 2)."""
-    from services.localizer.config import METHODS
+    """The region must overlap the world (parser.error exits 2)."""
     from services.sim.world import load_world
-    if args.localizer not in METHODS:
-        parser.error(f"argument --localizer: invalid choice: {args.localizer!r} "
-                     f"(choose from {', '.join(METHODS)})")
     if args.region:
         xmin, ymin, xmax, ymax = load_world(args.world).bounds_m
         xs, ys = [p[0] for p in args.region], [p[1] for p in args.region]
