@@ -2,14 +2,15 @@
 
 Regressions of the benchmark crashes: grid points placed in pieces of ``centre_free`` that the
 start cannot reach (``ValueError: … not connected`` from ``geometry.connect``), pieces that touch
-only at a corner (8-connected labels, but no path without cutting the corner), and ipa's
-furniture maps, plus ipa's map correction (``map_correction.py``).
+only at a corner (8-connected labels, but no path without cutting the corner), and furniture maps
+(ipa's ``lab_ipa_furnitures``, where every planner crashed; here a part of the generated building
+of ``building_map.py`` with the same features: chair legs of 1–2 px, pillars, shelves, rooms cut
+off by the map's edge), plus ipa's map correction (``map_correction.py``).
 """
 
 from __future__ import annotations
 
 import importlib
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -18,14 +19,14 @@ from planner_maps import swept_coverage
 
 from services.cpp_planner import geometry as g
 from services.cpp_planner.bench import ALGORITHM_NAMES, start_cell
+from services.cpp_planner.building_map import BuildingSpec, building_free
 from services.cpp_planner.map_correction import correct_free_space
 from services.cpp_planner.problem import MAP_CORRECTION_PARAM, CoverageProblem, coverable_target
 
 RES_M = 0.05
 RADII = {"robot_radius_m": 0.3, "coverage_radius_m": 0.3}  # the benchmark's
 PANTHER = {"robot_radius_m": 0.58, "coverage_radius_m": 0.40}
-IPA_MAPS = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "ipa_maps"
-IPA_CROP = (slice(380, 600), slice(100, 340))  # lab_ipa furniture: every planner crashed here
+FURNITURE_CROP = (slice(80, 300), slice(40, 280))  # 11 m × 12 m of 5 rooms and a corridor
 
 
 def plan_of(name: str):
@@ -78,20 +79,15 @@ def test_grid_paths_do_not_join_pieces_touching_at_a_corner():
     assert g.start_piece(mask, a).sum() == 64
 
 
-def ipa_crop() -> np.ndarray:
-    path = IPA_MAPS / "lab_ipa_furnitures.png"
-    if not path.is_file():
-        pytest.skip("shared ipa maps not present")
-    return cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)[IPA_CROP] > 250  # ipa: > 250 free
-
-
 @pytest.mark.parametrize("closing", [0, 2])
 @pytest.mark.parametrize("algorithm", ALGORITHM_NAMES)
-def test_ipa_furniture_map_plans_with_every_algorithm(algorithm, closing):
-    free = correct_free_space(ipa_crop(), closing_neighborhood_size=closing)
+def test_furniture_map_plans_with_every_algorithm(algorithm, closing):
+    free = correct_free_space(building_free(BuildingSpec())[FURNITURE_CROP],
+                              closing_neighborhood_size=closing)
     start = start_cell(free, robot_radius_px=RADII["robot_radius_m"] / RES_M)
     problem = CoverageProblem(free=free, target=free, resolution_m=RES_M, start_rc=start, **RADII)
     piece = g.start_piece(problem.centre_free, np.rint(start).astype(int))
+    assert 0 < piece.sum() < problem.centre_free.sum()  # the centre space falls apart
     assert_plan_in_piece(problem, plan_of(algorithm)(problem), piece)
 
 
