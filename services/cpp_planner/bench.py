@@ -23,9 +23,11 @@ algorithm), ``summary.md`` (Table 5.2 layout, ours beside the thesis, targets, s
 the summary there. With ``--json`` the last stdout line is
 ``{"maps": N, "algorithms": {name: {metric: {"mean", "std", "median"}}}}``.
 
-``--scale`` is the ipa building-map run: default maps ``../shared/data/ipa_maps`` (ground-truth
-segmentation images excluded), 0.05 m/px, no size filter; the summary reports compute time against
-free area and the log-log slope per algorithm.
+``--scale`` is the building-map run: default maps ``../shared/data/ipa_maps`` beside the
+repository (ipa's maps are LGPL for non-commercial use and not in it; without them give ``--maps``,
+e.g. the generated buildings of ``python -m services.cpp_planner.building_map --out DIR``),
+ground-truth segmentation images excluded, 0.05 m/px, no size filter; the summary reports compute
+time against free area and the log-log slope per algorithm.
 """
 
 from __future__ import annotations
@@ -116,8 +118,16 @@ class BenchConfig:
 
 
 def scale_defaults(cfg: BenchConfig, *, repo_root: Path) -> BenchConfig:
-    """The ``--scale`` run: ipa building maps at 0.05 m/px, no size filter, no segmentations."""
-    maps_given = cfg.maps or (str(repo_root / ".." / "shared" / "data" / "ipa_maps"),)
+    """The ``--scale`` run: ipa building maps at 0.05 m/px, no size filter, no segmentations.
+    ValueError when no ``--maps`` is given and the default ipa folder is missing."""
+    ipa_maps = (repo_root / ".." / "shared" / "data" / "ipa_maps").resolve()
+    if not cfg.maps and not ipa_maps.is_dir():
+        raise ValueError(
+            f"--scale reads the ipa building maps from {ipa_maps} by default, and that folder "
+            "does not exist (the ipa maps are LGPL for non-commercial use, so the repository does "
+            "not hold them). Give --maps PATH: the ipa test maps, or generated buildings from "
+            "`python -m services.cpp_planner.building_map --out out/buildings`")
+    maps_given = cfg.maps or (str(ipa_maps),)
     return replace(cfg, maps=maps_given, resolution_m=0.05, max_px=10_000,
                    exclude=cfg.exclude + ("*_gt_segmentation*",),
                    out_dir=cfg.out_dir if cfg.out_dir != BenchConfig.out_dir

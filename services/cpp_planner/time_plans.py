@@ -4,13 +4,16 @@
 [--profile OUT.prof]``: builds each problem exactly as ``bench --scale`` does (ipa map at
 0.05 m/px, map correction, start at the centroid's nearest admissible cell) and prints one line
 per plan: CPU seconds, wall seconds, pose count and the straight length of the pose chain (a
-quick check that a speed-up did not change the plan).
+quick check that a speed-up did not change the plan). A name is a map file, or an ipa map in
+``../shared/data/ipa_maps`` beside the repository (not in it: LGPL, non-commercial); a generated
+building (``building_map.py``) is a file like any other.
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -28,6 +31,9 @@ IPA_MAPS = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "ipa
 def problem_for(name: str, *, resolution_m: float = 0.05, radius_m: float = 0.3,
                 map_correction: int = 2) -> CoverageProblem:
     path = Path(name) if Path(name).exists() else IPA_MAPS / f"{name}.png"
+    if not path.is_file():
+        raise maps.MapLoadError(f"{name!r} is neither a map file nor an ipa map in {IPA_MAPS}"
+                                " (the ipa maps are not in the repository)")
     grid = maps.load_map(path, resolution_m=resolution_m)
     grid = replace(grid, free=correct_free_space(grid.free,
                                                  closing_neighborhood_size=map_correction))
@@ -43,7 +49,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--profile", default=None, help="write a cProfile dump per plan (prefix)")
     args = p.parse_args(argv)
     for name in args.maps:
-        problem = problem_for(name)
+        try:
+            problem = problem_for(name)
+        except maps.MapLoadError as exc:
+            print(f"time_plans: {exc}", file=sys.stderr)
+            return 2
         for algorithm in args.algorithms.split(","):
             plan = _import_plan(algorithm)
             profiler = cProfile.Profile(time.process_time) if args.profile else None

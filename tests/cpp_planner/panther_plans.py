@@ -11,7 +11,7 @@ from services.cpp_planner.metrics import plan_metrics
 from services.cpp_planner.problem import CoverageProblem
 
 RES_M = 0.05
-HOUSEEXPO = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "houseexpo"
+HOUSEEXPO = Path(__file__).resolve().parents[1] / "data" / "houseexpo"
 HOUSEEXPO_ID = "1f99717550c31ae321ca2313edceedcc"  # 6.3 m × 4.7 m, 2 rooms
 
 

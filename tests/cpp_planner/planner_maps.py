@@ -8,9 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-HOUSEEXPO_JSON = (
-    Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "houseexpo" / "json_original"
-)
+HOUSEEXPO_JSON = Path(__file__).resolve().parents[1] / "data" / "houseexpo" / "json_original"
 
 
 def houseexpo_free(map_id: str, *, resolution_m: float, pad_px: int = 4) -> np.ndarray:

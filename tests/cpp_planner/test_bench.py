@@ -1,5 +1,8 @@
 """Map loaders on real files, the benchmark end to end, and the golden-metrics regression.
 
+The HouseExpo files are the few in ``tests/data/houseexpo`` (MIT; see its README); the building map
+is generated (``building_map.py``).
+
 Regenerate the golden file with ``COVNAV_UPDATE_GOLDEN=1 pytest tests/cpp_planner/test_bench.py``.
 """
 
@@ -17,11 +20,11 @@ import pytest
 
 from common.grid import GridSpec, OccupancyMap, save_map_yaml
 from services.cpp_planner import bench, maps
+from services.cpp_planner.building_map import BuildingSpec, building_free, save_building
 from services.cpp_planner.problem import NoCoverableArea
 
 REPO = Path(__file__).resolve().parents[2]
-DATA = REPO / ".." / "shared" / "data"
-HOUSEEXPO = DATA / "houseexpo"
+HOUSEEXPO = REPO / "tests" / "data" / "houseexpo"
 GOLDEN = Path(__file__).resolve().parent / "golden" / "metrics.json"
 SMALL_ORIGINAL = HOUSEEXPO / "json_original" / "1f99717550c31ae321ca2313edceedcc.json"
 SMALL_TRACED = HOUSEEXPO / "json_reconstructed" / "0ede02aea8f8f26eafe4ca83568ec2db.json"
@@ -36,15 +39,12 @@ GOLDEN_TOLERANCES = {  # metric: (absolute, relative)
     "rotation_rad": (0.5, 0.05), "density": (0.0, 0.03), "n_poses": (1.0, 0.03),
 }
 
-needs_data = pytest.mark.skipif(not HOUSEEXPO.is_dir(), reason="../shared/data is not present")
-
 
 def polygon_area_m2(verts_m: np.ndarray) -> float:
     x, y = verts_m[:, 0], verts_m[:, 1]
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
-@needs_data
 def test_houseexpo_json_is_rasterised_to_its_polygon():
     grid = maps.load_map(SMALL_ORIGINAL, resolution_m=0.015)
     assert grid.free.shape == (315 + 2, 421 + 2)  # index.csv: 421 × 315 px, plus a 1-cell border
@@ -58,9 +58,8 @@ def test_houseexpo_json_is_rasterised_to_its_polygon():
     assert not maps.fits_max_px(too_tall, max_px=700)  # 395 × 811 px
 
 
-@needs_data
 def test_png_and_jpg_renderings_agree_with_their_traced_json():
-    png = sorted((HOUSEEXPO / "png_100ppm").glob("*.png"))[0]
+    png = HOUSEEXPO / "png_100ppm" / "00922f91aa09dbdda3a74489ea0e21eb.png"
     from_png = maps.load_map(png, resolution_m=0.01)
     from_json = maps.load_map(HOUSEEXPO / "json_reconstructed" / f"{png.stem}.json",
                               resolution_m=0.01)
@@ -73,11 +72,15 @@ def test_png_and_jpg_renderings_agree_with_their_traced_json():
     assert from_jpg.free_area_m2 == pytest.approx(traced.free_area_m2, rel=0.02)
 
 
-@needs_data
-def test_ipa_map_free_pixels_match_maps_csv():
-    grid = maps.load_map(DATA / "ipa_maps" / "lab_ipa.png", resolution_m=0.05)
-    assert grid.free.shape == (768, 864)
-    assert int(grid.free.sum()) == 121861  # maps.csv: free_px_gt250
+def test_a_building_map_loads_as_png_and_as_ros_yaml(tmp_path):
+    spec = BuildingSpec(width_m=20.0, height_m=14.0)
+    yaml_path = save_building(spec, tmp_path / "building")
+    free = building_free(spec)
+    from_png = maps.load_map(yaml_path.with_suffix(".png"), resolution_m=0.05)  # ipa: > 250 free
+    from_yaml = maps.load_map(yaml_path)
+    assert from_png.free.shape == from_yaml.free.shape == free.shape == (332, 452)
+    assert (from_png.free == free).all() and (from_yaml.free == free).all()
+    assert from_yaml.resolution_m == 0.05
 
 
 def test_ros_yaml_round_trip(tmp_path):
@@ -89,14 +92,19 @@ def test_ros_yaml_round_trip(tmp_path):
     assert grid.spec == spec and grid.free.sum() == 20 * 30
 
 
-@needs_data
 def test_select_maps_dedupes_by_stem_and_filters_size(tmp_path):
-    cfg = bench.BenchConfig(maps=(str(HOUSEEXPO / "json_original"),
-                                  str(HOUSEEXPO / "json_reconstructed")))
-    selected = bench.select_maps(cfg)
-    assert len(selected) == 134  # index.csv: 137 of 182 rows fit 700 px; 3 ids are there twice
-    assert len({p.stem for p in selected}) == len(selected)
-    assert bench.select_maps(bench.BenchConfig(maps=cfg.maps, limit=5))[:5] == selected[:5]
+    folders = [str(HOUSEEXPO / name) for name in ("json_original", "json_reconstructed",
+                                                  "jpg_500px")]
+    selected = bench.select_maps(bench.BenchConfig(maps=tuple(folders)))
+    # 0e91907c (811 px tall) and 00922f91 (727 px wide) are over 700 px at 0.015 m/px;
+    # 0ede02ae is a traced JSON and a JPG: the folder given first wins
+    assert [(p.parent.name, p.stem[:8]) for p in selected] == [
+        ("json_original", "1f997175"), ("json_reconstructed", "0ede02ae"),
+        ("json_reconstructed", "f96a56c7")]
+    jpg_first = bench.select_maps(bench.BenchConfig(maps=tuple(folders[::-1])))
+    assert sorted(p.name for p in jpg_first) == sorted(
+        ["0ede02aea8f8f26eafe4ca83568ec2db.jpg"] + [p.name for p in selected[::2]])
+    assert bench.select_maps(bench.BenchConfig(maps=tuple(folders), limit=2)) == selected[:2]
 
 
 def lawnmower_plan(problem):
@@ -121,7 +129,6 @@ def endless_plan(problem):
         pass
 
 
-@needs_data
 def test_a_plan_over_its_cpu_budget_is_recorded_as_timeout():
     cfg = bench.BenchConfig(resolution_m=0.05, timeout_s=0.3)
     rows = bench.bench_map(SMALL_ORIGINAL, cfg=cfg, algorithms={"spin": endless_plan},
@@ -129,7 +136,6 @@ def test_a_plan_over_its_cpu_budget_is_recorded_as_timeout():
     assert rows[0]["status"] == "TIMEOUT" and "CPU" in rows[0]["message"]
 
 
-@needs_data
 def test_bench_map_records_failures_and_goes_on(tmp_path):
     cfg = bench.BenchConfig(resolution_m=0.05)
     algorithms = {"mow": lawnmower_plan, "refuse": refusing_plan, "crash": crashing_plan}
@@ -143,7 +149,7 @@ def test_bench_map_records_failures_and_goes_on(tmp_path):
     assert summary["algorithms"]["mow"]["n_poses"]["median"] == rows[0]["n_poses"]
 
 
-@needs_data
+@pytest.mark.e2e  # a covnav process
 def test_bench_command_end_to_end(tmp_path):
     available = list(bench.resolve_algorithms("all")[0])[:2]  # the golden test runs them all
     if not available:
@@ -168,7 +174,6 @@ def test_bench_command_end_to_end(tmp_path):
     assert "2/2 maps" in done.stderr  # the progress bar
 
 
-@needs_data
 def test_param_option_reaches_the_planner_and_bad_ones_are_refused():
     cfg = bench.config_from_args(["--maps", str(SMALL_ORIGINAL), "--resolution", "0.05",
                                   "--param", "boustrophedon.lane_spacing_m=0.57"])
@@ -194,7 +199,6 @@ def golden_metrics(name: str, plan, map_path: Path) -> dict:
     return {k: row[k] for k in keep if k in row}
 
 
-@needs_data
 def test_golden_metrics():
     available, _ = bench.resolve_algorithms("all")
     current = {f"{p.stem}/{name}": golden_metrics(name, plan, p)
@@ -228,7 +232,6 @@ def _differences(expected: dict, actual: dict) -> list[str]:
     return diffs
 
 
-@needs_data
 def test_plan_cli_prints_poses_in_the_map_frame(capsys):
     from services.cpp_planner import plan_cli
 
@@ -245,3 +248,15 @@ def test_plan_cli_prints_poses_in_the_map_frame(capsys):
     assert poses_m[:, 1].min() > 0.1 and poses_m[:, 1].max() < 4.8
     assert plan_cli.main(argv[:3] + ["no_such_planner", "--json"]) == 2
     assert json.loads(capsys.readouterr().out)["status"] == "UNKNOWN_ALGORITHM"
+
+
+def test_scale_run_says_when_the_default_ipa_folder_is_missing(tmp_path, capsys):
+    with pytest.raises(ValueError, match="does not exist.*--maps PATH.*building_map"):
+        bench.scale_defaults(bench.BenchConfig(is_scale=True), repo_root=tmp_path / "clone")
+    given = bench.scale_defaults(bench.BenchConfig(maps=("x",), is_scale=True),
+                                 repo_root=tmp_path / "clone")
+    assert given.maps == ("x",) and given.resolution_m == 0.05
+    from services.cpp_planner import time_plans
+
+    assert time_plans.main(["--maps", str(tmp_path / "no_such_map")]) == 2
+    assert "neither a map file nor an ipa map" in capsys.readouterr().err

@@ -17,10 +17,7 @@ from services.cpp_planner.problem import (
 
 
 def houseexpo_free() -> np.ndarray:
-    path = HOUSEEXPO / "json_original" / f"{HOUSEEXPO_ID}.json"
-    if not path.is_file():
-        pytest.skip(f"{path} is not available")
-    return load_map(path, resolution_m=RES_M).free
+    return load_map(HOUSEEXPO / "json_original" / f"{HOUSEEXPO_ID}.json", resolution_m=RES_M).free
 
 
 @pytest.mark.parametrize("kind", ["plain", "L", "pillar"])

@@ -20,10 +20,7 @@ def test_rooms_are_covered_along_valid_links(kind):
 
 
 def test_houseexpo_plan_is_covered_from_the_given_start():
-    path = HOUSEEXPO / "json_original" / f"{HOUSEEXPO_ID}.json"
-    if not path.is_file():
-        pytest.skip(f"{path} is not available")
-    free = load_map(path, resolution_m=RES_M).free
+    free = load_map(HOUSEEXPO / "json_original" / f"{HOUSEEXPO_ID}.json", resolution_m=RES_M).free
     for start in np.argwhere(problem(free).centre_free)[[0, -1]]:
         prob = problem(free, start_rc=(float(start[0]), float(start[1])))
         assert_valid_plan(prob, cl.plan(prob), min_coverage_pct=99.0)

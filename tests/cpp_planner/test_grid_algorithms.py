@@ -12,7 +12,7 @@ import importlib
 import cv2
 import numpy as np
 import pytest
-from planner_maps import HOUSEEXPO_JSON, houseexpo_free, l_shape, pillar_room, room, swept_coverage
+from planner_maps import houseexpo_free, l_shape, pillar_room, room, swept_coverage
 
 from services.cpp_planner import geometry as g
 from services.cpp_planner.algorithms.grid_tsp import nearest_neighbour, open_tour, path_length
@@ -41,8 +41,6 @@ def problem_on(free: np.ndarray, start_rc, **kw) -> CoverageProblem:
 
 
 def house() -> np.ndarray:
-    if not HOUSEEXPO_JSON.is_dir():
-        pytest.skip("shared HouseExpo data not present")
     return houseexpo_free(HOUSE_ID, resolution_m=RES_M)
 
 

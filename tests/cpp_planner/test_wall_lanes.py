@@ -8,7 +8,7 @@ import math
 import cv2
 import numpy as np
 import pytest
-from planner_maps import HOUSEEXPO_JSON, houseexpo_free
+from planner_maps import houseexpo_free
 
 from common import messages as m
 from common.grid import GridSpec, encode_png
@@ -167,8 +167,6 @@ def test_the_queryable_handler_plans_wall_lanes_and_refuses_them_without_a_footp
 
 
 def test_a_houseexpo_plan_gets_lanes_with_free_footprints():
-    if not HOUSEEXPO_JSON.is_dir():
-        pytest.skip("shared HouseExpo data not present")
     free = houseexpo_free("1f99717550c31ae321ca2313edceedcc", resolution_m=RES)
     p = problem(free, start=(0.0, 0.0))
     centre = np.argwhere(p.centre_free)
