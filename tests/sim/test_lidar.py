@@ -2,15 +2,12 @@
 table top, channel / column layout."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 from simkit import open_world, simulator
 
 from services.sim.world import Obstacle, load_world
-
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 
 
 def _to_map(points, sensor_xyz, yaw):
@@ -52,11 +49,9 @@ def test_sees_the_ground_and_its_own_body_inside_the_perception_box():
 @pytest.mark.parametrize("world_name, poses", [
     ("outdoor_open", [(7.0, 21.0, 0.0), (21.0, 24.6, 1.2), (14.0, 27.0, -2.0)]),
     ("indoor_square", [(1.0, 1.0, 0.0), (3.3, 4.1, 2.5)]),
-    ("from_map", [(25.61, 18.93, 0.0), (20.0, 14.0, 1.0)]),  # 896 walls, 16-child compounds
+    ("from_map", [(21.08, 4.18, 0.0), (10.0, 11.8, 1.0)]),  # 329 walls
 ])
 def test_analytic_and_pybullet_casters_agree(world_name, poses):
-    if world_name == "from_map" and not (DATA / "ipa_maps" / "lab_c_scan.png").exists():
-        pytest.skip("shared data folder is absent")
     sim = simulator(load_world(world_name))
     for x, y, yaw in poses:
         sensor = np.array([x, y, 0.55])

@@ -1,7 +1,6 @@
 """Worlds and their a-priori maps: outdoor_open contents, from_map round trip, bad world files."""
 
 import shutil
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -9,11 +8,12 @@ import pytest
 import yaml
 
 from common.grid import load_map_yaml, save_map_yaml
+from services.cpp_planner.building_map import BuildingSpec, building_map
 from services.sim.export import main as export_main
 from services.sim.maps import build_map, build_region, iou
-from services.sim.world import WorldError, load_world, occupied_rectangles
+from services.sim.world import WORLDS_DIR, WorldError, load_world, occupied_rectangles
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+FROM_MAP_IMAGE = WORLDS_DIR / "maps" / "building_30x21_seed0.png"  # what from_map.yaml extrudes
 
 
 def test_outdoor_open_yard_region_and_obstacles():
@@ -47,16 +47,13 @@ def test_rectangles_cover_a_mask_exactly():
 
 
 def test_from_map_round_trip_iou(tmp_path):
-    source = DATA / "ipa_maps" / "lab_c_scan.png"
-    if not source.exists():
-        pytest.skip("shared data folder is absent")
-    shutil.copy(source, tmp_path / "lab_c.png")
-    (tmp_path / "lab_c.yaml").write_text(yaml.safe_dump({
-        "image": "lab_c.png", "resolution": 0.05, "origin": [-3.0, 2.0, 0.0], "negate": 0,
+    shutil.copy(FROM_MAP_IMAGE, tmp_path / "building.png")
+    (tmp_path / "building.yaml").write_text(yaml.safe_dump({
+        "image": "building.png", "resolution": 0.05, "origin": [-3.0, 2.0, 0.0], "negate": 0,
         "occupied_thresh": 0.65, "free_thresh": 0.196}))
-    original = load_map_yaml(tmp_path / "lab_c.yaml")
-    world = load_world(str(tmp_path / "lab_c.yaml"))  # map -> world (extruded walls)
-    exported = load_map_yaml(save_map_yaml(build_map(world), tmp_path / "out" / "lab_c"))
+    original = load_map_yaml(tmp_path / "building.yaml")
+    world = load_world(str(tmp_path / "building.yaml"))  # map -> world (extruded walls)
+    exported = load_map_yaml(save_map_yaml(build_map(world), tmp_path / "out" / "building"))
     assert exported.spec == original.spec
     assert iou(exported.occupied, original.occupied) >= 0.98
     assert iou(exported.free, original.free) >= 0.98
@@ -65,11 +62,24 @@ def test_from_map_round_trip_iou(tmp_path):
 
 
 def test_from_map_world_file_by_name():
-    if not (DATA / "ipa_maps" / "lab_c_scan.png").exists():
-        pytest.skip("shared data folder is absent")
     world = load_world("from_map")
     assert world.source_map is not None and len(world.obstacles) > 100
     assert all(o.height_m == 1.2 for o in world.obstacles)
+    assert world.bounds_m == (0.0, 0.0, 32.6, 23.6)  # 30 m × 21 m inside the wall and the margin
+
+
+def test_from_map_reads_its_map_beside_the_world_file(tmp_path, monkeypatch):
+    shutil.copytree(WORLDS_DIR, tmp_path / "worlds")
+    monkeypatch.chdir(tmp_path)  # the map path is relative to the world file, not to the cwd
+    world = load_world(str(tmp_path / "worlds" / "from_map.yaml"))
+    assert world.source_map is not None
+    assert world.source_map.spec == load_world("from_map").source_map.spec
+
+
+def test_the_shipped_from_map_image_is_the_generated_building():
+    shipped = cv2.imread(str(FROM_MAP_IMAGE), cv2.IMREAD_GRAYSCALE)
+    spec = BuildingSpec(width_m=30.0, height_m=21.0, seed=0, n_scan_rays=0)  # see from_map.yaml
+    assert np.array_equal(shipped, building_map(spec))
 
 
 @pytest.mark.parametrize("text, reason", [
