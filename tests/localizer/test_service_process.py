@@ -32,6 +32,8 @@ from services.localizer import synthetic as syn
 REPO = Path(__file__).resolve().parents[2]
 POSE_TIMEOUT_S = 20.0
 
+pytestmark = pytest.mark.e2e
+
 
 def _free_port() -> int:
     with socket.socket() as s:

@@ -18,6 +18,8 @@ from common.bus import BusConfig, Fifo, Latest, Node
 
 REPO = Path(__file__).resolve().parents[2]
 
+pytestmark = pytest.mark.e2e
+
 
 @pytest.fixture(scope="module")
 def sim_node(tmp_path_factory):
