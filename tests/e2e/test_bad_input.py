@@ -12,6 +12,7 @@ from e2e_harness import running, wait_alive
 
 from common import messages as m
 from common.bus import Latest
+from common.grid import encode_png
 from common.keys import key
 
 pytestmark = pytest.mark.e2e
@@ -43,6 +44,23 @@ def nan_of(name: str) -> bytes:
     return msgpack.packb(body)
 
 
+def assert_refused(name: str, reply: m.Message) -> None:
+    """The answer to an undecodable query says it was refused; each reply type has its way."""
+    if isinstance(reply, m.MapMsg):
+        assert reply.name == "" and reply.image_png == b"", f"{name} answered junk with a map"
+    elif isinstance(reply, m.ExecutiveState):
+        assert "invalid" in reply.message, (name, reply)
+    else:
+        assert getattr(reply, "code", None) == "INVALID_REQUEST", (name, reply)
+
+
+def room_plan_request() -> m.CoveragePlanRequest:
+    free = np.zeros((80, 100), bool)
+    free[5:-5, 5:-5] = True  # a 4.5 m × 3.5 m room, its corner at the map origin + 0.25 m
+    return m.CoveragePlanRequest(stamp=0.0, free_png=encode_png(free), resolution_m=0.05,
+                                 start_x_m=1.0, start_y_m=1.0, algorithm="boustrophedon")
+
+
 def test_garbage_on_every_input_is_dropped_and_services_keep_working(stack_log):
     subscribed = list(VALID)
     with running(SERVICES, stack_log) as (stack, node):
@@ -53,18 +71,22 @@ def test_garbage_on_every_input_is_dropped_and_services_keep_working(stack_log):
         for name in ("coverage_plan", "coverage_cmd", "mission", "obstacles", "map"):
             replies = list(node.session.get(key(name).expr("r1"), payload=b"\xc1junk", timeout=5.0))
             assert replies and replies[0].ok is not None, f"{name} did not answer junk"
-            reply = m.decode(replies[0].ok.payload.to_bytes(), key(name).reply)
-            if hasattr(reply, "code"):
-                assert reply.code == "INVALID_REQUEST", (name, reply)
+            assert_refused(name, m.decode(replies[0].ok.payload.to_bytes(), key(name).reply))
         time.sleep(2.0)
         wait_alive(node, SERVICES, timeout_s=5.0)
         assert not stack.unexpected
         # still working: the sim's clock advances, the tracker answers, the planner plans
         clock = node.subscribe("clock", Latest[m.Clock]())
         first = clock.take_new(5.0)
-        assert first is not None and (clock.take_new(5.0) or first).stamp >= first.stamp
+        assert first is not None, "no clock after the barrage"
+        latest, deadline = first, time.monotonic() + 5.0
+        while latest.stamp <= first.stamp and time.monotonic() < deadline:
+            latest = clock.take_new(0.5) or latest
+        assert latest.stamp > first.stamp, f"the sim's clock stopped at {first.stamp} s"
         status = node.request("coverage_cmd", m.CoverageCommand(stamp=0.0), timeout_s=5.0)
         assert isinstance(status, m.CoverageStatus) and status.code == "OK"
+        plan = node.request("coverage_plan", room_plan_request(), timeout_s=30.0)
+        assert isinstance(plan, m.CoveragePlanReply) and plan.ok and len(plan.poses) > 2, plan
     log = stack_log.read_text()
     for service in ("sim", "local_planner", "coverage_tracker", "perception", "executive"):
         assert f"{service}: dropped payload" in log, f"{service} did not report its drops"
