@@ -152,8 +152,6 @@ def test_bench_map_records_failures_and_goes_on(tmp_path):
 @pytest.mark.e2e  # a covnav process
 def test_bench_command_end_to_end(tmp_path):
     available = list(bench.resolve_algorithms("all")[0])[:2]  # the golden test runs them all
-    if not available:
-        pytest.skip("no planner module exists yet")
     out = tmp_path / "bench"
     cmd = [sys.executable, "-m", "services.cpp_planner.bench", "--algorithms", ",".join(available),
            "--maps", str(SMALL_ORIGINAL),
@@ -200,7 +198,8 @@ def golden_metrics(name: str, plan, map_path: Path) -> dict:
 
 
 def test_golden_metrics():
-    available, _ = bench.resolve_algorithms("all")
+    available, skipped = bench.resolve_algorithms("all")
+    assert list(available) == list(bench.ALGORITHM_NAMES), skipped
     current = {f"{p.stem}/{name}": golden_metrics(name, plan, p)
                for p in GOLDEN_MAPS for name, plan in available.items()}
     if os.environ.get("COVNAV_UPDATE_GOLDEN") == "1":
@@ -208,12 +207,10 @@ def test_golden_metrics():
         stored = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {}
         GOLDEN.write_text(json.dumps({**stored, **current}, indent=1, sort_keys=True) + "\n")
         return
-    if not GOLDEN.exists():
-        pytest.skip("no golden file yet; run with COVNAV_UPDATE_GOLDEN=1")
     golden = json.loads(GOLDEN.read_text())
     compared = [key for key in current if key in golden]
-    if not compared:
-        pytest.skip("no golden entry for the available algorithms; run with COVNAV_UPDATE_GOLDEN=1")
+    missing = sorted(set(current) - set(golden))
+    assert not missing, f"no golden entry for {missing}; run with COVNAV_UPDATE_GOLDEN=1"
     problems = [f"{key}: {diff}" for key in compared
                 for diff in _differences(golden[key], current[key])]
     assert not problems, "metrics moved (COVNAV_UPDATE_GOLDEN=1 to accept):\n" + "\n".join(problems)
@@ -236,8 +233,6 @@ def test_plan_cli_prints_poses_in_the_map_frame(capsys):
     from services.cpp_planner import plan_cli
 
     available = list(bench.resolve_algorithms("all")[0])
-    if not available:
-        pytest.skip("no planner module exists yet")
     argv = ["--map", str(SMALL_ORIGINAL), "--algorithm", available[0], "--resolution", "0.05",
             "--start", "1.0", "1.0", "--json"]
     assert plan_cli.main(argv) == 0
