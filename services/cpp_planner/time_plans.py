@@ -4,42 +4,56 @@
 [--profile OUT.prof]``: builds each problem exactly as ``bench --scale`` does (ipa map at
 0.05 m/px, map correction, start at the centroid's nearest admissible cell) and prints one line
 per plan: CPU seconds, wall seconds, pose count and the straight length of the pose chain (a
-quick check that a speed-up did not change the plan). A name is a map file, or an ipa map in
-``../shared/data/ipa_maps`` beside the repository (not in it: LGPL, non-commercial); a generated
-building (``building_map.py``) is a file like any other.
+quick check that a speed-up did not change the plan). A name is a map file, a generated building
+``building_<W>x<H>[_seed<N>]`` (metres; ``building_map.py``, the names its command writes), or an
+ipa map in ``../shared/data/ipa_maps`` beside the repository (not in it: LGPL, non-commercial).
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
+import re
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from services.cpp_planner import maps
 from services.cpp_planner.bench import _import_plan, start_cell
+from services.cpp_planner.building_map import BuildingSpec, building_free
 from services.cpp_planner.map_correction import correct_free_space
 from services.cpp_planner.problem import CoverageProblem
 
 IPA_MAPS = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "ipa_maps"
+BUILDING_NAME = re.compile(r"building_(\d+(?:\.\d+)?)x(\d+(?:\.\d+)?)(?:_seed(\d+))?")
 
 
 def problem_for(name: str, *, resolution_m: float = 0.05, radius_m: float = 0.3,
                 map_correction: int = 2) -> CoverageProblem:
+    """The ``bench --scale`` problem of a named map; MapLoadError when there is no such map."""
+    free, resolution_m = free_space_of(name, resolution_m=resolution_m)
+    free = correct_free_space(free, closing_neighborhood_size=map_correction)
+    start = start_cell(free, robot_radius_px=radius_m / resolution_m)
+    return CoverageProblem(free=free, target=free, resolution_m=resolution_m,
+                           robot_radius_m=radius_m, coverage_radius_m=radius_m, start_rc=start)
+
+
+def free_space_of(name: str, *, resolution_m: float) -> tuple[np.ndarray, float]:
+    """(free mask, m/px) of a map file, a generated building or an ipa map (module docstring)."""
+    building = BUILDING_NAME.fullmatch(name)
+    if building and not Path(name).exists():
+        width_m, height_m, seed = building.groups()
+        spec = BuildingSpec(width_m=float(width_m), height_m=float(height_m),
+                            resolution_m=resolution_m, seed=int(seed or 0))
+        return building_free(spec), resolution_m
     path = Path(name) if Path(name).exists() else IPA_MAPS / f"{name}.png"
     if not path.is_file():
-        raise maps.MapLoadError(f"{name!r} is neither a map file nor an ipa map in {IPA_MAPS}"
-                                " (the ipa maps are not in the repository)")
+        raise maps.MapLoadError(f"{name!r} is neither a map file, a generated building_WxH nor an "
+                                f"ipa map in {IPA_MAPS} (the ipa maps are not in the repository)")
     grid = maps.load_map(path, resolution_m=resolution_m)
-    grid = replace(grid, free=correct_free_space(grid.free,
-                                                 closing_neighborhood_size=map_correction))
-    start = start_cell(grid.free, robot_radius_px=radius_m / grid.resolution_m)
-    return CoverageProblem(free=grid.free, target=grid.free, resolution_m=grid.resolution_m,
-                           robot_radius_m=radius_m, coverage_radius_m=radius_m, start_rc=start)
+    return grid.free, grid.resolution_m
 
 
 def main(argv: list[str] | None = None) -> int:

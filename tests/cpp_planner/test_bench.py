@@ -254,4 +254,4 @@ def test_scale_run_says_when_the_default_ipa_folder_is_missing(tmp_path, capsys)
     from services.cpp_planner import time_plans
 
     assert time_plans.main(["--maps", str(tmp_path / "no_such_map")]) == 2
-    assert "neither a map file nor an ipa map" in capsys.readouterr().err
+    assert "neither a map file" in capsys.readouterr().err

@@ -1,6 +1,8 @@
 """The two-level path lengths of building-size tables (``GridPaths._distances_two_level``)
-against the one-level ones, on a real ipa map: the same reachability, never shorter than the
+against the one-level ones, on a building map: the same reachability, never shorter than the
 straight line, the near pairs as the one-level rule has them, the far ones within a few percent.
+The map is a generated 24 m × 16 m building (``building_map.py``; 359 m² free, 3,400 grid points,
+5,200 coarse cells), which takes the two-level table by size, as ipa's lab_intel does.
 """
 
 from __future__ import annotations
@@ -13,10 +15,12 @@ from services.cpp_planner import geometry as g
 from services.cpp_planner.algorithms import grid_tsp
 from services.cpp_planner.time_plans import problem_for
 
+BUILDING = "building_24x16"
+
 
 @pytest.fixture(scope="module")
-def lab_ipa():
-    problem = problem_for("lab_ipa")
+def building():
+    problem = problem_for(BUILDING)
     setup = g.GridSetup.of(problem)
     points = grid_tsp._coverage_points(problem, setup, grid_tsp.GridTspParams()).astype(float)
     paths = setup.paths
@@ -25,8 +29,8 @@ def lab_ipa():
     return points, one.distances(points, points), two.distances(points, points)
 
 
-def test_two_level_lengths_keep_reachability_and_the_straight_bound(lab_ipa):
-    points, one, two = lab_ipa
+def test_two_level_lengths_keep_reachability_and_the_straight_bound(building):
+    points, one, two = building
     assert len(points) > 1000
     np.testing.assert_array_equal(np.isfinite(one), np.isfinite(two))
     finite = np.isfinite(two)
@@ -34,8 +38,8 @@ def test_two_level_lengths_keep_reachability_and_the_straight_bound(lab_ipa):
     assert np.all(np.diag(two) == 0.0)
 
 
-def test_near_pairs_are_one_level_and_far_pairs_close(lab_ipa):
-    points, one, two = lab_ipa
+def test_near_pairs_are_one_level_and_far_pairs_close(building):
+    points, one, two = building
     straight = cdist(points, points)
     finite = np.isfinite(one)
     near_px = g.NEAR_CELLS * 8
@@ -76,13 +80,13 @@ def test_two_level_lengths_are_infinite_between_pieces():
 
 @pytest.mark.parametrize("algorithm", ["grid_tsp", "convex_spp"])
 def test_building_map_tour_through_the_far_graph_is_a_valid_plan(algorithm):
-    """lab_intel (7,800 grid points, 4,400 coarse cells) takes the two-level table by size:
-    the plan is still in centre_free, every link free, ≥ 99 % swept, from the start."""
+    """The building takes the two-level table by size: the plan is still in centre_free, every
+    link free, ≥ 99 % swept, from the start."""
     from services.cpp_planner.bench import _import_plan
     from services.cpp_planner.geometry import start_pixel
     from services.cpp_planner.metrics import plan_metrics
 
-    problem = problem_for("lab_intel")
+    problem = problem_for(BUILDING)
     setup = g.GridSetup.of(problem)
     points = grid_tsp._coverage_points(problem, setup, grid_tsp.GridTspParams())
     assert setup.paths._uses_far_graph(len(points) ** 2)
