@@ -41,27 +41,26 @@ def _no_zenoh_session(*args: Any, **kwargs: Any) -> Any:
 
 
 def is_covnav_command(args: Any) -> bool:
-    """Whether a Popen ``args`` runs covnav code: ``-m services.…`` / ``-m common.…`` or the
-    ``covnav`` script (a shell string is split first)."""
+    """Whether a Popen ``args`` runs covnav code: the ``covnav`` script, or ``-m services.…`` /
+    ``-m common.…`` (a shell string is split first)."""
     if isinstance(args, (str, bytes, os.PathLike)):
         words = shlex.split(os.fsdecode(args))
     else:
         words = [os.fsdecode(a) for a in args]
-    for i, word in enumerate(words):
-        if Path(word).name == "covnav":
-            return True
-        if word == "-m" and i + 1 < len(words) and words[i + 1].split(".")[0] in COVNAV_PACKAGES:
-            return True
-    return False
+    if words and Path(words[0]).name == "covnav":
+        return True
+    return any(word == "-m" and following.split(".")[0] in COVNAV_PACKAGES
+               for word, following in zip(words, words[1:], strict=False))
 
 
 class GuardedPopen(REAL_POPEN):  # type: ignore[misc, valid-type]
-    """``subprocess.Popen`` that refuses covnav commands (``subprocess.run`` goes through it)."""
+    """``subprocess.Popen`` that refuses covnav commands (``subprocess.run`` goes through it)
+    before any process or Popen object exists."""
 
-    def __init__(self, args: Any, *rest: Any, **kwargs: Any) -> None:
+    def __new__(cls, args: Any, *rest: Any, **kwargs: Any) -> GuardedPopen:
         if is_covnav_command(args):
             raise _refuse(f"starts a covnav process ({args!r})")
-        super().__init__(args, *rest, **kwargs)
+        return super().__new__(cls)
 
 
 @pytest.fixture(autouse=True)

@@ -26,7 +26,9 @@ def test_a_unit_test_cannot_start_a_covnav_process(command):
         subprocess.run(command, shell=isinstance(command, str), check=False)
 
 
-def test_other_helper_processes_still_run():
-    done = subprocess.run([sys.executable, "-c", "print('ok')"], capture_output=True, text=True,
-                          check=True)
+def test_other_helper_processes_still_run(tmp_path):
+    covnav_dir = tmp_path / "covnav"  # a clone is often called covnav: not a covnav command
+    covnav_dir.mkdir()
+    done = subprocess.run([sys.executable, "-c", "print('ok')", str(covnav_dir)],
+                          capture_output=True, text=True, check=True, cwd=covnav_dir)
     assert done.stdout.strip() == "ok"
