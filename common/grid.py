@@ -21,6 +21,8 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 
+from common.messages import PNG_SIGNATURE
+
 FREE_PX = 254
 OCCUPIED_PX = 0
 UNKNOWN_PX = 205
@@ -152,9 +154,22 @@ def encode_png(mask_or_image: np.ndarray) -> bytes:
     return buf.tobytes()
 
 
+class PngError(ValueError):
+    """Bytes that are not a decodable PNG image (a bad input, never a crash)."""
+
+
 def decode_png(data: bytes) -> np.ndarray:
-    """uint8 (H, W) image from PNG bytes; ValueError if they are not a grayscale-able PNG."""
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
-    if img is None:
-        raise ValueError("payload is not a decodable image")
+    """uint8 (H, W) image from PNG bytes; PngError if they are not a decodable PNG.
+
+    Only PNG is read (OpenCV would take any format it knows), and OpenCV's own errors (empty or
+    oversized input) become PngError, so every caller handles bad input with ``except ValueError``.
+    """
+    if not data.startswith(PNG_SIGNATURE):
+        raise PngError(f"not a PNG image ({len(data)} bytes, starting {bytes(data[:8])!r})")
+    try:
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+    except cv2.error as exc:
+        raise PngError(f"undecodable PNG: {str(exc).strip().splitlines()[-1]}") from None
+    if img is None or img.ndim != 2 or img.size == 0:
+        raise PngError(f"undecodable PNG ({len(data)} bytes)")
     return img

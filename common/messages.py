@@ -5,8 +5,10 @@ numpy arrays travel as ``{"__nd__": [dtype, shape, bytes]}``; nested messages as
 ``stamp`` is always sim seconds (the simulator owns time).
 
 ``decode(payload, expected)`` validates everything it returns: type name, schema version, field
-presence and types, array dtypes and shapes, finiteness where a field must be finite. Anything wrong
-raises ``MessageError`` with a one-line reason; callers drop the payload and count it.
+presence and types, fixed tuple lengths, array dtypes and shapes, finiteness where a field must be
+finite, and that a PNG field holds PNG bytes (the signature; the image itself is decoded where it
+is used, by ``common.grid.decode_png``, which raises a typed ``ValueError``). Anything wrong raises
+``MessageError`` with a one-line reason; callers drop the payload and count it.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import msgpack
 import numpy as np
 
 SCHEMA_VERSION = 1
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 class MessageError(ValueError):
@@ -31,6 +34,11 @@ class MessageError(ValueError):
 def _array(dtype: str, ndim: int | None = None, cols: int | None = None, finite: bool = True):
     """Field metadata: an ndarray of ``dtype``, with optional rank / column count / finiteness."""
     return field(metadata={"dtype": dtype, "ndim": ndim, "cols": cols, "finite": finite})
+
+
+def _png(*, required: bool = False) -> Any:
+    """Field metadata: bytes of a PNG image; empty means "none" unless ``required``."""
+    return field(default=b"", metadata={"png": True, "required": required})
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -135,8 +143,8 @@ class MapMsg(Message):
     """The a-priori occupancy map (map_saver values) and the area of interest, as PNG bytes."""
 
     name: str = ""
-    image_png: bytes = b""
-    region_png: bytes = b""  # 255 = inside the area of interest; same grid
+    image_png: bytes = _png()
+    region_png: bytes = _png()  # 255 = inside the area of interest; same grid
     resolution_m: float = 0.05
     origin_x_m: float = 0.0
     origin_y_m: float = 0.0
@@ -227,8 +235,8 @@ class LocalizerCommand(Message):
 class CoveragePlanRequest(Message):
     """Plan a coverage path. Masks are PNG bytes on the map grid (255 = true)."""
 
-    free_png: bytes = b""  # traversable free space of the a-priori map
-    target_png: bytes = b""  # cells still to cover
+    free_png: bytes = _png()  # traversable free space of the a-priori map
+    target_png: bytes = _png()  # cells still to cover (empty: all free cells)
     resolution_m: float = 0.05
     origin_x_m: float = 0.0
     origin_y_m: float = 0.0
@@ -336,7 +344,7 @@ class CoverageProgress(Message):
 class CoverageMap(Message):
     """Covered cells (PNG, 255 = covered) on the map grid, by the localizer's pose."""
 
-    covered_png: bytes = b""
+    covered_png: bytes = _png(required=True)
     mission_id: str = ""
 
 
@@ -346,7 +354,7 @@ class CoverageCommand(Message):
 
     action: str = "status"  # reset | status | uncovered (the section in region_png)
     mission_id: str = ""
-    region_png: bytes = b""
+    region_png: bytes = _png()
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -354,7 +362,7 @@ class CoverageStatus(Message):
     code: str = "OK"
     message: str = ""
     mission_id: str = ""
-    covered_png: bytes = b""
+    covered_png: bytes = _png()
     fraction: float = 0.0
 
 
@@ -369,7 +377,7 @@ class MissionCommand(Message):
     mission_id: str = ""
     algorithm: str = "boustrophedon"
     sections: int = 1
-    region_png: bytes = b""
+    region_png: bytes = _png()
     params: dict[str, float] = field(default_factory=dict)
 
 
@@ -382,7 +390,7 @@ class AreaOfInterest(Message):
     """
 
     mission_id: str = ""
-    region_png: bytes = b""
+    region_png: bytes = _png(required=True)
     resolution_m: float = 0.05
     origin_x_m: float = 0.0
     origin_y_m: float = 0.0
@@ -474,6 +482,12 @@ def _coerce(value: Any, hint: Any, f: dataclasses.Field, owner: str) -> Any:
     where = f"{owner}.{f.name}"
     if f.metadata.get("dtype"):
         return _unpack_array(value, f.metadata, where)
+    if f.metadata.get("png"):
+        return _png_bytes(value, required=f.metadata["required"], where=where)
+    return _coerce_value(value, hint, where)
+
+
+def _coerce_value(value: Any, hint: Any, where: str) -> Any:
     origin = typing.get_origin(hint)
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -496,11 +510,7 @@ def _coerce(value: Any, hint: Any, f: dataclasses.Field, owner: str) -> Any:
             raise MessageError(f"{where} must be bytes")
         return bytes(value)
     if origin is tuple:
-        if not isinstance(value, (list, tuple)) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value
-        ):
-            raise MessageError(f"{where} must be a list of finite numbers")
-        return tuple(float(v) for v in value)
+        return _tuple(value, typing.get_args(hint), where)
     if origin is dict:
         if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
             raise MessageError(f"{where} must be a map with string keys")
@@ -510,6 +520,37 @@ def _coerce(value: Any, hint: Any, f: dataclasses.Field, owner: str) -> Any:
             raise MessageError(f"{where} must be a list")
         return value
     raise MessageError(f"{where}: unsupported field type {hint}")
+
+
+def _tuple(value: Any, args: tuple[Any, ...], where: str) -> tuple[Any, ...]:
+    """``tuple[X, ...]``: any length; ``tuple[X, Y, Z]``: exactly that many. Elements are
+    finite numbers (the only tuples messages have)."""
+    if not isinstance(value, (list, tuple)):
+        raise MessageError(f"{where} must be a list")
+    variable = len(args) == 2 and args[1] is Ellipsis
+    if not variable and len(value) != len(args):
+        raise MessageError(f"{where} must have {len(args)} elements, got {len(value)}")
+    hints = args[:1] * len(value) if variable else args
+    items = []
+    for i, (v, hint) in enumerate(zip(value, hints, strict=True)):
+        if hint is not float:
+            raise MessageError(f"{where}: unsupported tuple element type {hint}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise MessageError(f"{where}[{i}] must be a finite number")
+        items.append(float(v))
+    return tuple(items)
+
+
+def _png_bytes(value: Any, *, required: bool, where: str) -> bytes:
+    if not isinstance(value, (bytes, bytearray)):
+        raise MessageError(f"{where} must be bytes")
+    if not value:
+        if required:
+            raise MessageError(f"{where} is empty (a PNG image is required)")
+        return b""
+    if not value.startswith(PNG_SIGNATURE):
+        raise MessageError(f"{where} is not a PNG image (signature {bytes(value[:8])!r})")
+    return bytes(value)
 
 
 def _unpack_array(value: Any, meta: typing.Mapping[str, Any], where: str) -> np.ndarray:

@@ -11,14 +11,20 @@ import numpy as np
 import pytest
 
 from common import messages as m
+from common.grid import PngError, decode_png, encode_png
 from common.keys import KEYS
+
+PNG = encode_png(np.eye(3, dtype=bool))
 
 
 def sample(cls: type[m.Message]) -> m.Message:
-    """An instance of ``cls`` with every array field filled with a small valid array."""
+    """An instance of ``cls`` with every array field filled with a small valid array and every
+    PNG field with a small image."""
     kwargs: dict[str, typing.Any] = {"stamp": 12.5}
     for f in dataclasses.fields(cls):
         meta = f.metadata
+        if meta.get("png"):
+            kwargs[f.name] = PNG
         if meta.get("dtype"):
             shape = (4, meta["cols"]) if meta["cols"] else (4,)
             if meta["ndim"] == 2 and not meta["cols"]:
@@ -85,3 +91,81 @@ def test_every_key_names_a_message_type_and_a_unique_expression():
     for k in KEYS.values():
         assert issubclass(k.message, m.Message)
         assert (k.kind == "queryable") == (k.reply is not None)
+
+
+def _fields(kind: str) -> list[tuple[type[m.Message], str, typing.Any]]:
+    """(class, field name, type hint) of every field of every message that is of ``kind``."""
+    found = []
+    for cls in m.all_message_types():
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            hint = hints[f.name]
+            fixed_tuple = typing.get_origin(hint) is tuple and Ellipsis not in typing.get_args(hint)
+            if (kind == "fixed_tuple" and fixed_tuple) or (kind == "png" and f.metadata.get("png")):
+                found.append((cls, f.name, hint))
+    return found
+
+
+def _with(cls: type[m.Message], name: str, value: typing.Any) -> bytes:
+    body = msgpack.unpackb(m.encode(sample(cls)))
+    body[name] = value
+    return msgpack.packb(body, use_bin_type=True)
+
+
+@pytest.mark.parametrize(("cls", "name", "hint"), _fields("fixed_tuple"),
+                         ids=lambda v: getattr(v, "__name__", str(v)))
+def test_every_fixed_length_tuple_field_checks_its_length(cls, name, hint):
+    n = len(typing.get_args(hint))
+    assert m.decode(_with(cls, name, [1.0] * n), cls)
+    for bad in ([1.0] * (n - 1), [1.0] * (n + 1), []):
+        with pytest.raises(m.MessageError, match=f"{name} must have {n} elements"):
+            m.decode(_with(cls, name, bad), cls)
+    with pytest.raises(m.MessageError, match="finite number"):
+        m.decode(_with(cls, name, [math.inf] * n), cls)
+
+
+def test_the_two_element_sensor_mount_of_issue_21_is_rejected():
+    with pytest.raises(m.MessageError, match="sensor_in_base must have 4 elements, got 2"):
+        m.decode(_with(m.LidarPoints, "sensor_in_base", [0.1, 0.2]), m.LidarPoints)
+    assert ("LidarPoints", "sensor_in_base") in [(c.__name__, n) for c, n, _ in _fields("fixed_tuple")]
+
+
+def test_variable_length_tuples_take_any_length():
+    for size in ([0.5, 1.0], [0.5, 0.5, 0.5]):
+        assert m.decode(_with(m.ObstacleRequest, "size_m", size), m.ObstacleRequest).size_m == \
+            tuple(size)
+
+
+@pytest.mark.parametrize(("cls", "name", "hint"), _fields("png"),
+                         ids=lambda v: getattr(v, "__name__", str(v)))
+def test_every_png_field_rejects_bytes_that_are_not_a_png(cls, name, hint):
+    for bad in (b"not a png", b"GIF89a\x01\x00", "text"):
+        with pytest.raises(m.MessageError, match=name):
+            m.decode(_with(cls, name, bad), cls)
+    required = dataclasses.fields(cls)[[f.name for f in dataclasses.fields(cls)].index(name)] \
+        .metadata["required"]
+    if required:
+        with pytest.raises(m.MessageError, match="empty"):
+            m.decode(_with(cls, name, b""), cls)
+    else:
+        assert getattr(m.decode(_with(cls, name, b""), cls), name) == b""
+
+
+def test_the_png_fields_are_the_ones_we_expect():
+    names = {(c.__name__, n) for c, n, _ in _fields("png")}
+    assert names == {("AreaOfInterest", "region_png"), ("CoverageMap", "covered_png"),
+                     ("CoverageCommand", "region_png"), ("CoveragePlanRequest", "free_png"),
+                     ("CoveragePlanRequest", "target_png"), ("CoverageStatus", "covered_png"),
+                     ("MapMsg", "image_png"), ("MapMsg", "region_png"),
+                     ("MissionCommand", "region_png")}
+    bytes_fields = {(c.__name__, f.name) for c in m.all_message_types()
+                    for f in dataclasses.fields(c) if typing.get_type_hints(c)[f.name] is bytes}
+    assert bytes_fields == names, "a bytes field that is not declared as PNG (or the reverse)"
+
+
+@pytest.mark.parametrize("data", [b"", b"x", b"GIF89a", m.PNG_SIGNATURE, m.PNG_SIGNATURE + b"\0" * 40,
+                                  PNG[: len(PNG) // 2]])
+def test_decode_png_raises_a_typed_error_for_anything_but_a_png(data):
+    with pytest.raises(PngError):
+        decode_png(data)
+    assert issubclass(PngError, ValueError)
