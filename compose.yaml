@@ -33,7 +33,7 @@ services:
     <<: *covnav
     command: ["covnav", "run", "localizer"]
     x-covnav-io:
-      in: [ground_truth, odom, scan, map]
+      in: [ground_truth, odom, scan, map, clock]
       out: [pose, map_from_odom]
       serves: [localizer_cmd]
   cpp_planner:
@@ -45,13 +45,13 @@ services:
     <<: *covnav
     command: ["covnav", "run", "local_planner"]
     x-covnav-io:
-      in: [pose, cloud2d, odom, goal, area]
+      in: [pose, cloud2d, odom, goal, area, clock]
       out: [cmd_vel, goal_status, virtual_scan]
   coverage_tracker:
     <<: *covnav
     command: ["covnav", "run", "coverage_tracker"]
     x-covnav-io:
-      in: [map, pose, ground_truth]
+      in: [map, pose, ground_truth, clock]
       out: [progress, coverage_map]
       serves: [coverage_cmd]
   executive:

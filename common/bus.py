@@ -1,6 +1,10 @@
 """Zenoh plumbing shared by every service: session config, typed publishers, subscribers that only
 hand data off to channels, queryables drained by the service loop, and drop counters.
 
+A service's Node judges stamps (``common.timesanity``): it subscribes covnav/<robot>/sim/clock
+once, refuses clock samples that jump without a declared reset, and drops any subscribed message
+stamped too far ahead of the accepted clock, counting and logging it like any other reject.
+
 Default transport: peer mode listening on 127.0.0.1 only, multicast scouting on the loopback
 interface — a demo never talks to the network. ``COVNAV_ZENOH_GROUP`` picks the multicast group:
 the demo and the tests give each stack its own, so stacks sharing a host never discover each other.
@@ -25,6 +29,7 @@ import zenoh
 
 from common import messages as m
 from common.keys import ALIVE_TEMPLATE, Key, key
+from common.timesanity import SimTime, TimeSanityConfig
 
 T = TypeVar("T")
 S = TypeVar("S", bound="Latest[Any] | Fifo[Any]")
@@ -160,12 +165,21 @@ class DropCounter:
 
 
 class Node:
-    """One service's session: everything declared up front, closed on exit."""
+    """One service's session: everything declared up front, closed on exit.
 
-    def __init__(self, service: str, bus: BusConfig, *, announce: bool = True) -> None:
+    ``time``: judge the stamps of everything subscribed against the sim clock (services do;
+    tools and tests that only watch the bus pass None).
+    """
+
+    def __init__(self, service: str, bus: BusConfig, *, announce: bool = True,
+                 time: TimeSanityConfig | None = None) -> None:
         self.service = service
         self.bus = bus
         self.drops = DropCounter(service)
+        self.sim_time = SimTime(time) if time is not None else None
+        self._time_lock = threading.Lock()
+        self._clock_sinks: list[Latest[Any] | Fifo[Any]] = []
+        self._clock_watched = False
         self.session = zenoh.open(zenoh_config(bus))
         self._declared: list = []
         self._requests = ThreadPoolExecutor(max_workers=2, thread_name_prefix=f"{service}-req")
@@ -190,18 +204,30 @@ class Node:
         self._declared.append(pub)
         return Publisher(k, pub)
 
-    def subscribe(self, name: str, sink: S, accept: Callable[[Any], str | None] | None = None) -> S:
+    def subscribe(self, name: str, sink: S, accept: Callable[[Any], str | None] | None = None,
+                  *, check_stamps: bool = True) -> S:
         """Decode each sample of ``name`` into ``sink``; rejects are counted, never raised.
 
         ``accept`` may return a reason string to reject a message that decodes but is unusable.
+        With time sanity on (and ``check_stamps``), messages stamped too far ahead of the sim
+        clock are rejected too, and a "clock" sink gets only the clock samples accepted as time.
         """
         k = key(name)
+        judged = self.sim_time is not None and check_stamps
+        if judged:
+            self._watch_clock()
+            if name == "clock":
+                assert accept is None, "the clock is judged by time sanity alone"
+                self._clock_sinks.append(sink)
+                return sink
 
         def on_sample(sample: zenoh.Sample) -> None:
             try:
                 msg = m.decode(sample.payload.to_bytes(), k.message)
             except m.MessageError as exc:
                 self.drops.reject(k.name, str(exc))
+                return
+            if judged and not self.judge(k.name, msg):
                 return
             reason = accept(msg) if accept else None
             if reason:
@@ -211,6 +237,43 @@ class Node:
 
         self._declared.append(self.session.declare_subscriber(k.expr(self.bus.robot), on_sample))
         return sink
+
+    def judge(self, name: str, msg: m.Message) -> bool:
+        """Time sanity for one decoded message of key ``name``: False (counted, logged) to drop
+        it. A Clock updates the time; anything else is checked against it."""
+        if self.sim_time is None:
+            return True
+        with self._time_lock:
+            if isinstance(msg, m.Clock):
+                verdict = self.sim_time.on_clock(msg.stamp, msg.epoch)
+                reason = "" if verdict.accepted else verdict.reason
+            else:
+                verdict, reason = None, self.sim_time.check(msg.stamp) or ""
+        if verdict is not None and verdict.reset:
+            log.warning("%s: sim clock %s", self.service, verdict.reason)
+        if reason:
+            self.drops.reject(f"{name}/stamp", reason)
+            return False
+        return True
+
+    def _watch_clock(self) -> None:
+        """Subscribe the clock once: it feeds the time sanity and the service's clock sinks."""
+        if self._clock_watched:
+            return
+        self._clock_watched = True
+        k = key("clock")
+
+        def on_clock(sample: zenoh.Sample) -> None:
+            try:
+                msg = m.decode(sample.payload.to_bytes(), m.Clock)
+            except m.MessageError as exc:
+                self.drops.reject(k.name, str(exc))
+                return
+            if self.judge(k.name, msg):
+                for sink in self._clock_sinks:
+                    sink.put(msg)
+
+        self._declared.append(self.session.declare_subscriber(k.expr(self.bus.robot), on_clock))
 
     # --- request / reply -------------------------------------------------------------------------
 

@@ -63,6 +63,7 @@ class Message:
 class Clock(Message):
     real_time_factor: float = 0.0  # measured sim seconds per wall second (0 = unknown)
     paused: bool = False
+    epoch: str = ""  # one run of the sim's clock; a new epoch restarting at 0 is a declared reset
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -5,9 +5,10 @@ everything up front and returns a ``step(timeout_s) -> bool`` function (or an ob
 ``step`` and an optional ``close()``, called on the way out); ``run`` calls it until a signal
 arrives or ``--max-steps`` productive steps have run, then closes the session.
 
-Env overrides: ``COVNAV_<SERVICE>_<FIELD>`` (e.g. ``COVNAV_SIM_SPEED=max``) and the bus options
+Env overrides: ``COVNAV_<SERVICE>_<FIELD>`` (e.g. ``COVNAV_SIM_SPEED=max``), the bus options
 ``COVNAV_ROBOT``, ``COVNAV_ZENOH_MODE``, ``COVNAV_ZENOH_CONNECT``, ``COVNAV_ZENOH_LISTEN``
-(comma-separated endpoints).
+(comma-separated endpoints), and the time sanity every service's Node applies to stamps,
+``COVNAV_TIME_<FIELD>`` (``common.timesanity.TimeSanityConfig``).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from common.bus import BusConfig, Node, bus_from_env
+from common.timesanity import TimeSanityConfig
 
 C = TypeVar("C")
 StepFn = Callable[[float], bool]
@@ -35,21 +37,8 @@ def config_parser(service: str, config_cls: type, description: str) -> argparse.
     """An argparse parser with one option per config field, defaults taken from env or the class."""
     parser = argparse.ArgumentParser(prog=f"covnav run {service}", description=description,
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    hints = typing.get_type_hints(config_cls)
-    group = parser.add_argument_group(f"{service} options (env COVNAV_{service.upper()}_<NAME>)")
-    for f in dataclasses.fields(config_cls):
-        env_name = f"COVNAV_{service.upper()}_{f.name.upper()}"
-        default = _field_default(f)
-        if env_name in os.environ:
-            default = _parse_value(os.environ[env_name], hints[f.name], env_name)
-        help_text = f.metadata.get("help", "")
-        flag = "--" + f.name.replace("_", "-")
-        if hints[f.name] is bool:
-            group.add_argument(flag, default=default, action=argparse.BooleanOptionalAction,
-                               help=help_text)
-        else:
-            group.add_argument(flag, default=default, help=help_text,
-                               type=_value_parser(hints[f.name], flag))
+    _add_options(parser, f"{service} options", f"COVNAV_{service.upper()}_", config_cls)
+    _add_options(parser, "time sanity", "COVNAV_TIME_", TimeSanityConfig)
     env_bus = bus_from_env()
     bus = parser.add_argument_group("bus (env COVNAV_ROBOT, COVNAV_ZENOH_MODE/CONNECT/LISTEN/GROUP)")
     bus.add_argument("--robot", default=env_bus.robot, help="robot id")
@@ -65,6 +54,26 @@ def config_parser(service: str, config_cls: type, description: str) -> argparse.
     run.add_argument("--max-steps", type=int, default=0, help="stop after N loop steps (0 = run)")
     run.add_argument("--log-level", default=os.environ.get("COVNAV_LOG_LEVEL", "INFO"))
     return parser
+
+
+def _add_options(parser: argparse.ArgumentParser, title: str, env_prefix: str,
+                 config_cls: type) -> None:
+    """One option per field of ``config_cls``, defaulted from ``<env_prefix><FIELD>`` or the class."""
+    hints = typing.get_type_hints(config_cls)
+    group = parser.add_argument_group(f"{title} (env {env_prefix}<NAME>)")
+    for f in dataclasses.fields(config_cls):
+        env_name = f"{env_prefix}{f.name.upper()}"
+        default = _field_default(f)
+        if env_name in os.environ:
+            default = _parse_value(os.environ[env_name], hints[f.name], env_name)
+        help_text = f.metadata.get("help", "")
+        flag = "--" + f.name.replace("_", "-")
+        if hints[f.name] is bool:
+            group.add_argument(flag, default=default, action=argparse.BooleanOptionalAction,
+                               help=help_text)
+        else:
+            group.add_argument(flag, default=default, help=help_text,
+                               type=_value_parser(hints[f.name], flag))
 
 
 def _value_parser(hint: Any, where: str) -> Callable[[str], Any]:
@@ -113,6 +122,8 @@ def parse_config(service: str, config_cls: Any, description: str,
     values = {f.name: getattr(args, f.name) for f in dataclasses.fields(config_cls)}
     try:
         cfg = config_cls(**values)
+        args.time = TimeSanityConfig(**{f.name: getattr(args, f.name)
+                                        for f in dataclasses.fields(TimeSanityConfig)})
     except ValueError as exc:
         parser.error(str(exc))
     bus = bus_from_env(robot=args.robot, mode=args.mode, connect=args.connect,
@@ -127,10 +138,11 @@ def run(service: str, config_cls: Any, make_loop: Callable[[Node, Any], StepFn],
     cfg, bus, args = parse_config(service, config_cls, description, argv)
     setup_logging(args.log_level, service)
     log.info("config %s", cfg)
+    log.info("time sanity %s", args.time)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
-    with Node(service, bus, announce=False) as node:
+    with Node(service, bus, announce=False, time=args.time) as node:
         loop = make_loop(node, cfg)
         node.announce()
         step = getattr(loop, "step", loop)

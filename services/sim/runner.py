@@ -6,7 +6,9 @@ Sim control travels on the obstacles queryable (``ObstacleRequest.action``): ``a
 | ``clear`` for unmapped obstacles, ``pause`` | ``resume`` | ``step`` (one tick, 1/odom_hz s)
 for time, and ``teleport`` (the robot to x_m, y_m, yaw_rad at once: a kidnapping, unseen by
 odometry; refused with IN_OBSTACLE / INVALID_REQUEST where the body cannot be). While paused
-the clock is re-published with ``paused=True`` every ``PAUSED_PERIOD_S``.
+the clock is re-published with ``paused=True`` every ``PAUSED_PERIOD_S``. Every clock sample
+carries this process's ``epoch`` (random at start): time starting again at 0 under a new epoch
+is how the other services tell a restarted sim from a bad stamp (``common.timesanity``).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import dataclasses
 import logging
 import math
 import time
+import uuid
 
 from common import messages as m
 from common.bus import Latest, Node
@@ -58,7 +61,8 @@ class SimLoop:
         self.map_msg = map_msg
         self.drops = node.drops
         self.cmd: Latest[m.CmdVel] = Latest()
-        node.subscribe("cmd_vel", self.cmd)
+        node.subscribe("cmd_vel", self.cmd, check_stamps=False)  # the sim's own clock is sim_t
+        self.epoch = uuid.uuid4().hex[:12]
         self.pubs = {name: node.publisher(name)
                      for name in ("clock", "lidar", "odom", "ground_truth")}
         self.map_q = node.queryable("map")
@@ -78,7 +82,8 @@ class SimLoop:
     def step(self, timeout_s: float) -> bool:
         self._serve()
         if self.paused and self.pending_steps == 0:
-            self.pubs["clock"].put(m.Clock(stamp=self.sim.sim_t, real_time_factor=0.0, paused=True))
+            self.pubs["clock"].put(m.Clock(stamp=self.sim.sim_t, real_time_factor=0.0, paused=True,
+                                           epoch=self.epoch))
             self._serve(wait_s=PAUSED_PERIOD_S)
             return False
         self.pending_steps = max(0, self.pending_steps - 1)
@@ -88,7 +93,7 @@ class SimLoop:
         for event in tick.events:
             log.info("scenario at t=%.2f s: %s", tick.stamp, event)
         self.pubs["clock"].put(m.Clock(stamp=tick.stamp, real_time_factor=self.rtf,
-                                       paused=self.paused))
+                                       paused=self.paused, epoch=self.epoch))
         for name in sorted(tick.messages):
             self.pubs[name].put(tick.messages[name])
         self._pace()

@@ -1,0 +1,144 @@
+"""Sanity of sim-time stamps: which clock samples and message stamps a service may believe.
+
+The simulator owns time and publishes it on covnav/<robot>/sim/clock with an ``epoch`` that names
+one run of its clock. Every other service judges what it receives against the latest clock it
+accepted (``SimTime``):
+
+- a message stamped more than ``max_ahead_s`` ahead of that clock is refused (``check``);
+- a clock sample of the same epoch that goes back in time, or jumps forward by more than
+  ``max_ahead_s``, is refused (``on_clock``); a sample with a new epoch that does not run ahead
+  (stamp at most ``max_ahead_s`` past the current time) is a declared reset and is accepted at
+  once: the sim restarted, its time starts again from 0 (and may have run a few seconds before
+  this service heard it). A new epoch far ahead is refused like a jump. A run of
+  ``confirm_clocks`` refused samples that agree with each other (each within ``max_ahead_s``
+  after the one before) re-anchors time without a declaration: a burst of lost clock samples, or
+  a clock source without epochs, must not freeze a service forever either;
+- until the first clock sample, nothing can be judged and every stamp passes (a service driven
+  without the sim, as in unit and process tests).
+
+``Every`` is the loops' "due once per period" schedule: a stamp that goes back by more than a
+period from the one that last made it due re-anchors it, so no single message (nor a reset) can
+push a loop's next step into the future.
+
+Pure: no bus, no wall clock, no locks (``common.bus.Node`` serialises the calls). Times are sim
+seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class TimeSanityConfig:
+    """How far a stamp may run ahead of the sim clock (env ``COVNAV_TIME_<NAME>``)."""
+
+    max_ahead_s: float = field(default=1.0, metadata={"help": (
+        "refuse messages stamped more than this ahead of the latest sim clock, and clock "
+        "samples jumping further forward; the clock (50 Hz) precedes each tick's messages, so "
+        "a genuine message leads it only by delivery jitter; 1 s covers that at 20x real time "
+        "and bounds what one bad stamp can delay")})
+    confirm_clocks: int = field(default=25, metadata={"help": (
+        "this many consecutive refused clock samples that agree with each other re-anchor "
+        "time without a declared reset (0.5 s of sim time at 50 Hz)")})
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.max_ahead_s) and self.max_ahead_s > 0):
+            raise ValueError(f"max_ahead_s must be a positive number, got {self.max_ahead_s}")
+        if self.confirm_clocks < 1:
+            raise ValueError(f"confirm_clocks must be >= 1, got {self.confirm_clocks}")
+
+
+@dataclass(frozen=True)
+class ClockVerdict:
+    """``accepted``: the sample is the new time. ``reset``: time restarted or re-anchored.
+    ``reason``: why a sample was refused, or what kind of reset it was."""
+
+    accepted: bool
+    reset: bool = False
+    reason: str = ""
+
+
+@dataclass
+class _Candidate:
+    epoch: str
+    last_s: float
+    count: int
+
+
+class SimTime:
+    """The latest accepted sim clock, and the rules above."""
+
+    def __init__(self, cfg: TimeSanityConfig | None = None) -> None:
+        self.cfg = cfg or TimeSanityConfig()
+        self.now_s: float | None = None  # None until the first clock sample
+        self.epoch: str | None = None
+        self.resets = 0
+        self._candidate: _Candidate | None = None
+
+    def on_clock(self, stamp_s: float, epoch: str) -> ClockVerdict:
+        """Judge one clock sample; an accepted one becomes the time."""
+        if self.now_s is None:
+            return self._take(stamp_s, epoch, reset=False, reason="first clock")
+        if epoch != self.epoch and stamp_s - self.now_s <= self.cfg.max_ahead_s:
+            return self._take(stamp_s, epoch, reset=True,
+                              reason=f"declared reset: epoch {self.epoch!r} -> {epoch!r} at "
+                                     f"t={stamp_s:.3f} s (was {self.now_s:.3f} s)")
+        step_s = stamp_s - self.now_s
+        if epoch == self.epoch and 0.0 <= step_s <= self.cfg.max_ahead_s:
+            self._candidate = None
+            return self._take(stamp_s, epoch, reset=False, reason="")
+        if self._confirms(stamp_s, epoch):
+            return self._take(stamp_s, epoch, reset=True,
+                              reason=f"re-anchored from {self.now_s:.3f} s to {stamp_s:.3f} s "
+                                     f"after {self.cfg.confirm_clocks} consistent samples")
+        if epoch != self.epoch:
+            return ClockVerdict(False, reason=f"clock of a new epoch {epoch!r} at t={stamp_s:.6g} s, "
+                                              f"ahead of t={self.now_s:.3f} s: a reset restarts "
+                                              "time, it does not jump ahead")
+        what = "went back" if step_s < 0 else "jumped ahead"
+        return ClockVerdict(False, reason=f"clock {what} {abs(step_s):.3g} s without a reset "
+                                          f"(t={self.now_s:.3f} s, epoch {epoch!r}, margin "
+                                          f"{self.cfg.max_ahead_s:g} s)")
+
+    def check(self, stamp_s: float) -> str | None:
+        """Why a message with this stamp must be dropped, or None to keep it."""
+        if self.now_s is None or stamp_s - self.now_s <= self.cfg.max_ahead_s:
+            return None
+        return (f"stamp {stamp_s:.6g} s is {stamp_s - self.now_s:.3g} s ahead of the sim clock "
+                f"(t={self.now_s:.3f} s, margin {self.cfg.max_ahead_s:g} s)")
+
+    def _confirms(self, stamp_s: float, epoch: str) -> bool:
+        """Count a refused sample towards a new timeline; True once enough agree."""
+        c = self._candidate
+        if c is not None and c.epoch == epoch and 0.0 <= stamp_s - c.last_s <= self.cfg.max_ahead_s:
+            c.last_s, c.count = stamp_s, c.count + 1
+        else:
+            c = self._candidate = _Candidate(epoch, stamp_s, 1)
+        return c.count >= self.cfg.confirm_clocks
+
+    def _take(self, stamp_s: float, epoch: str, *, reset: bool, reason: str) -> ClockVerdict:
+        self.now_s, self.epoch = stamp_s, epoch
+        if reset:
+            self.resets += 1
+            self._candidate = None
+        return ClockVerdict(True, reset=reset, reason=reason)
+
+
+class Every:
+    """Due at most once per ``period_s`` of stamps; re-anchored when stamps go back (see above)."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self._last_s = -math.inf  # the stamp that last made it due
+
+    def due(self, stamp_s: float) -> bool:
+        if self._last_s - self.period_s <= stamp_s < self._last_s + self.period_s:
+            return False
+        self._last_s = stamp_s
+        return True
+
+    def restart(self) -> None:
+        """Due at the next stamp, whatever it is."""
+        self._last_s = -math.inf
