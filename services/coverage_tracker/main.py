@@ -7,7 +7,8 @@ Serves: covnav/<robot>/coverage/command (reset: a new mission with its region; s
         mask; uncovered: the still uncovered free cells of a given section)
 Progress is measured over the free cells of the region (the a-priori map, not eroded). The state
 is saved atomically every ``save_interval_s`` of sim time and on exit, and restored on start, so a
-SIGKILL loses at most one interval.
+SIGKILL loses at most one interval. Time is the latest pose's stamp (the Node drops poses stamped
+ahead of the sim clock; the schedules re-anchor when stamps go back, as after a sim restart).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from common.grid import decode_png, encode_png
 from common.mapclient import fetch_map
 from common.robot import PANTHER
 from common.service import run
+from common.timesanity import Every
 from services.coverage_tracker.config import TrackerConfig
 from services.coverage_tracker.store import TrackerState, load_state, save_state
 from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
@@ -49,10 +51,10 @@ class TrackerLoop:
         self.map_pub = node.publisher("coverage_map")
         self.commands = node.queryable("coverage_cmd")
         self.stamp = 0.0
-        self.next_progress = 0.0
-        self.next_map = 0.0
+        self.progress_due = Every(1.0 / cfg.progress_hz)
+        self.map_due = Every(1.0 / cfg.map_hz)
         self.state_path = Path(cfg.state_path.format(robot=node.bus.robot)) if cfg.state_path else None
-        self.next_save = 0.0
+        self.save_due = Every(cfg.save_interval_s)
         self._restore()
 
     def _restore(self) -> None:
@@ -81,19 +83,17 @@ class TrackerLoop:
         pose = self.poses.get(timeout_s)
         while pose is not None:
             self.belief.add_pose(pose.x_m, pose.y_m, pose.yaw_rad)
-            self.stamp = max(self.stamp, pose.stamp)
+            self.stamp = pose.stamp
             got = True
             pose = self.poses.get()
         if got:
             self._publish()
-            if self.stamp >= self.next_save:
-                self.next_save = self.stamp + self.cfg.save_interval_s
+            if self.save_due.due(self.stamp):
                 self.save()
         return got
 
     def _publish(self) -> None:
-        if self.stamp >= self.next_progress:
-            self.next_progress = self.stamp + 1.0 / self.cfg.progress_hz
+        if self.progress_due.due(self.stamp):
             area = self.known.spec.cell_area_m2
             frac = covered_fraction(self.belief.covered, self.region)
             self.progress_pub.put(m.CoverageProgress(
@@ -101,8 +101,7 @@ class TrackerLoop:
                 region_m2=float(self.region.sum() * area),
                 gt_fraction=covered_fraction(self.truth.covered, self.region),
                 mission_id=self.mission_id))
-        if self.stamp >= self.next_map:
-            self.next_map = self.stamp + 1.0 / self.cfg.map_hz
+        if self.map_due.due(self.stamp):
             self.map_pub.put(m.CoverageMap(stamp=self.stamp, mission_id=self.mission_id,
                                            covered_png=encode_png(self.belief.covered > 0)))
 
@@ -121,7 +120,8 @@ class TrackerLoop:
             self.belief.reset()
             self.truth.reset()
             self.mission_id = req.mission_id
-            self.next_progress = self.next_map = 0.0
+            self.progress_due.restart()
+            self.map_due.restart()
             self.save()
             return self._status("OK", f"reset for mission {req.mission_id!r}")
         if req.action == "status":

@@ -8,7 +8,8 @@ Writes: covnav/<robot>/local_planner/goal, covnav/<robot>/executive/plan,
         covnav/<robot>/executive/state (mission state + tree snapshot),
         covnav/<robot>/executive/area (the mission's area of interest, at the state rate)
 Serves: covnav/<robot>/executive/mission (start | pause | resume | cancel | status)
-The tree ticks at ``tick_hz`` of sim time, paced by the clock.
+The tree ticks at ``tick_hz`` of sim time, paced by the clock (the Node refuses clock samples
+that jump without a declared reset; ``Every`` re-anchors the pacing when the sim restarts).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from common.bus import Node, RequestError
 from common.grid import decode_png
 from common.mapclient import fetch_map
 from common.service import run
+from common.timesanity import Every
 from services.executive.config import ExecutiveConfig
 from services.executive.ports import BusPorts
 from services.executive.tree import Mission, create_root, outcome, snapshot
@@ -44,19 +46,17 @@ class ExecutiveLoop:
         self.mission: Mission | None = None
         self.root: py_trees.behaviour.Behaviour | None = None
         self.state = "idle"
-        self.next_tick = 0.0
-        self.next_state = 0.0
+        self.tick_due = Every(1.0 / cfg.tick_hz)
+        self.state_due = Every(1.0 / cfg.state_hz)
 
     def step(self, timeout_s: float) -> bool:
         self.commands.poll(self._on_command, self._invalid)
         clock = self.ports.clock.take_new(timeout_s)
-        if clock is None or clock.stamp < self.next_tick:
+        if clock is None or not self.tick_due.due(clock.stamp):
             return False
-        self.next_tick = clock.stamp + 1.0 / self.cfg.tick_hz
         if self.state == "running":
             self._tick()
-        if clock.stamp >= self.next_state:
-            self.next_state = clock.stamp + 1.0 / self.cfg.state_hz
+        if self.state_due.due(clock.stamp):
             self.state_pub.put(self._state_msg())
             if self.state in ("running", "paused"):
                 self.ports.publish_area()  # late joiners (a swapped-in local planner) get it too

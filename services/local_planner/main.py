@@ -5,7 +5,9 @@ Reads:  covnav/<robot>/localizer/pose (PoseEstimate), covnav/<robot>/perception/
         covnav/<robot>/executive/area (AreaOfInterest: the virtual boundary)
 Writes: covnav/<robot>/cmd_vel (CmdVel, 20 Hz sim), covnav/<robot>/local_planner/status,
         covnav/<robot>/local_planner/virtual_scan (LaserScan, for the viewer)
-Paced by the pose stream; stops (zero command) when the pose or the cloud is stale or invalid.
+Paced by the pose stream (``Every``: a pose stamped back in time re-anchors the pacing, and the
+Node drops poses stamped ahead of the sim clock); stops (zero command) when the pose or the
+cloud is stale or invalid.
 With the virtual boundary on, the area's edge is avoided like a wall and goals outside the area
 are refused (ABORTED); see ``virtual_boundary``.
 """
@@ -16,11 +18,10 @@ import logging
 import sys
 import time
 
-import numpy as np
-
 from common import messages as m
 from common.bus import Fifo, Latest, Node
 from common.service import run
+from common.timesanity import Every
 from services.local_planner.config import LocalPlannerConfig
 from services.local_planner.goals import GoalRunner
 from services.local_planner.motion import RobotState
@@ -43,15 +44,15 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
     )
     runner = GoalRunner(cfg.planner, forward_only=cfg.planner == "pure_pursuit",
                         collision_margin_m=cfg.collision_margin_m)
-    clock = {"next_control": -np.inf, "next_status": -np.inf, "next_vscan": -np.inf,
-             "stale_warned": False, "outside_warned": False}
+    control, beat = Every(1.0 / cfg.control_hz), Every(1.0 / cfg.status_hz)
+    clock = {"vscan": Every(1.0 / cfg.virtual_scan_hz), "stale_warned": False,
+             "outside_warned": False}
     last_cmd: dict[str, m.CmdVel | None] = {"cmd": None}
 
     def step(timeout_s: float) -> bool:
         pose = poses.take_new(timeout_s)
-        if pose is None or pose.stamp < clock["next_control"]:
+        if pose is None or not control.due(pose.stamp):
             return False
-        clock["next_control"] = pose.stamp + 1.0 / cfg.control_hz
         state = _robot_state(pose, odom.peek(), last_cmd["cmd"], cfg)
         area = areas.take_new()
         if area is not None:
@@ -104,11 +105,10 @@ def make_loop(node: Node, cfg: LocalPlannerConfig):
             log.info("goal %s %s at (%.2f, %.2f, %.2f): %s", status.goal_id, status.state,
                      state.x_m, state.y_m, state.yaw_rad, status.reason)
             status_pub.put(status)
-        elif pose.stamp >= clock["next_status"]:
-            clock["next_status"] = pose.stamp + 1.0 / cfg.status_hz
-            beat = runner.heartbeat(pose.stamp)
-            if beat is not None:
-                status_pub.put(beat)
+        elif beat.due(pose.stamp):
+            heartbeat = runner.heartbeat(pose.stamp)
+            if heartbeat is not None:
+                status_pub.put(heartbeat)
         return True
 
     return step
@@ -122,9 +122,8 @@ def _note_virtual_scan(scan: VirtualScan | None, stamp_s: float, clock: dict, pu
     if scan.outside and not clock["outside_warned"]:
         log.warning("robot centre outside the area of interest: virtual boundary suspended")
     clock["outside_warned"] = scan.outside
-    if stamp_s < clock["next_vscan"]:
+    if not clock["vscan"].due(stamp_s):
         return
-    clock["next_vscan"] = stamp_s + 1.0 / cfg.virtual_scan_hz
     step = float(scan.angles_rad[1] - scan.angles_rad[0])
     pub.put(m.LaserScan(stamp=stamp_s, ranges=scan.ranges_m, angle_min_rad=float(scan.angles_rad[0]),
                         angle_increment_rad=step, range_max_m=cfg.virtual_range_m))

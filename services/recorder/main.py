@@ -2,6 +2,8 @@
 
 Reads: covnav/** (every key of the registry; unknown keys are ignored), covnav/map (query, once)
 Writes: the Rerun recording; nothing on the bus. Entity paths mirror the keys; time = sim stamps.
+Time sanity as in every service (``Node.judge``): clock samples that jump without a declared reset,
+and messages stamped ahead of the sim clock, are dropped and counted, not logged to the timeline.
 """
 
 from __future__ import annotations
@@ -50,7 +52,8 @@ def make_loop(node: Node, cfg: RecorderConfig):
             except m.MessageError as exc:
                 node.drops.reject(k.name, str(exc))
                 continue
-            logger.log(expr, msg)
+            if node.judge(k.name, msg):
+                logger.log(expr, msg)
         return True
 
     return step

@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import os
 import signal
+import time
 
 import numpy as np
 import pytest
 from e2e_harness import running, wait_alive
 
 from common import messages as m
+from common.bus import Latest
 from common.grid import decode_png, encode_png
 from common.launcher import Stack, load_compose
 
@@ -26,6 +28,15 @@ def drive(node, x0: float, x1: float, t0: float) -> float:
     return t
 
 
+def past_stamp(node, behind_s: float) -> float:
+    """A sim time ``behind_s`` before the sim's clock (poses ahead of the clock are dropped)."""
+    clock = node.subscribe("clock", Latest[m.Clock]())
+    deadline = time.monotonic() + 30.0
+    while (c := clock.take_new(1.0)) is None or c.stamp < behind_s + 1.0:
+        assert time.monotonic() < deadline, "the sim clock does not advance"
+    return c.stamp - behind_s
+
+
 def status(node, **kw) -> m.CoverageStatus:
     reply = node.request("coverage_cmd", m.CoverageCommand(stamp=0.0, **kw), timeout_s=10.0)
     assert isinstance(reply, m.CoverageStatus)
@@ -37,7 +48,7 @@ def test_tracker_survives_sigkill_without_losing_coverage(stack_log, tmp_path):
            "COVNAV_COVERAGE_TRACKER_SAVE_INTERVAL_S": "1.0"}
     with running(["sim", "coverage_tracker"], stack_log, env=env) as (stack, node):
         assert status(node, action="reset", mission_id="kill-test").code == "OK"
-        t = drive(node, 0.6, 5.4, 100.0)  # a 4.8 m lane, 4.8 s of stamps: several saves
+        t = drive(node, 0.6, 5.4, past_stamp(node, 7.0))  # a 4.8 m lane, 4.8 s: several saves
         t = drive(node, 5.4, 5.45, t + 1.5)  # one more pose past the interval forces a save
         before = status(node)
         assert before.fraction > 0.1 and before.mission_id == "kill-test"
