@@ -256,6 +256,11 @@ class Node:
             return False
         return True
 
+    @property
+    def time_restarts(self) -> int:
+        """How many times sim time started again (``SimTime.restarts``; 0 without time sanity)."""
+        return self.sim_time.restarts if self.sim_time is not None else 0
+
     def _watch_clock(self) -> None:
         """Subscribe the clock once: it feeds the time sanity and the service's clock sinks."""
         if self._clock_watched:

@@ -16,6 +16,10 @@ accepted (``SimTime``):
 - until the first clock sample, nothing can be judged and every stamp passes (a service driven
   without the sim, as in unit and process tests).
 
+``restarts`` counts the times time started again (a declared reset, or a re-anchoring back in
+time): a loop whose state is ordered by stamps (odometry history, a goal's start) starts that
+state again when it changes.
+
 ``Every`` is the loops' "due once per period" schedule: a stamp that goes back by more than a
 period from the one that last made it due re-anchors it, so no single message (nor a reset) can
 push a loop's next step into the future.
@@ -36,9 +40,10 @@ class TimeSanityConfig:
 
     max_ahead_s: float = field(default=1.0, metadata={"help": (
         "refuse messages stamped more than this ahead of the latest sim clock, and clock "
-        "samples jumping further forward; the clock (50 Hz) precedes each tick's messages, so "
-        "a genuine message leads it only by delivery jitter; 1 s covers that at 20x real time "
-        "and bounds what one bad stamp can delay")})
+        "samples jumping further forward; the sim publishes each tick's clock before its "
+        "messages, so a genuine message leads the clock heard only when clock samples were "
+        "lost (a best-effort key): 1 s is 50 of them; and it bounds how long one bad clock "
+        "sample inside the margin can hold a clock-paced loop (the executive's tree) still")})
     confirm_clocks: int = field(default=25, metadata={"help": (
         "this many consecutive refused clock samples that agree with each other re-anchor "
         "time without a declared reset (0.5 s of sim time at 50 Hz)")})
@@ -74,7 +79,7 @@ class SimTime:
         self.cfg = cfg or TimeSanityConfig()
         self.now_s: float | None = None  # None until the first clock sample
         self.epoch: str | None = None
-        self.resets = 0
+        self.restarts = 0
         self._candidate: _Candidate | None = None
 
     def on_clock(self, stamp_s: float, epoch: str) -> ClockVerdict:
@@ -82,6 +87,7 @@ class SimTime:
         if self.now_s is None:
             return self._take(stamp_s, epoch, reset=False, reason="first clock")
         if epoch != self.epoch and stamp_s - self.now_s <= self.cfg.max_ahead_s:
+            self.restarts += 1
             return self._take(stamp_s, epoch, reset=True,
                               reason=f"declared reset: epoch {self.epoch!r} -> {epoch!r} at "
                                      f"t={stamp_s:.3f} s (was {self.now_s:.3f} s)")
@@ -90,6 +96,8 @@ class SimTime:
             self._candidate = None
             return self._take(stamp_s, epoch, reset=False, reason="")
         if self._confirms(stamp_s, epoch):
+            if step_s < 0:
+                self.restarts += 1
             return self._take(stamp_s, epoch, reset=True,
                               reason=f"re-anchored from {self.now_s:.3f} s to {stamp_s:.3f} s "
                                      f"after {self.cfg.confirm_clocks} consistent samples")
@@ -121,7 +129,6 @@ class SimTime:
     def _take(self, stamp_s: float, epoch: str, *, reset: bool, reason: str) -> ClockVerdict:
         self.now_s, self.epoch = stamp_s, epoch
         if reset:
-            self.resets += 1
             self._candidate = None
         return ClockVerdict(True, reset=reset, reason=reason)
 

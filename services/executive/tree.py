@@ -288,7 +288,7 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
             log.warning(mission.message)
             self._advance()
         elif (state != m.GoalState.ACTIVE.value or heard_at < now - 2 * self.cfg.goal_resend_s) \
-                and now - self.sent_at >= self.cfg.goal_resend_s:
+                and not 0.0 <= now - self.sent_at < self.cfg.goal_resend_s:  # (< 0: sim restarted)
             self._send(now)  # unanswered or the planner went quiet: whoever answers now gets it
         return Status.SUCCESS if mission.waypoint >= len(mission.plan) else Status.RUNNING
 

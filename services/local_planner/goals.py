@@ -141,6 +141,8 @@ class GoalRunner:
             return stop, None
         if goal_reached(state, goal.pose):
             return stop, self._finish(stamp_s, m.GoalState.SUCCEEDED, "reached")
+        if stamp_s < goal.accepted_s:  # time went back (the sim restarted): its timeout restarts
+            goal.accepted_s = stamp_s
         if stamp_s - goal.accepted_s > goal.timeout_s:
             return stop, self._finish(
                 stamp_s, m.GoalState.TIMED_OUT, f"not reached within {goal.timeout_s:.0f} s"

@@ -187,6 +187,7 @@ class _Behaviour:
 
     def step(self, stamp_s: float, state: RobotState, points: np.ndarray) -> Command | None:
         """The command for this cycle, or None when the behaviour is over."""
+        self._start_stamp_s = min(self._start_stamp_s, stamp_s)  # time went back: start again
         if stamp_s - self._start_stamp_s > self._cfg.behaviour_timeout_s:
             return None
         if self.name == "rotate":

@@ -20,7 +20,9 @@ then the pose ``map_from_odom ∘ odom`` so the output follows odometry between 
 Bad input (NaN / −inf ranges, a scan longer than a turn, odometry going back in time, no
 odometry near a scan, an initial pose outside the map) raises an ``AmclInputError`` before the
 filter changes; the loop logs it once and counts it (``node.drops``). Until the filter has a
-belief the pose is published with ``valid=False``. Time comes only from message stamps.
+belief the pose is published with ``valid=False``. Time comes only from message stamps; when sim
+time starts again (the sim restarted: ``Node.time_restarts``), the odometry history and the belief
+start again as at process start, from the inputs that follow.
 """
 
 from __future__ import annotations
@@ -64,6 +66,7 @@ def make_amcl_loop(node: Node, cfg: LocalizerConfig):
     commands = node.queryable("localizer_cmd")
     pose_pub, correction_pub = node.publisher("pose"), node.publisher("map_from_odom")
     _start(loc, cfg, node)
+    restarts = [node.time_restarts]
 
     def handle(cmd: m.LocalizerCommand) -> m.Reply:
         reply = loc.handle(cmd)
@@ -76,8 +79,17 @@ def make_amcl_loop(node: Node, cfg: LocalizerConfig):
 
     def step(timeout_s: float) -> bool:
         commands.poll(handle, invalid)
+        if node.time_restarts != restarts[0]:
+            restarts[0] = node.time_restarts
+            odom.drain()  # what is waiting may be of the old run
+            scans.take_new()
+            if truth is not None:
+                truth.take_new()
+            loc.restart()
+            log.warning("amcl: sim time started again: odometry history and belief restart")
+            _start(loc, cfg, node)
         fed = _feed_odometry(loc, odom, node, timeout_s if cfg.pose_at_odom_rate else 0.0)
-        if truth is not None and loc.awaiting_initial_pose and (gt := truth.peek()) is not None:
+        if truth is not None and loc.awaiting_initial_pose and (gt := truth.take_new()) is not None:
             _set_pose_or_count(loc, node, np.array([gt.x_m, gt.y_m, gt.yaw_rad]), "ground_truth")
         scan = scans.take_new(0.0 if cfg.pose_at_odom_rate else timeout_s)
         if scan is not None:
@@ -146,10 +158,16 @@ class AmclLocalizer:
 
     def __init__(self, occ_map: OccupancyMap, cfg: LocalizerConfig,
                  amcl: AmclConfig | None = None) -> None:
-        self._pf = ParticleFilter(occ_map, amcl or cfg.amcl(), np.random.default_rng(cfg.seed))
-        self._odom = OdomHistory(span_s=cfg.odom_history_s, max_gap_s=cfg.max_odom_gap_s)
+        self._occ_map, self._cfg, self._amcl = occ_map, cfg, amcl or cfg.amcl()
         self.initial_covariance = np.diag(
             [cfg.initial_std_xy_m**2, cfg.initial_std_xy_m**2, cfg.initial_std_yaw_rad**2])
+        self.restart()
+
+    def restart(self) -> None:
+        """Forget the odometry history and the belief, as a new process would (sim time started
+        again); the initial pose is to be set again."""
+        self._pf = ParticleFilter(self._occ_map, self._amcl, np.random.default_rng(self._cfg.seed))
+        self._odom = OdomHistory(span_s=self._cfg.odom_history_s, max_gap_s=self._cfg.max_odom_gap_s)
         self._has_belief = False
         self._initial_pose_refused = False
 

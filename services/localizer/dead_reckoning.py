@@ -5,7 +5,8 @@ Writes: covnav/<robot>/localizer/pose (PoseEstimate, source "odometry") once per
         sample, stamped with it: the configured initial pose composed with the odometry moved
         since the first sample. It is the baseline that shows how far odometry alone drifts
         (``covnav bench localizer --mission`` runs it beside amcl). Samples that go back in time
-        are dropped and counted.
+        are dropped and counted. When sim time starts again (``Node.time_restarts``), dead
+        reckoning starts again from the initial pose.
 """
 
 from __future__ import annotations
@@ -28,8 +29,13 @@ def make_odometry_loop(node: Node, cfg: LocalizerConfig):
     pose_pub = node.publisher("pose")
     reckoner = DeadReckoning(np.array([cfg.initial_x_m, cfg.initial_y_m, cfg.initial_yaw_rad]))
     cov = np.diag([cfg.initial_std_xy_m**2, cfg.initial_std_xy_m**2, cfg.initial_std_yaw_rad**2])
+    restarts = [node.time_restarts]
 
     def step(timeout_s: float) -> bool:
+        if node.time_restarts != restarts[0]:
+            restarts[0] = node.time_restarts
+            odom.drain()
+            reckoner.restart()
         msg = odom.get(timeout_s)
         if msg is None:
             return False
@@ -50,6 +56,10 @@ class DeadReckoning:
 
     def __init__(self, start_in_map: np.ndarray) -> None:
         self._start_in_map = start_in_map
+        self.restart()
+
+    def restart(self) -> None:
+        """Start again at the start pose from the next sample (sim time started again)."""
         self._first_odom: np.ndarray | None = None
         self._last_stamp = -math.inf
 

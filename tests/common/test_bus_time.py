@@ -61,7 +61,7 @@ def test_clock_and_stamps_are_judged_and_a_declared_reset_is_followed(nodes):
     pose_pub.put(pose(9.0))  # still in flight from the old run: ahead of the new time
     pose_pub.put(pose(0.02))
     assert poses.get(5.0).stamp == 0.02
-    assert svc.sim_time.epoch == "b" and svc.sim_time.resets == 1
+    assert svc.sim_time.epoch == "b" and svc.sim_time.restarts == 1
     assert svc.drops.counts == {"pose/stamp": 2, "clock/stamp": 3}
 
 

@@ -51,7 +51,7 @@ def test_a_declared_reset_restarts_time_at_once():
     t = running_clock(500.0)
     verdict = t.on_clock(0.02, "run-b")
     assert verdict.accepted and verdict.reset and "declared reset" in verdict.reason
-    assert (t.now_s, t.epoch, t.resets) == (0.02, "run-b", 1)
+    assert (t.now_s, t.epoch, t.restarts) == (0.02, "run-b", 1)
     assert t.check(0.5) is None
     assert t.check(500.0) is not None  # in flight from the old run: ahead of the new clock
     assert not t.on_clock(500.02, EPOCH).accepted  # the old run's last sample: not time any more
@@ -71,6 +71,14 @@ def test_refused_samples_that_agree_re_anchor_time_after_confirm_clocks():
     verdict = t.on_clock(20.08, EPOCH)
     assert verdict.accepted and verdict.reset and "re-anchored" in verdict.reason
     assert t.now_s == pytest.approx(20.08)
+    assert t.restarts == 0  # forward: lost samples, not a new run
+
+
+def test_refused_samples_back_in_time_that_agree_are_a_restart():
+    t = running_clock(10.0)
+    for i in range(5):
+        verdict = t.on_clock(0.02 * (i + 1), EPOCH)  # a clock source without epochs restarted
+    assert verdict.accepted and verdict.reset and t.restarts == 1
 
 
 def test_interleaved_good_samples_keep_a_stream_of_bad_ones_from_re_anchoring():
@@ -78,7 +86,7 @@ def test_interleaved_good_samples_keep_a_stream_of_bad_ones_from_re_anchoring():
     for i in range(50):
         assert not t.on_clock(1e12 + i * 0.02, EPOCH).accepted
         assert t.on_clock(10.0 + (i + 1) * 0.02, EPOCH).accepted
-    assert t.now_s == pytest.approx(11.0) and t.resets == 0
+    assert t.now_s == pytest.approx(11.0) and t.restarts == 0
 
 
 def test_config_is_validated():

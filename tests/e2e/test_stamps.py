@@ -3,7 +3,8 @@ stamped 1e12, an AreaOfInterest whose region is not a PNG and a LidarPoints with
 sensor mount are each dropped with one log line; every service stays up and keeps working (the
 local planner drives to a goal, the tracker's progress advances, the executive ticks, perception
 publishes scans). Then the sim is restarted: its new clock epoch, restarting at 0, is accepted
-as a declared reset and the stack follows the new time."""
+as a declared reset and the stack follows the new time (the amcl localizer starts again at the
+initial pose, as the restarted robot does)."""
 
 from __future__ import annotations
 
@@ -19,12 +20,13 @@ from e2e_harness import running, wait_alive
 
 from common import messages as m
 from common.bus import Fifo, Node
+from common.demo import localizer_start_env
 from common.launcher import Stack, load_compose
 
 pytestmark = pytest.mark.e2e
 
 SERVICES = ["sim", "perception", "localizer", "local_planner", "coverage_tracker", "executive"]
-ENV = {"COVNAV_LOCALIZER_METHOD": "ground_truth"}
+ENV = {"COVNAV_LOCALIZER_METHOD": "amcl", **localizer_start_env("indoor_square")}
 FUTURE_S = 1e12
 WAIT_S = 30.0
 
@@ -126,8 +128,9 @@ def restart_sim(stack: Stack, node: Node, log_path) -> Stack:
     return again
 
 
-def test_bad_stamps_and_bad_payloads_are_dropped_and_a_sim_restart_is_followed(stack_log):
-    with running(SERVICES, stack_log, env=ENV) as (stack, node):
+def test_bad_stamps_and_bad_payloads_are_dropped_and_a_sim_restart_is_followed(stack_log, tmp_path):
+    env = {**ENV, "COVNAV_COVERAGE_TRACKER_STATE_PATH": str(tmp_path / "coverage.npz")}
+    with running(SERVICES, stack_log, env=env) as (stack, node):
         watch = Watch(node)
         reset = node.request("coverage_cmd", m.CoverageCommand(
             stamp=0.0, action="reset", mission_id="stamps"), timeout_s=10.0)
@@ -167,3 +170,4 @@ def test_bad_stamps_and_bad_payloads_are_dropped_and_a_sim_restart_is_followed(s
     assert lines("perception", "lidar") == 1
     for service in ("local_planner", "coverage_tracker", "executive", "perception", "localizer"):
         assert f"{service}: sim clock declared reset" in log, service
+    assert "amcl: sim time started again" in log
