@@ -3,9 +3,9 @@
 Reads:  covnav/<robot>/sim/lidar/points (LidarPoints), covnav/<robot>/sim/clock (Clock)
 Writes: covnav/<robot>/perception/scan (LaserScan), covnav/<robot>/perception/cloud2d (Cloud2D)
 Outputs carry the input's stamp. When no lidar revolution arrived for ``max_input_age_s`` of sim
-time, an empty scan and cloud with ``valid=False`` are published instead of going silent (also
-when the clock is that far behind the last revolution: the sim restarted). Lidar stamps ahead of
-the sim clock are dropped by the Node.
+time, an empty scan and cloud with ``valid=False`` are published instead of going silent (when
+sim time starts again, the wait starts again too). Lidar stamps ahead of the sim clock are dropped
+by the Node.
 """
 
 from __future__ import annotations
@@ -30,8 +30,11 @@ def make_loop(node: Node, cfg: PerceptionServiceConfig):
     core_cfg = PerceptionConfig(**{f.name: getattr(cfg, f.name)
                                    for f in dataclasses.fields(PerceptionConfig)})
     last_stamp = [-np.inf]
+    restarts = [node.time_restarts]
 
     def step(timeout_s: float) -> bool:
+        if node.time_restarts != restarts[0]:  # the sim restarted: no revolution of the new run yet
+            restarts[0], last_stamp[0] = node.time_restarts, -np.inf
         msg = lidar.take_new(timeout_s)
         if msg is None:
             return _publish_stale(clock.peek(), last_stamp[0], cfg, scan_pub, cloud_pub)
@@ -53,7 +56,7 @@ def make_loop(node: Node, cfg: PerceptionServiceConfig):
 
 
 def _publish_stale(now: m.Clock | None, last_stamp: float, cfg, scan_pub, cloud_pub) -> bool:
-    if now is None or abs(now.stamp - last_stamp) <= cfg.max_input_age_s:
+    if now is None or now.stamp - last_stamp <= cfg.max_input_age_s:
         return False
     scan_pub.put(m.LaserScan(stamp=now.stamp, ranges=np.zeros(0, np.float32), valid=False))
     cloud_pub.put(m.Cloud2D(stamp=now.stamp, points=np.zeros((0, 2), np.float32), valid=False))
