@@ -3,7 +3,8 @@ hand data off to channels, queryables drained by the service loop, and drop coun
 
 A service's Node judges stamps (``common.timesanity``): it subscribes covnav/<robot>/sim/clock
 once, refuses clock samples that jump without a declared reset, and drops any subscribed message
-stamped too far ahead of the accepted clock, counting and logging it like any other reject.
+stamped too far ahead of the accepted clock and of its key's previous message, counting and
+logging it like any other reject.
 
 Default transport: peer mode listening on 127.0.0.1 only, multicast scouting on the loopback
 interface — a demo never talks to the network. ``COVNAV_ZENOH_GROUP`` picks the multicast group:
@@ -248,7 +249,7 @@ class Node:
                 verdict = self.sim_time.on_clock(msg.stamp, msg.epoch)
                 reason = "" if verdict.accepted else verdict.reason
             else:
-                verdict, reason = None, self.sim_time.check(msg.stamp) or ""
+                verdict, reason = None, self.sim_time.check(msg.stamp, name) or ""
         if verdict is not None and verdict.reset:
             log.warning("%s: sim clock %s", self.service, verdict.reason)
         if reason:

@@ -4,7 +4,12 @@ The simulator owns time and publishes it on covnav/<robot>/sim/clock with an ``e
 one run of its clock. Every other service judges what it receives against the latest clock it
 accepted (``SimTime``):
 
-- a message stamped more than ``max_ahead_s`` ahead of that clock is refused (``check``);
+- a message stamped more than ``max_ahead_s`` ahead of both that clock and the previous message
+  accepted on its key is refused (``check``). The second anchor is there because a process hears
+  its keys on different threads: a stream straight from the sim (ground truth, odometry) runs up
+  to ~2.5 s of sim time ahead of the clock the same process heard, at ``--speed max`` on a loaded
+  machine. A stream is continuous, so it passes on its own sequence; one far-future stamp passes
+  neither;
 - a clock sample of the same epoch that goes back in time, or jumps forward by more than
   ``max_ahead_s``, is refused (``on_clock``); a sample with a new epoch that does not run ahead
   (stamp at most ``max_ahead_s`` past the current time) is a declared reset and is accepted at
@@ -16,9 +21,9 @@ accepted (``SimTime``):
 - until the first clock sample, nothing can be judged and every stamp passes (a service driven
   without the sim, as in unit and process tests).
 
-``restarts`` counts the times time started again (a declared reset, or a re-anchoring back in
-time): a loop whose state is ordered by stamps (odometry history, a goal's start) starts that
-state again when it changes.
+``restarts`` counts the times time started again (a declared reset, or a re-anchoring back by
+more than ``max_ahead_s``): a loop whose state is ordered by stamps (odometry history, a goal's
+start) starts that state again when it changes.
 
 ``Every`` is the loops' "due once per period" schedule: a stamp that goes back by more than a
 period from the one that last made it due re-anchors it, so no single message (nor a reset) can
@@ -38,12 +43,13 @@ from dataclasses import dataclass, field
 class TimeSanityConfig:
     """How far a stamp may run ahead of the sim clock (env ``COVNAV_TIME_<NAME>``)."""
 
-    max_ahead_s: float = field(default=1.0, metadata={"help": (
-        "refuse messages stamped more than this ahead of the latest sim clock, and clock "
-        "samples jumping further forward; the sim publishes each tick's clock before its "
-        "messages, so a genuine message leads the clock heard only when clock samples were "
-        "lost (a best-effort key): 1 s is 50 of them; and it bounds how long one bad clock "
-        "sample inside the margin can hold a clock-paced loop (the executive's tree) still")})
+    max_ahead_s: float = field(default=5.0, metadata={"help": (
+        "refuse messages stamped more than this ahead of both the latest sim clock and the "
+        "previous message on their key, and clock samples jumping further forward. Events "
+        "(goals, statuses) are judged by the clock alone, and the clock a process hears lags "
+        "the sim by up to ~2.5 s of sim time at --speed max on a loaded machine: 5 s is twice "
+        "that. A bad stamp inside the margin costs one loop step (Every re-anchors) or, for a "
+        "clock sample, confirm-clocks samples of standstill")})
     confirm_clocks: int = field(default=25, metadata={"help": (
         "this many consecutive refused clock samples that agree with each other re-anchor "
         "time without a declared reset (0.5 s of sim time at 50 Hz)")})
@@ -81,6 +87,7 @@ class SimTime:
         self.epoch: str | None = None
         self.restarts = 0
         self._candidate: _Candidate | None = None
+        self._last_s: dict[str, float] = {}  # the last accepted stamp per key
 
     def on_clock(self, stamp_s: float, epoch: str) -> ClockVerdict:
         """Judge one clock sample; an accepted one becomes the time."""
@@ -88,6 +95,7 @@ class SimTime:
             return self._take(stamp_s, epoch, reset=False, reason="first clock")
         if epoch != self.epoch and stamp_s - self.now_s <= self.cfg.max_ahead_s:
             self.restarts += 1
+            self._last_s.clear()  # what the old run still has in flight is judged by the new clock
             return self._take(stamp_s, epoch, reset=True,
                               reason=f"declared reset: epoch {self.epoch!r} -> {epoch!r} at "
                                      f"t={stamp_s:.3f} s (was {self.now_s:.3f} s)")
@@ -96,8 +104,9 @@ class SimTime:
             self._candidate = None
             return self._take(stamp_s, epoch, reset=False, reason="")
         if self._confirms(stamp_s, epoch):
-            if step_s < 0:
+            if step_s < -self.cfg.max_ahead_s:
                 self.restarts += 1
+                self._last_s.clear()
             return self._take(stamp_s, epoch, reset=True,
                               reason=f"re-anchored from {self.now_s:.3f} s to {stamp_s:.3f} s "
                                      f"after {self.cfg.confirm_clocks} consistent samples")
@@ -110,9 +119,13 @@ class SimTime:
                                           f"(t={self.now_s:.3f} s, epoch {epoch!r}, margin "
                                           f"{self.cfg.max_ahead_s:g} s)")
 
-    def check(self, stamp_s: float) -> str | None:
-        """Why a message with this stamp must be dropped, or None to keep it."""
-        if self.now_s is None or stamp_s - self.now_s <= self.cfg.max_ahead_s:
+    def check(self, stamp_s: float, key: str = "") -> str | None:
+        """Why a message of ``key`` with this stamp must be dropped, or None to keep it."""
+        if self.now_s is None:
+            return None
+        anchor_s = max(self.now_s, self._last_s.get(key, -math.inf))
+        if stamp_s - anchor_s <= self.cfg.max_ahead_s:
+            self._last_s[key] = stamp_s
             return None
         return (f"stamp {stamp_s:.6g} s is {stamp_s - self.now_s:.3g} s ahead of the sim clock "
                 f"(t={self.now_s:.3f} s, margin {self.cfg.max_ahead_s:g} s)")

@@ -118,3 +118,35 @@ def test_every_follows_a_sim_restart_and_restart():
     assert every.due(0.02) and not every.due(0.3) and every.due(0.52)
     every.restart()
     assert every.due(0.53)
+
+
+def test_a_stream_ahead_of_a_lagging_clock_passes_on_its_own_sequence():
+    t = running_clock(10.0)  # the clock this process heard lags: its thread was late
+    assert t.check(10.9, "ground_truth") is None
+    for k in range(1, 100):
+        assert t.check(10.9 + 0.02 * k, "ground_truth") is None  # up to 12.9: 2.9 s ahead
+    assert t.check(14.5, "odom") is not None  # another key has no sequence to lean on yet
+    assert t.check(1e12, "ground_truth") is not None  # one jump in the stream is not continuity
+    assert t.check(12.9, "ground_truth") is None
+
+
+def test_a_bad_stamp_inside_the_margin_moves_the_sequence_only_until_the_next_good_one():
+    t = running_clock(10.0)
+    assert t.check(10.95, "pose") is None  # bad, but inside the margin
+    assert t.check(10.02, "pose") is None  # the next good one is the sequence again
+    assert t.check(11.5, "pose") is not None
+
+
+def test_a_bad_clock_inside_the_margin_holds_time_for_confirm_clocks_samples_only():
+    t = running_clock(10.0)  # confirm_clocks = 5
+    assert t.on_clock(10.9, EPOCH).accepted  # bad, but inside the margin: it is the time
+    held = [t.on_clock(10.0 + 0.02 * k, EPOCH).accepted for k in range(1, 6)]
+    assert held == [False] * 4 + [True]  # re-anchored back: not a restart
+    assert t.now_s == pytest.approx(10.1) and t.restarts == 0
+
+
+def test_a_declared_reset_forgets_the_streams_of_the_old_run():
+    t = running_clock(500.0)
+    assert t.check(500.5, "pose") is None
+    assert t.on_clock(0.02, "run-b").accepted
+    assert t.check(500.54, "pose") is not None  # the old run's, still in flight
