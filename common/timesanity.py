@@ -14,10 +14,11 @@ accepted (``SimTime``):
   ``max_ahead_s``, is refused (``on_clock``); a sample with a new epoch that does not run ahead
   (stamp at most ``max_ahead_s`` past the current time) is a declared reset and is accepted at
   once: the sim restarted, its time starts again from 0 (and may have run a few seconds before
-  this service heard it). A new epoch far ahead is refused like a jump. A run of
+  this service heard it). A new epoch further ahead is refused like a jump. A run of
   ``confirm_clocks`` refused samples that agree with each other (each within ``max_ahead_s``
-  after the one before) re-anchors time without a declaration: a burst of lost clock samples, or
-  a clock source without epochs, must not freeze a service forever either;
+  after the one before) re-anchors time: a burst of lost clock samples, a clock source without
+  epochs, or a restarted sim first heard after it ran past the margin must not freeze a service
+  forever either (under a new epoch, or back by more than the margin, that is a new run);
 - until the first clock sample, nothing can be judged and every stamp passes (a service driven
   without the sim, as in unit and process tests).
 
@@ -104,12 +105,14 @@ class SimTime:
             self._candidate = None
             return self._take(stamp_s, epoch, reset=False, reason="")
         if self._confirms(stamp_s, epoch):
-            if step_s < -self.cfg.max_ahead_s:
+            new_run = epoch != self.epoch or step_s < -self.cfg.max_ahead_s
+            if new_run:
                 self.restarts += 1
                 self._last_s.clear()
             return self._take(stamp_s, epoch, reset=True,
                               reason=f"re-anchored from {self.now_s:.3f} s to {stamp_s:.3f} s "
-                                     f"after {self.cfg.confirm_clocks} consistent samples")
+                                     f"(epoch {epoch!r}) after {self.cfg.confirm_clocks} "
+                                     f"consistent samples{': a new run' if new_run else ''}")
         if epoch != self.epoch:
             return ClockVerdict(False, reason=f"clock of a new epoch {epoch!r} at t={stamp_s:.6g} s, "
                                               f"ahead of t={self.now_s:.3f} s: a reset restarts "

@@ -150,3 +150,10 @@ def test_a_declared_reset_forgets_the_streams_of_the_old_run():
     assert t.check(500.5, "pose") is None
     assert t.on_clock(0.02, "run-b").accepted
     assert t.check(500.54, "pose") is not None  # the old run's, still in flight
+
+
+def test_a_restarted_sim_first_heard_past_the_margin_is_a_new_run_after_confirm_clocks():
+    t = running_clock(14.0)  # confirm_clocks = 5, margin 1 s
+    verdicts = [t.on_clock(30.0 + 0.02 * k, "run-b") for k in range(5)]
+    assert [v.accepted for v in verdicts] == [False] * 4 + [True]
+    assert t.epoch == "run-b" and t.restarts == 1 and "a new run" in verdicts[-1].reason

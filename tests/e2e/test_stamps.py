@@ -169,5 +169,9 @@ def test_bad_stamps_and_bad_payloads_are_dropped_and_a_sim_restart_is_followed(s
     assert lines("local_planner", "area") == 1  # two bad areas, one line
     assert lines("perception", "lidar") == 1
     for service in ("local_planner", "coverage_tracker", "executive", "perception", "localizer"):
-        assert f"{service}: sim clock declared reset" in log, service
+        restarted = [line for line in log.splitlines() if f"{service}: sim clock " in line]
+        # declared at once, or (a sim heard only after it ran past the margin) after
+        # confirm-clocks samples of the new epoch
+        assert restarted and ("declared reset" in restarted[0] or "a new run" in restarted[0]), \
+            (service, restarted)
     assert "amcl: sim time started again" in log
