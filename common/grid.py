@@ -162,14 +162,19 @@ def decode_png(data: bytes) -> np.ndarray:
     """uint8 (H, W) image from PNG bytes; PngError if they are not a decodable PNG.
 
     Only PNG is read (OpenCV would take any format it knows), and OpenCV's own errors (empty or
-    oversized input) become PngError, so every caller handles bad input with ``except ValueError``.
+    oversized input) become PngError, so every caller handles bad input with ``except ValueError``;
+    OpenCV's own log lines about a broken image are silenced, the caller logs the error once.
     """
     if not data.startswith(PNG_SIGNATURE):
         raise PngError(f"not a PNG image ({len(data)} bytes, starting {bytes(data[:8])!r})")
+    level = cv2.utils.logging.getLogLevel()
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
     try:
         img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
     except cv2.error as exc:
         raise PngError(f"undecodable PNG: {str(exc).strip().splitlines()[-1]}") from None
+    finally:
+        cv2.utils.logging.setLogLevel(level)
     if img is None or img.ndim != 2 or img.size == 0:
         raise PngError(f"undecodable PNG ({len(data)} bytes)")
     return img

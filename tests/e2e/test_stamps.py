@@ -1,5 +1,5 @@
 """Issue #21 against running processes on a real Zenoh session: one PoseEstimate and one Clock
-stamped 1e12, an AreaOfInterest whose region is not a PNG and a LidarPoints with a 2-element
+stamped 1e12, AreaOfInterests whose region is not a PNG and a LidarPoints with a 2-element
 sensor mount are each dropped with one log line; every service stays up and keeps working (the
 local planner drives to a goal, the tracker's progress advances, the executive ticks, perception
 publishes scans). Then the sim is restarted: its new clock epoch, restarting at 0, is accepted
@@ -87,7 +87,7 @@ def forge(node: Node, sim_epoch: str, t_s: float) -> None:
     clock.put(m.Clock(stamp=FUTURE_S, epoch=sim_epoch))
     clock.put(m.Clock(stamp=max(t_s - 5.0, 0.0), epoch=sim_epoch))  # back in time, same run
     area = node.session.declare_publisher(node.expr("area"))
-    for region in (b"not a png at all", b""):
+    for region in (b"not a png at all", b"", m.PNG_SIGNATURE + b"\0" * 64):  # the last: decoded
         body = msgpack.unpackb(m.encode(m.AreaOfInterest(stamp=t_s, mission_id="fuzz")))
         body["region_png"] = region
         area.put(msgpack.packb(body, use_bin_type=True))
@@ -166,7 +166,8 @@ def test_bad_stamps_and_bad_payloads_are_dropped_and_a_sim_restart_is_followed(s
         assert lines(service, "pose/stamp") == 1, service
     for service in ("local_planner", "coverage_tracker", "executive", "perception", "localizer"):
         assert lines(service, "clock/stamp") == 1, service  # three forged samples, one line
-    assert lines("local_planner", "area") == 1  # two bad areas, one line
+    assert lines("local_planner", "area") == 1  # three bad areas, one line
+    assert "grfmt_png" not in log  # nor OpenCV's own lines about the broken one
     assert lines("perception", "lidar") == 1
     for service in ("local_planner", "coverage_tracker", "executive", "perception", "localizer"):
         restarted = [line for line in log.splitlines() if f"{service}: sim clock " in line]
