@@ -5,7 +5,8 @@ Writes: covnav/<robot>/localizer/pose (PoseEstimate, source "odometry") once per
         sample, stamped with it: the configured initial pose composed with the odometry moved
         since the first sample. It is the baseline that shows how far odometry alone drifts
         (``covnav bench localizer --mission`` runs it beside amcl). Samples that go back in time
-        are dropped and counted. When sim time starts again (``Node.time_restarts``), dead
+        are dropped and counted (``REWIND_AFTER`` of them in order among themselves are taken as
+        the time again, as in ``OdomHistory``). When sim time starts again (``Node.time_restarts``), dead
         reckoning starts again from the initial pose.
 """
 
@@ -20,6 +21,7 @@ from common.bus import Fifo, Node
 from services.localizer.amcl import StampError
 from services.localizer.amcl.pose2d import compose, relative
 from services.localizer.config import LocalizerConfig
+from services.localizer.odom_history import REWIND_AFTER
 
 SOURCE = "odometry"
 
@@ -62,11 +64,18 @@ class DeadReckoning:
         """Start again at the start pose from the next sample (sim time started again)."""
         self._first_odom: np.ndarray | None = None
         self._last_stamp = -math.inf
+        self._refused: list[float] = []  # stamps of the current run of refused samples
 
     def pose_in_map(self, msg: m.Odometry) -> tuple[float, float, float]:
         """StampError (state unchanged) when the sample does not move forward in time."""
         if msg.stamp <= self._last_stamp:
-            raise StampError(f"odometry stamp {msg.stamp:.3f} does not follow {self._last_stamp:.3f}")
+            if self._refused and msg.stamp <= self._refused[-1]:
+                self._refused.clear()
+            self._refused.append(msg.stamp)
+            if len(self._refused) < REWIND_AFTER:
+                raise StampError(f"odometry stamp {msg.stamp:.3f} does not follow "
+                                 f"{self._last_stamp:.3f}")
+        self._refused.clear()
         odom = np.array([msg.x_m, msg.y_m, msg.yaw_rad])
         self._first_odom = odom if self._first_odom is None else self._first_odom
         self._last_stamp = msg.stamp

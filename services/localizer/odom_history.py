@@ -2,7 +2,10 @@
 
 ``pose_at(stamp)`` interpolates linearly between the two samples around the stamp (yaw along the
 shorter arc); outside the history it takes the nearest sample if it is within ``max_gap_s``.
-Stamps are sim seconds; a sample that does not move forward in time is rejected.
+Stamps are sim seconds; a sample that does not move forward in time is rejected, unless it is the
+``REWIND_AFTER``-th of a run of such samples that move forward among themselves: then the history
+restarts from that run. So one sample stamped in the future (inside the time-sanity margin) holds
+the history for half a second of odometry, not until sim time passes its stamp.
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ import numpy as np
 from services.localizer.amcl import OdometryInputError, StampError
 from services.localizer.amcl.pose2d import wrap_rad
 
+REWIND_AFTER = 25  # consecutive refused samples, in order among themselves: 0.5 s at 50 Hz
+
 
 class OdomHistory:
     """Odometry poses (x, y, yaw in the odom frame) of the last ``span_s`` sim seconds."""
@@ -23,6 +28,7 @@ class OdomHistory:
         self._span_s, self._max_gap_s = span_s, max_gap_s
         self._stamps: list[float] = []
         self._poses: list[np.ndarray] = []
+        self._refused: list[tuple[float, np.ndarray]] = []  # the current run of refused samples
 
     @property
     def latest_stamp(self) -> float:
@@ -38,13 +44,28 @@ class OdomHistory:
         arr = np.asarray(pose, dtype=np.float64)
         if arr.shape != (3,) or not np.isfinite(arr).all():
             raise OdometryInputError(f"odometry pose must be 3 finite numbers, got {pose!r}")
-        if not math.isfinite(stamp) or stamp <= self.latest_stamp:
+        if not math.isfinite(stamp):
+            raise StampError(f"odometry stamp {stamp} is not finite")
+        if stamp <= self.latest_stamp and not self._rewinds(stamp, arr):
             raise StampError(f"odometry stamp {stamp:.3f} does not follow {self.latest_stamp:.3f}")
+        self._refused.clear()
         self._stamps.append(stamp)
         self._poses.append(arr)
         keep_from = bisect.bisect_left(self._stamps, stamp - self._span_s)
         if keep_from:
             del self._stamps[:keep_from], self._poses[:keep_from]
+
+    def _rewinds(self, stamp: float, pose: np.ndarray) -> bool:
+        """Count a refused sample; True (history restarted from the run) once ``REWIND_AFTER``
+        of them follow one another."""
+        if self._refused and stamp <= self._refused[-1][0]:
+            self._refused.clear()
+        self._refused.append((stamp, pose))
+        if len(self._refused) < REWIND_AFTER:
+            return False
+        run = self._refused[:-1]
+        self._stamps, self._poses = [t for t, _ in run], [p for _, p in run]
+        return True
 
     def pose_at(self, stamp: float) -> np.ndarray:
         """Odometry pose at ``stamp``; StampError when no sample is within ``max_gap_s``."""
