@@ -40,7 +40,7 @@ services:
     # ground_truth, a debugging aid, reads ground_truth instead)
     command: ["covnav", "run", "localizer"]
     x-covnav-io:
-      in: [initial_pose, odom, scan, map]
+      in: [initial_pose, odom, scan, map, clock]
       out: [pose, map_from_odom]
       serves: [localizer_cmd]
   cpp_planner:
@@ -52,13 +52,13 @@ services:
     <<: *covnav
     command: ["covnav", "run", "local_planner"]
     x-covnav-io:
-      in: [pose, cloud2d, odom, goal, area]
+      in: [pose, cloud2d, odom, goal, area, clock]
       out: [cmd_vel, goal_status, virtual_scan]
   coverage_tracker:
     <<: *covnav
     command: ["covnav", "run", "coverage_tracker"]
     x-covnav-io:
-      in: [map, pose, ground_truth]
+      in: [map, pose, ground_truth, clock]
       out: [progress, coverage_map]
       serves: [coverage_cmd]
   executive:

@@ -5,9 +5,10 @@ everything up front and returns a ``step(timeout_s) -> bool`` function (or an ob
 ``step`` and an optional ``close()``, called on the way out); ``run`` calls it until a signal
 arrives or ``--max-steps`` productive steps have run, then closes the session.
 
-Env overrides: ``COVNAV_<SERVICE>_<FIELD>`` (e.g. ``COVNAV_SIM_SPEED=max``) and the bus options
+Env overrides: ``COVNAV_<SERVICE>_<FIELD>`` (e.g. ``COVNAV_SIM_SPEED=max``), the bus options
 ``COVNAV_ROBOT``, ``COVNAV_ZENOH_MODE``, ``COVNAV_ZENOH_CONNECT``, ``COVNAV_ZENOH_LISTEN``
-(comma-separated endpoints).
+(comma-separated endpoints), and the time sanity every service's Node applies to stamps,
+``COVNAV_TIME_<FIELD>`` (``common.timesanity.TimeSanityConfig``).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from typing import Any, TypeVar
 
 from common import argtypes
 from common.bus import BusConfig, Node, bus_from_env
+from common.timesanity import TimeSanityConfig
 
 C = TypeVar("C")
 StepFn = Callable[[float], bool]
@@ -38,25 +40,9 @@ def config_parser(service: str, config_cls: type, description: str) -> argparse.
     """An argparse parser with one option per config field, defaults taken from env or the class."""
     parser = argparse.ArgumentParser(prog=f"covnav run {service}", description=description,
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    hints = typing.get_type_hints(config_cls)
-    group = parser.add_argument_group(f"{service} options (env COVNAV_{service.upper()}_<NAME>)")
-    env_errors = []
-    for f in dataclasses.fields(config_cls):
-        env_name = f"COVNAV_{service.upper()}_{f.name.upper()}"
-        default = _field_default(f)
-        if env_name in os.environ:
-            try:
-                default = _parse_value(os.environ[env_name], hints[f.name], env_name)
-            except argparse.ArgumentTypeError as exc:
-                env_errors.append(str(exc))
-        help_text = f.metadata.get("help", "")
-        flag = "--" + f.name.replace("_", "-")
-        if hints[f.name] is bool:
-            group.add_argument(flag, default=default, action=argparse.BooleanOptionalAction,
-                               help=help_text)
-        else:
-            group.add_argument(flag, default=default, help=help_text,
-                               type=_value_parser(hints[f.name]))
+    env_errors: list[str] = []
+    _add_options(parser, f"{service} options", f"COVNAV_{service.upper()}_", config_cls, env_errors)
+    _add_options(parser, "time sanity", "COVNAV_TIME_", TimeSanityConfig, env_errors)
     env_bus = bus_from_env()
     bus = parser.add_argument_group("bus (env COVNAV_ROBOT, COVNAV_ZENOH_MODE/CONNECT/LISTEN/GROUP)")
     bus.add_argument("--robot", default=env_bus.robot, help="robot id")
@@ -76,6 +62,30 @@ def config_parser(service: str, config_cls: type, description: str) -> argparse.
     if env_errors:
         parser.error("; ".join(env_errors))
     return parser
+
+
+def _add_options(parser: argparse.ArgumentParser, title: str, env_prefix: str,
+                 config_cls: type, env_errors: list[str]) -> None:
+    """One option per field of ``config_cls``, defaulted from ``<env_prefix><FIELD>`` or the
+    class; an env value that does not parse goes to ``env_errors`` (reported as a usage error)."""
+    hints = typing.get_type_hints(config_cls)
+    group = parser.add_argument_group(f"{title} (env {env_prefix}<NAME>)")
+    for f in dataclasses.fields(config_cls):
+        env_name = f"{env_prefix}{f.name.upper()}"
+        default = _field_default(f)
+        if env_name in os.environ:
+            try:
+                default = _parse_value(os.environ[env_name], hints[f.name], env_name)
+            except argparse.ArgumentTypeError as exc:
+                env_errors.append(str(exc))
+        help_text = f.metadata.get("help", "")
+        flag = "--" + f.name.replace("_", "-")
+        if hints[f.name] is bool:
+            group.add_argument(flag, default=default, action=argparse.BooleanOptionalAction,
+                               help=help_text)
+        else:
+            group.add_argument(flag, default=default, help=help_text,
+                               type=_value_parser(hints[f.name]))
 
 
 def _value_parser(hint: Any) -> Callable[[str], Any]:
@@ -126,6 +136,8 @@ def parse_config(service: str, config_cls: Any, description: str,
     values = {f.name: getattr(args, f.name) for f in dataclasses.fields(config_cls)}
     try:
         cfg = config_cls(**values)
+        args.time = TimeSanityConfig(**{f.name: getattr(args, f.name)
+                                        for f in dataclasses.fields(TimeSanityConfig)})
     except ValueError as exc:
         parser.error(str(exc))
     bus = bus_from_env(robot=args.robot, mode=args.mode, connect=args.connect,
@@ -140,10 +152,11 @@ def run(service: str, config_cls: Any, make_loop: Callable[[Node, Any], StepFn],
     cfg, bus, args = parse_config(service, config_cls, description, argv)
     setup_logging(args.log_level, service)
     log.info("config %s", cfg)
+    log.info("time sanity %s", args.time)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
-    with Node(service, bus, announce=False) as node:
+    with Node(service, bus, announce=False, time=args.time) as node:
         loop = make_loop(node, cfg)
         node.announce()
         step = getattr(loop, "step", loop)

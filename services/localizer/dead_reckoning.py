@@ -7,7 +7,10 @@ Writes: covnav/<robot>/localizer/pose (PoseEstimate, source "odometry") once per
         odometry reading); there is no global localisation to fall back on, so without either
         nothing is published (warned once after ``initial_pose_wait_s``). It is the baseline
         that shows how far odometry alone drifts (``covnav bench localizer --mission`` runs it
-        beside amcl). Samples that go back in time are dropped and counted.
+        beside amcl). Samples that go back in time are dropped and counted
+        (``REWIND_AFTER`` of them in order among themselves are taken as the time again, as in
+        ``OdomHistory``). When sim time starts again (``Node.time_restarts``), dead reckoning
+        starts again: from ``--initial-pose``, or from the new run's hint.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from common.bus import Fifo, Latest, Node
 from services.localizer.amcl import StampError
 from services.localizer.amcl.pose2d import compose, relative
 from services.localizer.config import LocalizerConfig
+from services.localizer.odom_history import REWIND_AFTER
 
 SOURCE = "odometry"
 log = logging.getLogger("covnav.localizer")
@@ -44,8 +48,12 @@ class OdometryLoop:
         self.reckoner = DeadReckoning(np.array(cfg.initial_pose)) if cfg.initial_pose else None
         self.first_stamp = math.nan
         self.warned = False
+        self.node = node
+        self.restarts = node.time_restarts
 
     def step(self, timeout_s: float) -> bool:
+        if self.node.time_restarts != self.restarts:
+            self._restart()
         msg = self.odom.get(timeout_s)
         if msg is None:
             return False
@@ -60,6 +68,18 @@ class OdometryLoop:
         self.pose_pub.put(m.PoseEstimate(stamp=msg.stamp, x_m=x, y_m=y, yaw_rad=yaw,
                                          covariance=self.cov, source=SOURCE))
         return True
+
+    def _restart(self) -> None:
+        """Sim time started again: the waiting odometry and the hint are the old run's."""
+        self.restarts = self.node.time_restarts
+        self.odom.drain()
+        self.hints.clear()
+        if self.reckoner is not None and self.cfg.initial_pose:
+            self.reckoner.restart()
+        else:
+            self.reckoner = None
+        self.first_stamp, self.warned = math.nan, False
+        log.warning("odometry: sim time started again: dead reckoning starts again")
 
     def _from_hint(self, stamp: float) -> DeadReckoning | None:
         hint = self.hints.peek()
@@ -83,8 +103,14 @@ class DeadReckoning:
 
     def __init__(self, start_in_map: np.ndarray, odom_at_start: np.ndarray | None = None) -> None:
         self._start_in_map = start_in_map
-        self._first_odom = odom_at_start
+        self._odom_at_start = odom_at_start
+        self.restart()
+
+    def restart(self) -> None:
+        """Start again at the start pose from the next sample (sim time started again)."""
+        self._first_odom: np.ndarray | None = self._odom_at_start
         self._last_stamp = -math.inf
+        self._refused: list[float] = []  # stamps of the current run of refused samples
 
     @classmethod
     def from_hint(cls, hint: m.InitialPose) -> DeadReckoning:
@@ -94,7 +120,13 @@ class DeadReckoning:
     def pose_in_map(self, msg: m.Odometry) -> tuple[float, float, float]:
         """StampError (state unchanged) when the sample does not move forward in time."""
         if msg.stamp <= self._last_stamp:
-            raise StampError(f"odometry stamp {msg.stamp:.3f} does not follow {self._last_stamp:.3f}")
+            if self._refused and msg.stamp <= self._refused[-1]:
+                self._refused.clear()
+            self._refused.append(msg.stamp)
+            if len(self._refused) < REWIND_AFTER:
+                raise StampError(f"odometry stamp {msg.stamp:.3f} does not follow "
+                                 f"{self._last_stamp:.3f}")
+        self._refused.clear()
         odom = np.array([msg.x_m, msg.y_m, msg.yaw_rad])
         self._first_odom = odom if self._first_odom is None else self._first_odom
         self._last_stamp = msg.stamp

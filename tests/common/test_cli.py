@@ -139,6 +139,7 @@ def test_a_bad_option_exits_2_naming_it_before_anything_starts(argv, option, cap
     assert elapsed_s < 1.0
 
 
+@pytest.mark.e2e  # a real covnav process (it fails before opening a session)
 def test_the_bad_option_fails_in_a_real_process_too():
     t0 = time.monotonic()
     proc = subprocess.run([sys.executable, "-m", "common.cli", "demo", "--algorithm", "nope"],
