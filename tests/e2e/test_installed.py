@@ -154,7 +154,8 @@ def test_up_finds_the_packaged_compose_file(installed: Installed) -> None:
     check(installed.run(installed.covnav, "up", "--help"))
     unknown = installed.run(installed.covnav, "up", "no_such_service")
     assert unknown.returncode == 2
-    assert f"known: {list(SERVICES)}" in unknown.stderr, unknown.stderr
+    assert f"known: {', '.join(SERVICES)}" in unknown.stderr, unknown.stderr
+    assert "site-packages/common/compose.yaml" in unknown.stderr, unknown.stderr  # the packaged one
 
 
 def test_up_starts_a_planner_that_answers_a_coverage_query(installed: Installed, tmp_path: Path) -> None:
