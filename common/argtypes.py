@@ -12,6 +12,7 @@ import math
 import os
 import re
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 ENV_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -52,29 +53,26 @@ def finite_float(text: str) -> float:
 def speed(text: str) -> str:
     """A real-time factor as the simulator takes it: a positive number or 'max'."""
     from services.sim.config import SimConfig
-    try:
-        SimConfig(speed=text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return text
+    return _accepted(text, lambda t: SimConfig(speed=t), ValueError)
 
 
 def world(text: str) -> str:
     """A world the simulator can load: a name in services/sim/worlds or a world / map yaml path."""
     from services.sim.world import WorldError, load_world
-    try:
-        load_world(text)
-    except WorldError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return text
+    return _accepted(text, load_world, WorldError)
 
 
 def compose_file(text: str) -> str:
     """A compose file with at least one ``covnav run`` service."""
     from common.launcher import ComposeError, load_compose
+    return _accepted(text, load_compose, ComposeError)
+
+
+def _accepted(text: str, load: Callable[[str], object], error: type[Exception]) -> str:
+    """``text`` when ``load(text)`` takes it; its ``error`` as argparse's usage error."""
     try:
-        load_compose(text)
-    except ComposeError as exc:
+        load(text)
+    except error as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
     return text
 

@@ -129,14 +129,11 @@ def nothing_starts(monkeypatch):
 @pytest.mark.parametrize("argv, option", REJECTED, ids=[" ".join(a) for a, _ in REJECTED])
 def test_a_bad_option_exits_2_naming_it_before_anything_starts(argv, option, capsys,
                                                                  nothing_starts):
-    t0 = time.perf_counter()
-    with pytest.raises(SystemExit) as exit_info:
+    with pytest.raises(SystemExit) as exit_info:  # nothing_starts fails the test otherwise
         main(argv)
-    elapsed_s = time.perf_counter() - t0
     err = capsys.readouterr().err
     assert exit_info.value.code == 2, err
     assert option in err and "error" in err, err
-    assert elapsed_s < 1.0
 
 
 @pytest.mark.e2e  # a real covnav process (it fails before opening a session)
