@@ -8,6 +8,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 LOCK := requirements-dev.txt
 RUNTIME_LOCK := requirements.txt
+BUILD_LOCK := requirements-build.txt
 LATEST := .venv-latest
 PIP_COMPILE := $(BIN)/pip-compile --quiet --allow-unsafe --generate-hashes --strip-extras \
 	--no-emit-index-url --no-emit-find-links
@@ -52,11 +53,12 @@ e2e: $(STAMP)
 interfaces: $(STAMP)
 	$(BIN)/covnav interfaces > docs/interfaces.md
 
-# Re-resolve both locks to the newest releases within pyproject.toml's ranges; then run
+# Re-resolve the locks to the newest releases within pyproject.toml's ranges; then run
 # `make clean test demo` and commit the locks with what they changed (see README).
 lock: $(STAMP)
 	$(PIP_COMPILE) --upgrade --extra dev -o $(LOCK) pyproject.toml
 	$(PIP_COMPILE) --upgrade -o $(RUNTIME_LOCK) pyproject.toml
+	$(PIP_COMPILE) --upgrade --only-build-deps --all-build-deps -o $(BUILD_LOCK) pyproject.toml
 
 clean:
 	rm -rf $(VENV) $(LATEST) out .pytest_cache .mypy_cache .ruff_cache

@@ -16,6 +16,7 @@ from packaging.utils import canonicalize_name
 
 REPO = Path(__file__).resolve().parents[2]
 LOCKS = {"requirements-dev.txt": True, "requirements.txt": False}  # lock → holds the dev extra
+BUILD_LOCK = "requirements-build.txt"  # the build-system requirements, for the Dockerfile
 PIN = re.compile(r"^([A-Za-z0-9_.\-]+)==([^\s\\;]+)")
 
 
@@ -71,3 +72,16 @@ def test_installed_versions_are_the_locked_ones() -> None:
         if installed != version:
             wrong[name] = (version, installed)
     assert not wrong, f"installed versions differ from the lock (locked, installed): {wrong}"
+
+
+def test_the_build_lock_pins_the_build_backend_and_the_dockerfile_uses_the_locks() -> None:
+    build = tomllib.loads((REPO / "pyproject.toml").read_text())["build-system"]["requires"]
+    pinned = pins(REPO / BUILD_LOCK)
+    for req in map(Requirement, build):
+        name = canonicalize_name(req.name)
+        assert name in pinned and req.specifier.contains(pinned[name]), (req, pinned)
+        assert pinned[name] == pins(REPO / "requirements-dev.txt")[name], "one setuptools for both"
+    dockerfile = (REPO / "Dockerfile").read_text()
+    for lock in ("requirements.txt", BUILD_LOCK):
+        assert f"--require-hashes -r {lock}" in dockerfile
+    assert "--no-deps --no-build-isolation ." in dockerfile
