@@ -341,6 +341,16 @@ class GoalFailure(StrEnum):
     ABORTED = "aborted"  # aborted for a reason the planner did not classify
 
 
+class PlanStatus(StrEnum):
+    """Outcome of a global plan (``services.navigation.global_planner``)."""
+
+    OK = "ok"  # a path from the start to the goal
+    BLOCKED = "blocked"  # the goal cell is an obstacle, or so close to one the robot cannot be there
+    START_BLOCKED = "start_blocked"  # the start cell itself is an obstacle (Nav2's START_OCCUPIED)
+    UNREACHABLE = "unreachable"  # no path joins the start to the goal
+    OFF_MAP = "off_map"  # the start or the goal lies outside the map
+
+
 @dataclass(frozen=True, kw_only=True)
 class GoalStatus(Message):
     goal_id: str = ""
