@@ -9,7 +9,7 @@ After ROS costmap_2d / Nav2 nav2_costmap_2d (Marder-Eppstein et al., "The Office
 - **obstacle layer**: each ``update`` first clears, then marks. Clearing traces a ray from the
   sensor origin to every hit, and to every no-return endpoint, up to ``raytrace_max_range_m``
   (OpenCV's 8-connected Bresenham ``cv2.polylines``, all rays in one call); the cells a ray
-  crosses lose their mark, the hit cell itself does not. Marking sets every hit within
+  crosses lose their mark, except the cells hit in this update. Marking sets every hit within
   ``obstacle_max_range_m``. A mark is kept until a ray clears it, and remembers the stamp it was
   first set at, so ``persistent_obstacles(min_age_s)`` gives the cells marked for ≥ ``min_age_s``;
 - **inflation** for the 0.80 × 0.84 m rectangle, Nav2's cost function on the exact Euclidean
@@ -117,10 +117,12 @@ class Costmap:
         before = self._sources(win)
         crossed = self._trace(win, sensor_origin_xy_m, ends)
         r0, r1, c0, c1 = win
-        since = self.marked_since_s[r0:r1, c0:c1]
-        since[crossed] = np.nan
         self.seen[r0:r1, c0:c1] |= crossed
         hit_rows, hit_cols = self._hit_cells(points, sensor_origin_xy_m)
+        inside = (hit_rows >= r0) & (hit_rows < r1) & (hit_cols >= c0) & (hit_cols < c1)
+        crossed[hit_rows[inside] - r0, hit_cols[inside] - c0] = False  # a hit keeps its mark's age
+        since = self.marked_since_s[r0:r1, c0:c1]
+        since[crossed] = np.nan
         fresh = np.isnan(self.marked_since_s[hit_rows, hit_cols])
         self.marked_since_s[hit_rows[fresh], hit_cols[fresh]] = stamp_s
         changed = np.argwhere(before != self._sources(win))
@@ -182,7 +184,7 @@ class Costmap:
         scale = np.minimum(1.0, self.cfg.raytrace_max_range_m / np.maximum(rng, 1e-9))
         tips = (ox, oy) + d * scale[:, None]
         rows, cols = self.spec.world_to_cell(np.append(tips[:, 0], ox), np.append(tips[:, 1], oy))
-        px = np.stack([np.rint(cols) - win[2], np.rint(rows) - win[0]], axis=1).astype(np.int32)
+        px = np.stack([_index(cols) - win[2], _index(rows) - win[0]], axis=1).astype(np.int32)
         key = np.unique(px[:-1, 1].astype(np.int64) << 32 | (px[:-1, 0].astype(np.int64) & 0xFFFFFFFF))
         tips_px = np.stack([(key & 0xFFFFFFFF).astype(np.int32), (key >> 32).astype(np.int32)],
                            axis=1)  # beams that end in one cell draw one line
@@ -197,7 +199,7 @@ class Costmap:
         near = np.hypot(points[:, 0] - origin_xy_m[0], points[:, 1] - origin_xy_m[1])
         p = points[near <= self.cfg.obstacle_max_range_m]
         rows, cols = self.spec.world_to_cell(p[:, 0], p[:, 1])
-        rows, cols = np.rint(rows).astype(np.intp), np.rint(cols).astype(np.intp)
+        rows, cols = _index(rows), _index(cols)
         inside = (rows >= 0) & (rows < self.spec.height) & (cols >= 0) & (cols < self.spec.width)
         return rows[inside], cols[inside]
 
@@ -230,6 +232,11 @@ def _cost_lut(resolution_m: float, inscribed_m: float, inflation_m: float, k: fl
     lut[0] = LETHAL
     lut[-1] = FREE
     return lut.astype(np.uint8)
+
+
+def _index(fractional: np.ndarray) -> np.ndarray:
+    """Fractional cells → the integer cells containing them, as ``GridSpec.world_to_index``."""
+    return np.floor(fractional + 0.5).astype(np.intp)
 
 
 def _xy(points: np.ndarray, name: str) -> np.ndarray:

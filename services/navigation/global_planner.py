@@ -247,7 +247,7 @@ def _line_cells(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Integer cells under the segment between fractional cells a and b, sampled every ¼ cell."""
     n = max(1, math.ceil(4 * float(np.abs(b - a).max())))
     t = np.linspace(0.0, 1.0, n + 1)[:, None]
-    pts = np.rint(a + t * (b - a)).astype(np.intp)
+    pts = np.floor(a + t * (b - a) + 0.5).astype(np.intp)
     return pts[:, 0], pts[:, 1]
 
 
