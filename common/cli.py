@@ -26,6 +26,7 @@ BENCHES = {
     "local_planner": "services.local_planner.bench",
     "sim": "services.sim.bench",
     "tracker": "services.coverage_tracker.bench",
+    "costmap": "services.navigation.bench",
 }
 COMPOSE_HELP = "compose file (default: the compose.yaml installed with covnav, common/compose.yaml)"
 
