@@ -155,14 +155,18 @@ def _building_pairs(occ: OccupancyMap, n: int) -> list:
     pairs: list = []
     while len(pairs) < n:
         a, b = free[rng.integers(len(free), size=2)]
-        start = tuple(float(v) for v in occ.spec.cell_to_world(a[0], a[1]))
-        goal = tuple(float(v) for v in occ.spec.cell_to_world(b[0], b[1]))
+        start, goal = _cell_xy(occ.spec, a), _cell_xy(occ.spec, b)
         if not 6.0 < math.dist(start, goal) < 10.0:
             continue
         result = plan(cm, start, goal)
         if result.status is PlanStatus.OK and 9.0 <= result.length_m <= 11.0:
             pairs.append((start, goal))
     return pairs
+
+
+def _cell_xy(spec: GridSpec, cell: np.ndarray) -> tuple[float, float]:
+    x, y = spec.cell_to_world(cell[0], cell[1])
+    return float(x), float(y)
 
 
 def _with(occ: OccupancyMap, polygon: list) -> OccupancyMap:
