@@ -128,17 +128,19 @@ def _time(fn: Callable[[], None], n: int) -> tuple[float, float]:
 
 
 def _table(updates: list, plans: list) -> str:
-    lines = ["| what | map px | input | median wall ms | median CPU ms | target | wall / target |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| what | map px | input | median wall ms | median CPU ms | target | "
+             "wall / target | CPU / target |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for name, size, what, wall, cpu in updates:
         lines.append(f"| update: {name} | {size} | {what} | {wall:.2f} | {cpu:.2f} | "
-                     f"≤ {UPDATE_TARGET_MS:g} ms | {wall / UPDATE_TARGET_MS:.2f} |")
+                     f"≤ {UPDATE_TARGET_MS:g} ms | {wall / UPDATE_TARGET_MS:.2f} | "
+                     f"{cpu / UPDATE_TARGET_MS:.2f} |")
     for name, size, what, wall, cpu in plans:
         indoor = name.startswith("indoor")
         target = f"≤ {PLAN_TARGET_MS:g} ms" if indoor else "none set"
-        ratio = f"{wall / PLAN_TARGET_MS:.2f}" if indoor else "—"
+        ratios = (f"{wall / PLAN_TARGET_MS:.2f} | {cpu / PLAN_TARGET_MS:.2f}" if indoor
+                  else "— | —")
         lines.append(f"| plan: {name} | {size} | path {what} | {wall:.1f} | {cpu:.1f} | {target} | "
-                     f"{ratio} |")
+                     f"{ratios} |")
     return "\n".join(lines)
 
 
