@@ -35,8 +35,11 @@ _KEYS = (
         doc="true pose + collision count, evaluation only"),
     Key("initial_pose", "covnav/{robot}/sim/initial_pose", m.InitialPose, "pub", 1, False,
         doc="initial-pose hint (the world's start), re-published unchanged with its stamp"),
+    Key("true_world", "covnav/{robot}/sim/true_world", m.TrueWorld, "pub", 1, True,
+        doc="obstacles the map lacks, where they stand; on change (<= 10 Hz) and at 1 Hz, "
+        "evaluation only"),
     Key("obstacles", "covnav/{robot}/sim/obstacles", m.ObstacleRequest, "queryable", 0, True,
-        reply=m.Reply, doc="add/remove unmapped obstacles"),
+        reply=m.Reply, doc="add/remove/list unmapped obstacles, time control, teleport"),
     Key("cmd_vel", "covnav/{robot}/cmd_vel", m.CmdVel, "pub", 20, False, doc="velocity command"),
     Key("scan", "covnav/{robot}/perception/scan", m.LaserScan, "pub", 10, False, doc="2D laser scan"),
     Key("cloud2d", "covnav/{robot}/perception/cloud2d", m.Cloud2D, "pub", 10, False,

@@ -100,9 +100,39 @@ class GroundTruth(Message):
     x_m: float = 0.0
     y_m: float = 0.0
     yaw_rad: float = 0.0
-    collisions: int = 0  # collision onsets since the sim started
+    collisions: int = 0  # collision onsets since the sim started, with any object (moving too)
     in_contact: bool = False
-    finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad")
+    # distance from the robot's footprint prism (its 0.80 x 0.84 m rectangle, up to the lidar's
+    # height) to the nearest object, and to the nearest object the a-priori map does not show;
+    # capped at the sim's clearance range (a value at the cap means "that far or farther")
+    clearance_m: float = 0.0
+    clearance_unmapped_m: float = 0.0
+    finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad", "clearance_m",
+                                                "clearance_unmapped_m")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Prism:
+    """One obstacle as the sim models it (a record inside TrueWorld, not a message): a vertical
+    box (size = x, y, z) or cylinder (size = radius, height) standing from z_m up."""
+
+    obstacle_id: str = ""  # "" for the world file's own obstacles
+    shape: str = "box"
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+    size_m: tuple[float, ...] = (0.6, 0.6, 0.6)
+    z_m: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrueWorld(Message):
+    """Evaluation only: every obstacle the a-priori map does not show, where it stands now (the
+    world file's unmapped or below-the-scan-plane obstacles, and those added at run time by a
+    scenario or a request). ``version`` goes up at every change."""
+
+    version: int = 0
+    obstacles: list[Prism] = field(default_factory=list)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -124,16 +154,18 @@ class InitialPose(Message):
 
 @dataclass(frozen=True, kw_only=True)
 class ObstacleRequest(Message):
-    """Add or remove an unmapped obstacle. ``shape`` is 'box' (size = x, y, z) or 'cylinder' (r, h)."""
+    """Add, remove or list unmapped obstacles (``list``: one line per obstacle in the Reply's
+    message). ``shape`` is 'box' (size = x, y, z) or 'cylinder' (r, h)."""
 
-    action: str = "add"  # add | remove | clear
+    action: str = "add"  # add | remove | clear | list (and the sim's time / teleport actions)
     obstacle_id: str = ""
     shape: str = "box"
     x_m: float = 0.0
     y_m: float = 0.0
     yaw_rad: float = 0.0
     size_m: tuple[float, ...] = (0.6, 0.6, 0.6)
-    finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad")
+    z_m: float = 0.0  # height of the obstacle's bottom (a table top floats)
+    finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad", "z_m")
 
 
 @dataclass(frozen=True, kw_only=True)

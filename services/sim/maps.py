@@ -39,9 +39,7 @@ def rasterize(obstacles: tuple[Obstacle, ...], spec: GridSpec, *,
     (every mapped obstacle when ``scan_height_m`` is None)."""
     occupied = np.zeros((spec.height, spec.width), bool)
     for o in obstacles:
-        if not o.mapped:
-            continue
-        if scan_height_m is not None and not (o.z_m <= scan_height_m <= o.z_top_m):
+        if not o.mapped or (scan_height_m is not None and not o.shown_in_map(scan_height_m)):
             continue
         rows, cols = _window(spec, o)
         if rows.size == 0 or cols.size == 0:

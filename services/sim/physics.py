@@ -70,8 +70,13 @@ class Physics:
         pb.setTimeStep(dt_s, physicsClientId=self.client)
         self.ground = self._ground()
         self.bodies: dict[int, Obstacle] = {}  # bodies added at run time
-        self.static_bodies = self._static_world(world.obstacles)
+        scan_z = world.map_scan_height_m
+        self.static_bodies = self._static_world(
+            tuple(o for o in world.obstacles if o.shown_in_map(scan_z)))
+        self.hidden_static_bodies = self._static_world(  # the world's obstacles the map lacks
+            tuple(o for o in world.obstacles if not o.shown_in_map(scan_z)))
         self.robot = self._robot(world.start)
+        self.footprint_shape = self._footprint_shape()
         self.cmd = (0.0, 0.0)
         self.wheel_vel = (0.0, 0.0)  # what the motors run: (v [m/s], ω [rad/s])
         self.collisions = 0
@@ -136,6 +141,13 @@ class Physics:
         self.bodies[body] = o
         return body
 
+    def move_body(self, body: int, o: Obstacle) -> None:
+        """Put a run-time obstacle where ``o`` says (a kinematic move: a walker's next step)."""
+        pb.resetBasePositionAndOrientation(
+            body, [o.x_m, o.y_m, o.z_m + o.height_m / 2],
+            pb.getQuaternionFromEuler([0, 0, o.yaw_rad]), physicsClientId=self.client)
+        self.bodies[body] = o
+
     def remove_body(self, body: int) -> None:
         self.bodies.pop(body, None)
         pb.removeBody(body, physicsClientId=self.client)
@@ -167,6 +179,28 @@ class Physics:
         pb.setCollisionFilterGroupMask(robot, -1, self.masks.robot, self.masks.world,
                                        physicsClientId=self.client)
         return robot
+
+    def _footprint_shape(self) -> int:
+        """The robot's footprint rectangle as a prism up to the lidar's height: what clearance is
+        measured from (a query shape only, in no body, so it never collides)."""
+        half = (self.geometry.length_m / 2, self.geometry.width_m / 2,
+                self.geometry.lidar_xyz_m[2] / 2)
+        return pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=self.client)
+
+    def clearance_m(self, bodies: list[int], range_m: float) -> float:
+        """Smallest distance between the robot's footprint prism and ``bodies`` (0 when touching
+        or overlapping), ``range_m`` when none is nearer than that."""
+        x, y, yaw = self.pose()
+        position = [x, y, self.geometry.lidar_xyz_m[2] / 2]
+        orientation = pb.getQuaternionFromEuler([0, 0, yaw])
+        nearest = range_m
+        for body in bodies:
+            points = pb.getClosestPoints(
+                bodyA=-1, bodyB=body, distance=range_m, collisionShapeA=self.footprint_shape,
+                collisionShapePositionA=position, collisionShapeOrientationA=orientation,
+                physicsClientId=self.client)
+            nearest = min([nearest] + [max(0.0, p[8]) for p in points])
+        return nearest
 
     # --- stepping --------------------------------------------------------------------------------
 

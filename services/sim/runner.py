@@ -3,7 +3,8 @@ at the chosen real-time factor (or not at all), publishes its messages, answers 
 requests, and pauses / single-steps on request.
 
 Sim control travels on the obstacles queryable (``ObstacleRequest.action``): ``add`` | ``remove``
-| ``clear`` for unmapped obstacles, ``pause`` | ``resume`` | ``step`` (one tick, 1/odom_hz s)
+| ``clear`` | ``list`` (one line per obstacle in the reply) for unmapped obstacles, ``pause`` |
+``resume`` | ``step`` (one tick, 1/odom_hz s)
 for time, and ``teleport`` (the robot to x_m, y_m, yaw_rad at once: a kidnapping, unseen by
 odometry; refused with IN_OBSTACLE / INVALID_REQUEST where the body cannot be). While paused
 the clock is re-published with ``paused=True`` every ``PAUSED_PERIOD_S``. Every clock sample
@@ -35,6 +36,13 @@ PAUSED_PERIOD_S = 0.1
 LAG_WARN_S = 1.0
 
 
+def describe(o: Obstacle) -> str:
+    """One line for people: ``box 0.60 x 0.60 x 0.60 m at (3.00, 3.00) yaw 0.00, z 0.00``."""
+    size = " x ".join(f"{v:.2f}" for v in o.size_m[:3]) if o.shape == "box" else \
+        f"r {o.size_m[0]:.2f} h {o.size_m[1]:.2f}"
+    return f"{o.shape} {size} m at ({o.x_m:.2f}, {o.y_m:.2f}) yaw {o.yaw_rad:.2f}, z {o.z_m:.2f}"
+
+
 def make_loop(node: Node, cfg: SimConfig):
     try:
         world = load_world(cfg.world)
@@ -64,7 +72,8 @@ class SimLoop:
         node.subscribe("cmd_vel", self.cmd, check_stamps=False)  # the sim's own clock is sim_t
         self.epoch = uuid.uuid4().hex[:12]
         self.pubs = {name: node.publisher(name)
-                     for name in ("clock", "lidar", "odom", "ground_truth", "initial_pose")}
+                     for name in ("clock", "lidar", "odom", "ground_truth", "initial_pose",
+                                  "true_world")}
         self.map_q = node.queryable("map")
         self.obstacle_q = node.queryable("obstacles")
         self.paused = cfg.start_paused
@@ -173,13 +182,16 @@ class SimLoop:
     def _handle(self, req: m.ObstacleRequest) -> str:
         if req.action == "add":
             obstacle = Obstacle(req.shape, req.x_m, req.y_m, req.yaw_rad, tuple(req.size_m),
-                                mapped=False)
+                                mapped=False, z_m=req.z_m)
             self.sim.add_obstacle(req.obstacle_id, obstacle)
             log.info("added %s %s at (%.2f, %.2f)", req.shape, req.obstacle_id, req.x_m, req.y_m)
-            return f"added {req.obstacle_id}"
+            return f"added {req.obstacle_id}: {describe(obstacle)}"
         if req.action == "remove":
             self.sim.remove_obstacle(req.obstacle_id)
             return f"removed {req.obstacle_id}"
+        if req.action == "list":
+            return "\n".join(f"{k}: {describe(o)}{' (walking)' if k in self.sim.walkers else ''}"
+                             for k, o in self.sim.unmapped_obstacles())
         if req.action == "clear":
             self.sim.clear_obstacles()
             return "all unmapped obstacles removed"
@@ -191,7 +203,7 @@ class SimLoop:
                      req.yaw_rad, self.sim.sim_t)
             return f"teleported to ({req.x_m:.2f}, {req.y_m:.2f}, {req.yaw_rad:.2f})"
         raise ObstacleError("INVALID_REQUEST", f"unknown action {req.action!r} "
-                            "(add | remove | clear | pause | resume | step | teleport)")
+                            "(add | remove | clear | list | pause | resume | step | teleport)")
 
     def _time_control(self, action: str) -> str:
         if action == "step":

@@ -1,8 +1,9 @@
 """Scripted obstacle events: "at t = 60 s add a 0.6 m box at (x, y); remove it once the robot has
-passed within 2 m" — the thesis' unmapped-obstacle test (Table 5.5).
+passed within 2 m" — the thesis' unmapped-obstacle test (Table 5.5) — and walkers.
 
 Scenario file (YAML)::
 
+    world: indoor_square              # optional: the world it is written for
     events:
       - at_s: 60                      # when (sim seconds); omit to fire at once
         add: {id: box1, shape: box, x: 3.0, y: 2.0, size: [0.6, 0.6, 0.6]}
@@ -11,11 +12,18 @@ Scenario file (YAML)::
                                       # obstacle's centre, fires when it is farther again
       - remove: box2
         within_m: 1.5                 # fires as soon as the robot is within 1.5 m
+      - walk: {id: person, shape: cylinder, radius: 0.25, height: 1.7,
+               path: [[1.0, 3.0], [5.0, 3.0]], speed_mps: 0.7, stop_within_m: 0.3}
     # cylinders: {id: c1, shape: cylinder, x: .., y: .., radius: 0.3, height: 1.0}
+    # any obstacle may float: z (its bottom's height), e.g. a table top above the map's plane
 
-An event fires once, in file order among those due in the same tick; an ``add`` the simulator has
-to refuse (the robot stands on the spot) is re-armed and retried every tick. Pure: no bus, no
-clock.
+An ``add`` takes the world format's obstacle fields (worlds/indoor_square.yaml), ``z`` included.
+A ``walk`` adds its obstacle at the path's first point, then walks it to the last and back, for
+ever, stopping while the robot is within ``stop_within_m`` ahead of it (services/sim/walker.py);
+``remove`` takes it away. An event fires once, in file order among those due in the same tick;
+an ``add`` or ``walk`` the simulator has to refuse (the robot stands on the spot) is re-armed and
+retried every tick. A file that does not validate is refused with the line of the offending
+event. Pure: no bus, no clock.
 """
 
 from __future__ import annotations
@@ -26,9 +34,12 @@ from pathlib import Path
 
 import yaml
 
+from services.sim.walker import WalkSpec
 from services.sim.world import Obstacle, WorldError, parse_obstacle
 
 SCENARIOS_DIR = Path(__file__).parent / "scenarios"
+EVENT_KEYS = frozenset({"at_s", "within_m", "passed_within_m", "add", "remove", "walk"})
+MAX_WALK_SPEED_MPS = 3.0
 
 
 @dataclass(frozen=True)
@@ -38,11 +49,14 @@ class Event:
     at_s: float = 0.0
     within_m: float = math.nan
     passed_within_m: float = math.nan
+    walk: WalkSpec | None = None  # with ``add``: the obstacle walks this path
+    line: int = 0  # line of the event in its file (0: built in code)
 
 
 @dataclass
 class Scenario:
     events: list[Event]
+    world: str = ""  # the world the scenario is written for ("" = any)
 
     def __post_init__(self) -> None:
         self._fired = [False] * len(self.events)
@@ -70,6 +84,10 @@ class Scenario:
                 fired.append(ev)
         return fired
 
+    def obstacles(self) -> list[tuple[str, Obstacle]]:
+        """Every obstacle the scenario adds (a walker where it starts), in file order."""
+        return [(ev.obstacle_id, ev.add) for ev in self.events if ev.add is not None]
+
     def _ready(self, i: int, ev: Event, robot_xy: tuple[float, float],
                positions: dict[str, tuple[float, float]]) -> bool:
         if math.isnan(ev.within_m) and math.isnan(ev.passed_within_m):
@@ -86,31 +104,101 @@ class Scenario:
         return self._armed[i]
 
 
+def known_scenarios() -> list[str]:
+    """The names of the bundled scenarios (``scenarios/*.yaml``), sorted."""
+    return sorted(p.stem for p in SCENARIOS_DIR.glob("*.yaml"))
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """A bundled scenario by name (``scenarios/<name>.yaml``) or a scenario file by path;
-    WorldError with the reason when it is missing or does not validate."""
+    WorldError with the reason (and the line, where there is one) when it is missing or does not
+    validate."""
     path = Path(name_or_path)
     if not path.suffix:
         path = SCENARIOS_DIR / f"{name_or_path}.yaml"
         if not path.is_file():
-            known = ", ".join(sorted(p.stem for p in SCENARIOS_DIR.glob("*.yaml"))) or "none"
+            known = ", ".join(known_scenarios()) or "none"
             raise WorldError(f"unknown scenario {str(name_or_path)!r} (known: {known}; or give a "
                              ".yaml path)")
     try:
-        raw = yaml.safe_load(path.read_text())
-        return Scenario([_parse_event(e) for e in raw["events"]])
-    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
-        raise WorldError(f"scenario {path}: {exc}") from exc
+        text = path.read_text()
+    except OSError as exc:
+        raise WorldError(f"scenario {path}: cannot read it ({exc.strerror})") from None
+    return parse_scenario(text, where=str(path))
 
 
-def _parse_event(raw: dict) -> Event:
-    when = {k: float(raw[k]) for k in ("at_s", "within_m", "passed_within_m") if k in raw}
-    if not all(math.isfinite(v) and v >= 0 for v in when.values()):
+def parse_scenario(text: str, *, where: str = "<text>") -> Scenario:
+    """A scenario from its YAML text; WorldError ``scenario <where> line N: reason``."""
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = mark.line + 1 if mark is not None else 1
+        raise WorldError(f"scenario {where} line {line}: not valid YAML "
+                         f"({getattr(exc, 'problem', None) or exc})") from None
+    if not isinstance(raw, dict) or not isinstance(raw.get("events"), list):
+        raise WorldError(f"scenario {where} line 1: needs a mapping with an 'events' list")
+    unknown = set(raw) - {"world", "events"}
+    if unknown:
+        raise WorldError(f"scenario {where} line 1: unknown keys {sorted(unknown)} "
+                         "(world, events)")
+    lines = _event_lines(root, len(raw["events"]))
+    events = []
+    for raw_event, line in zip(raw["events"], lines, strict=True):
+        try:
+            events.append(_parse_event(raw_event, line))
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            reason = f"missing {exc}" if isinstance(exc, KeyError) else str(exc)
+            raise WorldError(f"scenario {where} line {line}: {reason}") from None
+    return Scenario(events, world=str(raw.get("world") or ""))
+
+
+def _event_lines(root: yaml.Node | None, n: int) -> list[int]:
+    """The 1-based line of each item of the top-level ``events`` sequence."""
+    if isinstance(root, yaml.MappingNode):
+        for key_node, value in root.value:
+            if key_node.value == "events" and isinstance(value, yaml.SequenceNode):
+                return [item.start_mark.line + 1 for item in value.value]
+    return [1] * n
+
+
+def _parse_event(raw: object, line: int) -> Event:
+    if not isinstance(raw, dict):
+        raise ValueError(f"an event is a mapping, got {raw!r}")
+    unknown = set(raw) - EVENT_KEYS
+    if unknown:
+        raise ValueError(f"unknown event keys {sorted(unknown)} ({', '.join(sorted(EVENT_KEYS))})")
+    actions = [k for k in ("add", "remove", "walk") if k in raw]
+    if len(actions) != 1:
+        raise ValueError(f"an event needs exactly one of add, remove, walk: {raw}")
+    at_s, within_m, passed_m = (float(raw.get(k, default)) for k, default in (
+        ("at_s", 0.0), ("within_m", math.nan), ("passed_within_m", math.nan)))
+    given = [float(raw[k]) for k in ("at_s", "within_m", "passed_within_m") if k in raw]
+    if not all(math.isfinite(v) and v >= 0 for v in given):
         raise ValueError(f"event times and distances must be finite and >= 0: {raw}")
-    if "add" in raw:
-        spec = dict(raw["add"])
-        obstacle_id = str(spec.pop("id"))
-        return Event(obstacle_id, parse_obstacle({**spec, "mapped": False}), **when)
     if "remove" in raw:
-        return Event(str(raw["remove"]), None, **when)
-    raise ValueError(f"an event needs 'add' or 'remove': {raw}")
+        return Event(str(raw["remove"]), None, at_s, within_m, passed_m, line=line)
+    spec = dict(raw[actions[0]])
+    obstacle_id = str(spec.pop("id"))
+    walk = _parse_walk(spec) if actions[0] == "walk" else None
+    if walk is not None:
+        spec["x"], spec["y"] = walk.path_m[0]
+    return Event(obstacle_id, parse_obstacle({**spec, "mapped": False}), at_s, within_m, passed_m,
+                 walk=walk, line=line)
+
+
+def _parse_walk(spec: dict) -> WalkSpec:
+    """Pops the walk fields (path, speed_mps, stop_within_m) off an obstacle spec."""
+    path = tuple((float(p[0]), float(p[1])) for p in spec.pop("path"))
+    speed = float(spec.pop("speed_mps"))
+    stop = float(spec.pop("stop_within_m", WalkSpec.stop_within_m))
+    if len(path) < 2 or not all(math.isfinite(v) for p in path for v in p):
+        raise ValueError("a walk needs a path of >= 2 finite [x, y] points")
+    if any(a == b for a, b in zip(path, path[1:], strict=False)):
+        raise ValueError("a walk's consecutive path points must differ")
+    if not 0 < speed <= MAX_WALK_SPEED_MPS:
+        raise ValueError(f"speed_mps must be in (0, {MAX_WALK_SPEED_MPS:g}], got {speed}")
+    if not (math.isfinite(stop) and stop >= 0):
+        raise ValueError(f"stop_within_m must be finite and >= 0, got {stop}")
+    return WalkSpec(path, speed, stop)

@@ -10,7 +10,7 @@ with the same world, config, seed and command sequence produce identical message
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -22,13 +22,16 @@ from services.sim.lidar import Lidar, LidarModel
 from services.sim.odometry import OdometryParams, OdomState, integrate_wheels
 from services.sim.physics import Limits, Physics
 from services.sim.raycast import PrismScene
-from services.sim.scenario import Scenario
+from services.sim.scenario import Event, Scenario
+from services.sim.walker import WalkerState, WalkSpec, step_walker
 from services.sim.world import SHAPES, Obstacle, World
 
 MAX_OBSTACLE_SIZE_M = 50.0
 INITIAL_POSE_SOURCE = "sim world start"
 ABSURD_SPEED_MPS = 20.0
 ABSURD_TURN_RADPS = 20.0
+CLEARANCE_RANGE_M = 2.0  # clearance is measured up to this distance (GroundTruth.clearance_m)
+TRUE_WORLD_MOVING_PERIOD_S = 0.1  # a walker's steps go out on true_world at most this often
 
 
 class ObstacleError(ValueError):
@@ -68,6 +71,12 @@ class Simulator:
         self.odom_params = OdometryParams(yaw_slip=cfg.odom_yaw_slip, wheel_noise=cfg.odom_noise)
         self.odom = OdomState()
         self.extra: dict[str, int] = {}  # unmapped obstacle id -> pybullet body
+        self.walkers: dict[str, tuple[WalkSpec, WalkerState]] = {}  # walking ones among them
+        self.hidden = tuple(o for o in world.obstacles  # the world's obstacles the map lacks
+                            if not o.shown_in_map(world.map_scan_height_m))
+        self.true_world_version = 0
+        self._true_world_urgent = True  # an add / remove not yet published
+        self._true_world_sent = (-1, -math.inf)  # (version, sim time) last published
         self.physics_per_tick = max(1, round(cfg.physics_hz / cfg.odom_hz))
         self.ticks = 0
         self.sim_t = 0.0
@@ -97,20 +106,32 @@ class Simulator:
             raise ObstacleError("INVALID_REQUEST", problem)
         if obstacle_id in self.extra:
             self.physics.remove_body(self.extra.pop(obstacle_id))
+        self.walkers.pop(obstacle_id, None)
         self.extra[obstacle_id] = self.physics.add_obstacle(o)
-        self._sync_scene()
+        self._world_changed()
 
     def remove_obstacle(self, obstacle_id: str) -> None:
         body = self.extra.pop(obstacle_id, None)
         if body is None:
             raise ObstacleError("NOT_FOUND", f"no unmapped obstacle {obstacle_id!r}")
+        self.walkers.pop(obstacle_id, None)
         self.physics.remove_body(body)
-        self._sync_scene()
+        self._world_changed()
 
     def clear_obstacles(self) -> None:
         for body in self.extra.values():
             self.physics.remove_body(body)
         self.extra.clear()
+        self.walkers.clear()
+        self._world_changed()
+
+    def unmapped_obstacles(self) -> list[tuple[str, Obstacle]]:
+        """The run-time obstacles (scenario, requests) as they stand now, in insertion order."""
+        return [(k, self.physics.bodies[b]) for k, b in self.extra.items()]
+
+    def _world_changed(self, *, urgent: bool = True) -> None:
+        self.true_world_version += 1
+        self._true_world_urgent = self._true_world_urgent or urgent
         self._sync_scene()
 
     def teleport(self, x_m: float, y_m: float, yaw_rad: float) -> None:
@@ -159,6 +180,7 @@ class Simulator:
     def tick(self) -> Tick:
         """Advance 1 / odom_hz sim seconds; return the messages due now."""
         events = self._run_scenario()
+        self._walk(self.physics_per_tick * self.physics.dt_s)
         for _ in range(self.physics_per_tick):
             ds, dyaw = self.physics.step()
             self.odom = integrate_wheels(self.odom, ds_m=ds, dyaw_rad=dyaw, dt_s=self.physics.dt_s,
@@ -173,7 +195,48 @@ class Simulator:
                                        > _revolutions(before_s, self.initial_pose_hz))
         if hint_due and self.initial_pose is not None:
             messages["initial_pose"] = self.initial_pose
+        if self._true_world_due(before_s):
+            messages["true_world"] = self.true_world()
         return Tick(self.sim_t, messages, events)
+
+    def true_world(self) -> m.TrueWorld:
+        """The obstacles the a-priori map does not show, where they stand now."""
+        self._true_world_sent = (self.true_world_version, self.sim_t)
+        self._true_world_urgent = False
+        prisms = [_prism("", o) for o in self.hidden]
+        prisms += [_prism(k, o) for k, o in self.unmapped_obstacles()]
+        return m.TrueWorld(stamp=self.sim_t, version=self.true_world_version, obstacles=prisms)
+
+    def _true_world_due(self, before_s: float) -> bool:
+        """At every add / remove, at most every TRUE_WORLD_MOVING_PERIOD_S while a walker
+        walks, and once a second regardless (for a subscriber that starts late)."""
+        version, sent_s = self._true_world_sent
+        if self.ticks == 1 or self._true_world_urgent:
+            return True
+        if version != self.true_world_version and \
+                self.sim_t - sent_s >= TRUE_WORLD_MOVING_PERIOD_S - 1e-9:
+            return True
+        rate = key("true_world").rate_hz
+        return _revolutions(self.sim_t, rate) > _revolutions(before_s, rate)
+
+    def _walk(self, dt_s: float) -> None:
+        """Every walker one step on (or standing, while the robot is in its way)."""
+        if not self.walkers:
+            return
+        pose = self.physics.pose()
+        half = (PANTHER.length_m / 2, PANTHER.width_m / 2)
+        moved = False
+        for obstacle_id, (spec, state) in self.walkers.items():
+            body = self.extra[obstacle_id]
+            o = self.physics.bodies[body]
+            new = step_walker(spec, state, dt_s=dt_s, radius_m=o.bound_radius_m,
+                              robot_pose=pose, robot_half_m=half)
+            self.walkers[obstacle_id] = (spec, new)
+            if (new.x_m, new.y_m) != (state.x_m, state.y_m):
+                self.physics.move_body(body, replace(o, x_m=new.x_m, y_m=new.y_m))
+                moved = True
+        if moved:
+            self._world_changed(urgent=False)
 
     def _run_scenario(self) -> tuple[str, ...]:
         if self.scenario is None:
@@ -184,26 +247,38 @@ class Simulator:
                      for k, b in self.extra.items()}
         for ev in self.scenario.due(self.sim_t, (x, y), positions):
             try:
-                if ev.add is not None:
-                    self.add_obstacle(ev.obstacle_id, ev.add)
-                else:
-                    self.remove_obstacle(ev.obstacle_id)
-                fired.append(f"{'added' if ev.add else 'removed'} {ev.obstacle_id}")
+                self._apply_event(ev)
+                fired.append(f"{'added' if ev.add else 'removed'} {ev.obstacle_id}"
+                             f"{' (walking)' if ev.walk else ''}")
             except ObstacleError as exc:
                 if ev.add is None or self.scenario.rearm(ev) == 0:
                     fired.append(f"could not {'add' if ev.add else 'remove'} {ev.obstacle_id}: "
                                  f"{exc}{' (retrying every tick)' if ev.add else ''}")
         return tuple(fired)
 
+    def _apply_event(self, ev: Event) -> None:
+        if ev.add is None:
+            self.remove_obstacle(ev.obstacle_id)
+            return
+        self.add_obstacle(ev.obstacle_id, ev.add)
+        if ev.walk is not None:
+            self.walkers[ev.obstacle_id] = (ev.walk, WalkerState(ev.add.x_m, ev.add.y_m))
+
     def _state_messages(self) -> dict[str, m.Message]:
         t, o = self.sim_t, self.odom
         x, y, yaw = self.physics.pose()
+        physics = self.physics
+        unmapped = physics.clearance_m(physics.hidden_static_bodies + list(self.extra.values()),
+                                       CLEARANCE_RANGE_M)
+        mapped = physics.clearance_m(physics.static_bodies, CLEARANCE_RANGE_M)
         return {
             "odom": m.Odometry(stamp=t, x_m=o.x_m, y_m=o.y_m, yaw_rad=o.yaw_rad, v_mps=o.v_mps,
                                w_radps=o.w_radps),
             "ground_truth": m.GroundTruth(stamp=t, x_m=x, y_m=y, yaw_rad=yaw,
                                           collisions=self.physics.collisions,
-                                          in_contact=self.physics.in_contact),
+                                          in_contact=self.physics.in_contact,
+                                          clearance_m=min(mapped, unmapped),
+                                          clearance_unmapped_m=unmapped),
         }
 
     def scan(self) -> m.LidarPoints:
@@ -215,6 +290,11 @@ class Simulator:
 
     def close(self) -> None:
         self.physics.close()
+
+
+def _prism(obstacle_id: str, o: Obstacle) -> m.Prism:
+    return m.Prism(obstacle_id=obstacle_id, shape=o.shape, x_m=o.x_m, y_m=o.y_m,
+                   yaw_rad=o.yaw_rad, size_m=tuple(o.size_m), z_m=o.z_m)
 
 
 def _revolutions(t_s: float, rate_hz: float) -> int:

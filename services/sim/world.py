@@ -51,6 +51,10 @@ class Obstacle:
             return self.size_m[0]
         return math.hypot(self.size_m[0], self.size_m[1]) / 2
 
+    def shown_in_map(self, scan_height_m: float) -> bool:
+        """Whether the a-priori map shows it: mapped, and crossing the mapping lidar's plane."""
+        return self.mapped and self.z_m <= scan_height_m <= self.z_top_m
+
     def contains_xy(self, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
         """bool mask: which map-frame points lie inside the ground footprint."""
         dx, dy = np.asarray(x_m) - self.x_m, np.asarray(y_m) - self.y_m

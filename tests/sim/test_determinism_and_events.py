@@ -31,7 +31,9 @@ def _stream(seed: int) -> list[bytes]:
 
 def test_same_seed_gives_identical_streams_and_another_seed_does_not():
     a, b, c = _stream(7), _stream(7), _stream(8)
-    assert len(a) == len(b) == 223  # 100 x (odom, ground truth), 20 lidar, 3 initial-pose hints
+    # 100 x (odom, ground truth), 20 lidar, 3 initial-pose hints, 4 true worlds (first tick,
+    # the add, t = 1 and 2 s)
+    assert len(a) == len(b) == 227
     assert a == b
     assert a != c
 
@@ -88,7 +90,8 @@ def test_bundled_table_5_5_scenario_loads_by_name_and_by_path():
 
 
 def test_unknown_scenario_name_lists_the_bundled_ones():
-    with pytest.raises(WorldError, match=r"unknown scenario 'no_such' \(known: table_5_5"):
+    with pytest.raises(WorldError, match=r"unknown scenario 'no_such' \(known: closed_door, "
+                       r"furniture, table_5_5, walker"):
         load_scenario("no_such")
 
 
