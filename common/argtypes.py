@@ -69,6 +69,18 @@ def world(text: str) -> str:
     return text
 
 
+def scenario(text: str) -> str:
+    """A scenario the simulator can load: a bundled name (services/sim/scenarios) or a yaml path
+    (returned absolute, since the services may run elsewhere); a bad file names its line."""
+    from services.sim.scenario import load_scenario
+    from services.sim.world import WorldError
+    try:
+        load_scenario(text)
+    except WorldError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return str(Path(text).absolute()) if Path(text).suffix else text
+
+
 def compose_file(text: str) -> str:
     """A compose file with at least one ``covnav run`` service."""
     from common.launcher import ComposeError, load_compose

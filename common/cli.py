@@ -5,6 +5,7 @@
                                        the compose.yaml installed with covnav)
     covnav demo [options]              a full coverage mission end to end, with a summary
     covnav plan / covnav bench cpp     coverage planning from the command line / benchmark
+    covnav sim obstacle add|remove|list   unmapped obstacles in a running simulator
     covnav interfaces                  the key-expression table (docs/interfaces.md)
 """
 
@@ -27,6 +28,7 @@ BENCHES = {
     "sim": "services.sim.bench",
     "tracker": "services.coverage_tracker.bench",
 }
+DEFAULT_WORLD = "indoor_square"
 COMPOSE_HELP = "compose file (default: the compose.yaml installed with covnav, common/compose.yaml)"
 
 
@@ -41,6 +43,8 @@ def main(argv: list[str] | None = None) -> int:
         return _run(argv[1:])
     if argv[:1] == ["bench"]:
         return _bench(argv[1:])
+    if argv[:1] == ["sim"]:
+        return importlib.import_module("services.sim.obstacle_cli").main(argv[1:])
     if argv[:1] == ["plan"]:
         return importlib.import_module("services.cpp_planner.plan_cli").main(argv[1:])
     parser, subcommands = _parser()
@@ -76,8 +80,13 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
                     help="extra environment for every service, e.g. COVNAV_SIM_SPEED=max")
     demo = sub.add_parser("demo", help="run a full coverage mission and print a summary",
                           formatter_class=_DefaultsHelp, epilog=DEMO_EXIT_STATUS)
-    demo.add_argument("--world", default="indoor_square", type=argtypes.world,
-                      help="world name (services/sim/worlds) or world / map yaml path")
+    demo.add_argument("--world", type=argtypes.world,
+                      help="world name (services/sim/worlds) or world / map yaml path "
+                      "(default: the scenario's world, else indoor_square)")
+    demo.add_argument("--scenario", type=argtypes.scenario, metavar="NAME|PATH",
+                      help="obstacle events the map does not know: a bundled scenario "
+                      f"({', '.join(_scenario_names())}) or a scenario yaml path "
+                      "(services/sim/scenario.py)")
     demo.add_argument("--algorithm", default="boustrophedon", choices=algorithms.names(),
                       help="coverage planner")
     demo.add_argument("--sections", type=argtypes.positive_int, default=1,
@@ -108,6 +117,7 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     demo.add_argument("--verbose", action="store_true", help="show every service's log")
     sub.add_parser("bench", help=f"benchmarks: covnav bench {{{','.join(BENCHES)}}} --help")
     sub.add_parser("plan", help="plan one map: covnav plan --help")
+    sub.add_parser("sim", help="a running simulator's obstacles: covnav sim obstacle --help")
     sub.add_parser("interfaces", help="print the key-expression table as markdown")
     return parser, {"up": up, "demo": demo}
 
@@ -123,14 +133,42 @@ def _check_up(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None
 
 
 def _check_demo(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
-    """The region must overlap the world (parser.error exits 2)."""
+    """The world defaults to the scenario's; a scenario written for another world, or whose
+    obstacles lie outside this one, and a region outside the world are refused (parser.error
+    exits 2)."""
+    from services.sim.scenario import load_scenario
     from services.sim.world import load_world
+    scenario = load_scenario(args.scenario) if args.scenario else None
+    if args.world is None:
+        args.world = (scenario.world if scenario and scenario.world else None) or DEFAULT_WORLD
+    if scenario is not None:
+        _check_scenario_world(parser, args.scenario, scenario, args.world)
     if args.region:
         xmin, ymin, xmax, ymax = load_world(args.world).bounds_m
         xs, ys = [p[0] for p in args.region], [p[1] for p in args.region]
         if max(xs) <= xmin or min(xs) >= xmax or max(ys) <= ymin or min(ys) >= ymax:
             parser.error(f"argument --region: lies outside the world {args.world} "
                          f"(x {xmin:g}..{xmax:g}, y {ymin:g}..{ymax:g} m)")
+
+
+def _check_scenario_world(parser: argparse.ArgumentParser, name: str, scenario,
+                          world_name: str) -> None:
+    from services.sim.world import load_world
+    world = load_world(world_name)
+    if scenario.world and scenario.world not in (world_name, world.name):
+        parser.error(f"argument --scenario: {name} is written for world {scenario.world}, "
+                     f"not {world_name} (leave out --world, or give --world {scenario.world})")
+    xmin, ymin, xmax, ymax = world.bounds_m
+    for obstacle_id, o in scenario.obstacles():
+        if not (xmin <= o.x_m <= xmax and ymin <= o.y_m <= ymax):
+            parser.error(f"argument --scenario: {name}: obstacle {obstacle_id} at "
+                         f"({o.x_m:g}, {o.y_m:g}) lies outside the world {world_name} "
+                         f"(x {xmin:g}..{xmax:g}, y {ymin:g}..{ymax:g} m)")
+
+
+def _scenario_names() -> list[str]:
+    from services.sim.scenario import known_scenarios
+    return known_scenarios()
 
 
 def _run(argv: list[str]) -> int:
@@ -198,7 +236,8 @@ def _demo(args: argparse.Namespace) -> int:
                        speed=args.speed, local_planner=args.local_planner, localizer=args.localizer,
                        record=args.record, timeout_s=args.timeout, compose=args.file,
                        seed=args.seed, quiet=not args.verbose,
-                       virtual_boundary=args.virtual_boundary, region=args.region)
+                       virtual_boundary=args.virtual_boundary, region=args.region,
+                       scenario=args.scenario)
     try:
         summary = run_demo(opts)
     except (RuntimeError, ValueError) as exc:

@@ -3,7 +3,11 @@ area of interest, stop everything, and report what happened, measured on ground 
 
 The demo is an evaluator beside the stack: it sweeps the robot's real footprint along the
 ground-truth stream itself (the tracker's figure comes from the localizer's pose and is reported
-beside it), and counts collisions and path length from the simulator.
+beside it), and counts collisions and path length from the simulator. In a world that differs
+from the map (``--scenario``) it also judges coverage against the true world: the simulator's
+``true_world`` stream says where the obstacles the map lacks stand, and ground blocked all along
+does not count (common/true_world.py); the clearance to every object comes from the simulator's
+ground truth.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from common.launcher import Stack, load_compose
 from common.loc_eval import LocalizationErrors
 from common.mapclient import KnownMap, fetch_map
 from common.robot import PANTHER
+from common.true_world import TrueFree
 from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
 
 SERVICES_UP_TIMEOUT_S = 60.0
@@ -48,6 +53,7 @@ class DemoOptions:
     virtual_boundary: bool = True
     region: tuple[tuple[float, float], ...] = ()  # area-of-interest polygon; () = the world's
     group: str = ""  # Zenoh multicast group of the stack; "" = a private one
+    scenario: str | None = None  # obstacle events: a bundled scenario's name or a yaml path
     env: dict[str, str] = field(default_factory=dict)  # more COVNAV_* overrides for the services
 
 
@@ -64,15 +70,22 @@ class Evaluator:
     last: m.GroundTruth | None = None
     outside_samples: int = 0
     samples: int = 0
+    min_clearance_m: float = math.inf
+    min_clearance_unmapped_m: float = math.inf
+    true_free: TrueFree = field(init=False)
 
     def __post_init__(self) -> None:
         self.track = CoverageTrack(self.known.spec, PANTHER, max_jump_m=5.0)
+        self.true_free = TrueFree(self.known.spec, below_m=PANTHER.lidar_xyz_m[2])
 
     def add(self, gt: m.GroundTruth) -> None:
         if self.last is not None:
             self.path_length_m += math.hypot(gt.x_m - self.last.x_m, gt.y_m - self.last.y_m)
         self.track.add_pose(gt.x_m, gt.y_m, gt.yaw_rad)
         self.collisions = gt.collisions
+        self.min_clearance_m = min(self.min_clearance_m, gt.clearance_m)
+        self.min_clearance_unmapped_m = min(self.min_clearance_unmapped_m,
+                                            gt.clearance_unmapped_m)
         self.samples += 1
         r, c = self.known.spec.world_to_index(gt.x_m, gt.y_m)
         inside = 0 <= r < self.known.region.shape[0] and 0 <= c < self.known.region.shape[1] \
@@ -91,6 +104,7 @@ def stack_env(opts: DemoOptions) -> dict[str, str]:
         "COVNAV_SIM_WORLD": opts.world,
         "COVNAV_SIM_SPEED": opts.speed,
         "COVNAV_SIM_SEED": str(opts.seed),
+        "COVNAV_SIM_SCENARIO": opts.scenario or "",
         "COVNAV_LOCAL_PLANNER_PLANNER": opts.local_planner,
         "COVNAV_LOCALIZER_METHOD": opts.localizer,
         "COVNAV_EXECUTIVE_VIRTUAL_BOUNDARY": "true" if opts.virtual_boundary else "false",
@@ -139,6 +153,7 @@ def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> dic
         region_png = encode_png(area)
     evaluator = Evaluator(known, poses=node.subscribe("pose", Fifo[m.PoseEstimate](100_000)))
     truth = node.subscribe("ground_truth", Fifo[m.GroundTruth](100_000))
+    true_world = node.subscribe("true_world", Fifo[m.TrueWorld](10_000))
     clock = node.subscribe("clock", Latest[m.Clock]())
     progress = node.subscribe("progress", Latest[m.CoverageProgress]())
     state = node.subscribe("executive_state", Latest[m.ExecutiveState]())
@@ -151,20 +166,25 @@ def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> dic
         raise RuntimeError(f"executive refused the mission: {reply.mission_state} {reply.message}")
     print(f"demo: mission {mission_id} started ({opts.algorithm}, {opts.sections} section(s), "
           f"{opts.local_planner}, {opts.localizer})", file=sys.stderr, flush=True)
-    final, timed_out = _follow(node, stack, opts, wall_t0, mission_id, truth, evaluator, state,
-                               progress)
+    final, timed_out = _follow(node, stack, opts, wall_t0, mission_id, (truth, true_world),
+                               evaluator, state, progress)
     for gt in truth.drain():
         evaluator.add(gt)
+    for world in true_world.drain():
+        evaluator.true_free.add(world)
     return _summary(opts, known, evaluator, final, progress.peek(), clock.peek(),
                     timed_out=timed_out)
 
 
-def _follow(node, stack, opts, wall_t0, mission_id, truth, evaluator, state, progress):
+def _follow(node, stack, opts, wall_t0, mission_id, streams, evaluator, state, progress):
     """The mission's final state, and whether the demo ran out of time (and canceled it)."""
     last_print = 0.0
+    truth, true_world = streams
     while True:
         for gt in truth.drain():
             evaluator.add(gt)
+        for world in true_world.drain():
+            evaluator.true_free.add(world)
         st = state.take_new(0.2)
         st = st or state.peek()
         now = time.monotonic()
@@ -209,8 +229,10 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
     passable = region if opts.virtual_boundary else free
     reachable = reachable_band_mask(passable, known.spec, PANTHER) & region
     sim_time = clock.stamp if clock else 0.0
+    coverable = ev.true_free.coverable(region)
     return {
         "world": opts.world,
+        "scenario": opts.scenario,
         "algorithm": opts.algorithm,
         "local_planner": opts.local_planner,
         "localizer": opts.localizer,
@@ -224,9 +246,14 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
         "coverage": round(covered_fraction(ev.track.covered, region), 4),
         "coverage_reachable": round(covered_fraction(ev.track.covered, reachable), 4),
         "coverage_tracker": round(progress.fraction, 4) if progress else None,
+        "coverage_true": round(covered_fraction(ev.track.covered, coverable), 4)
+        if ev.true_free.samples else None,
+        "true_free_m2": round(float(coverable.sum()) * known.spec.cell_area_m2, 2),
         "sim_time_s": round(sim_time, 2),
         "path_length_m": round(ev.path_length_m, 2),
         "collisions": ev.collisions,
+        "min_clearance_m": _rounded(ev.min_clearance_m),
+        "min_clearance_unmapped_m": _rounded(ev.min_clearance_unmapped_m),
         "waypoints_total": final.waypoints_total if final else 0,
         "waypoints_reached": final.waypoints_reached if final else 0,
         "waypoints_failed": final.waypoints_failed if final else 0,
@@ -257,6 +284,13 @@ def print_summary(summary: dict, *, as_json: bool) -> None:
         f"({summary['waypoints_failed']} failed{_by_reason(summary)}) over {summary['plans']} plan(s)",
         f"  localizer {summary['localizer']}: {_loc_error_text(summary)}",
     ]
+    if summary.get("scenario"):
+        lines.insert(2, f"  scenario {summary['scenario']}: coverage_true "
+                     f"{_figure(summary.get('coverage_true'), '.4f')} of "
+                     f"{summary.get('true_free_m2')} m² free in the true world; min clearance "
+                     f"{_figure(summary.get('min_clearance_m'), '.3f')} m to any object, "
+                     f"{_figure(summary.get('min_clearance_unmapped_m'), '.3f')} m to those the "
+                     "map lacks")
     for given_up in summary.get("sections_given_up", []):
         lines.append(f"  section {given_up['section']} given up ({given_up['reason']}) after "
                      f"{given_up['plans']} plan(s): {given_up['detail']}")
@@ -301,6 +335,15 @@ def _loc_error_text(summary: dict) -> str:
     if (yaw := summary.get("loc_yaw_err_mean_deg")) is not None:
         text += f", yaw {yaw:.2f}°"
     return text + " (against ground truth)"
+
+
+def _rounded(value: float) -> float | None:
+    """A minimum over the mission, or None when no sample came (inf)."""
+    return round(value, 3) if math.isfinite(value) else None
+
+
+def _figure(value: float | None, fmt: str) -> str:
+    return "n/a" if value is None else format(value, fmt)
 
 
 def _json_default(value):

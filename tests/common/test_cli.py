@@ -19,7 +19,9 @@ REPO = Path(__file__).resolve().parents[2]
 
 @pytest.mark.parametrize("argv", [["run", s, "--help"] for s in SERVICES]
                          + [["bench", b, "--help"] for b in BENCHES]
-                         + [["demo", "--help"], ["up", "--help"], ["plan", "--help"]])
+                         + [["demo", "--help"], ["up", "--help"], ["plan", "--help"],
+                            ["sim", "--help"], ["sim", "obstacle", "--help"],
+                            ["sim", "obstacle", "add", "--help"], ["sim", "obstacle", "list", "--help"]])
 def test_help_exits_cleanly(argv, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(argv)
@@ -84,6 +86,19 @@ REJECTED = [
     (["demo", "--record", "."], "--record"),
     (["demo", "--region", "100,100 120,120"], "--region"),  # outside indoor_square
     (["demo", "-f", "no_such_compose.yaml"], "--file"),
+    (["demo", "--scenario", "earthquake"], "--scenario"),
+    (["demo", "--scenario", "no/such/scenario.yaml"], "--scenario"),
+    (["demo", "--scenario", "closed_door", "--world", "indoor_square"], "--scenario"),
+    (["demo", "--scenario", "table_5_5", "--world", "from_map"], "--scenario"),
+    (["sim", "obstacle", "add", "b1", "--at", "1,2"], "--box"),  # no shape
+    (["sim", "obstacle", "add", "b1", "--box", "1,2", "--at", "1,2"], "--box"),
+    (["sim", "obstacle", "add", "b1", "--box", "1,1,-1", "--at", "1,2"], "--box"),
+    (["sim", "obstacle", "add", "b1", "--cylinder", "0.3,1", "--at", "1"], "--at"),
+    (["sim", "obstacle", "add", "b1", "--cylinder", "0.3,1"], "--at"),
+    (["sim", "obstacle", "add", "b1", "--cylinder", "0.3,1", "--at", "1,2", "--z", "-1"], "--z"),
+    (["sim", "obstacle", "remove"], "id"),
+    (["sim", "obstacle", "list", "--timeout", "0"], "--timeout"),
+    (["sim", "obstacle", "paint"], "ACTION"),
     (["up", "teleporter"], "services"),
     (["up", "-e", "COVNAV_SIM_SPEED"], "--env"),
     (["up", "-f", "no_such_compose.yaml"], "--file"),
@@ -147,6 +162,29 @@ def test_the_bad_option_fails_in_a_real_process_too():
     assert proc.returncode == 2 and "argument --algorithm: invalid choice: 'nope'" in proc.stderr
     assert "boustrophedon" in proc.stderr  # the names it could have been
     assert time.monotonic() - t0 < 20.0  # no stack: nothing waits for services
+
+
+def test_a_broken_scenario_file_fails_at_parse_time_naming_its_line(tmp_path, capsys,
+                                                                   nothing_starts):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("events:\n  - add: {id: a, shape: box, x: 1, y: 1, size: [1, 1, 1]}\n"
+                   "  - add: {id: b, shape: cone, x: 2, y: 2}\n")
+    with pytest.raises(SystemExit) as exit_info:
+        main(["demo", "--scenario", str(bad)])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2
+    assert f"argument --scenario: scenario {bad} line 3: unknown obstacle shape 'cone'" in err
+
+
+def test_the_demo_takes_the_scenario_s_world_unless_told(monkeypatch):
+    import common.cli
+    seen = {}
+    monkeypatch.setattr(common.cli, "_demo", lambda args: seen.setdefault("args", args) and 0)
+    main(["demo", "--scenario", "closed_door"])
+    assert seen["args"].world == "two_rooms" and seen["args"].scenario == "closed_door"
+    seen.clear()
+    main(["demo"])
+    assert seen["args"].world == "indoor_square" and seen["args"].scenario is None
 
 
 def test_plan_help_lists_the_algorithm_names(capsys):
