@@ -153,17 +153,14 @@ def _check_demo(parser: argparse.ArgumentParser, args: argparse.Namespace) -> No
 
 def _check_scenario_world(parser: argparse.ArgumentParser, name: str, scenario,
                           world_name: str) -> None:
+    from services.sim.scenario import misfit
     from services.sim.world import load_world
-    world = load_world(world_name)
-    if scenario.world and scenario.world not in (world_name, world.name):
-        parser.error(f"argument --scenario: {name} is written for world {scenario.world}, "
-                     f"not {world_name} (leave out --world, or give --world {scenario.world})")
-    xmin, ymin, xmax, ymax = world.bounds_m
-    for obstacle_id, o in scenario.obstacles():
-        if not (xmin <= o.x_m <= xmax and ymin <= o.y_m <= ymax):
-            parser.error(f"argument --scenario: {name}: obstacle {obstacle_id} at "
-                         f"({o.x_m:g}, {o.y_m:g}) lies outside the world {world_name} "
-                         f"(x {xmin:g}..{xmax:g}, y {ymin:g}..{ymax:g} m)")
+    problem = misfit(scenario, load_world(world_name), world_name)
+    if problem.startswith("written for"):
+        parser.error(f"argument --scenario: {name} is {problem} (leave out --world, or give "
+                     f"--world {scenario.world})")
+    if problem:
+        parser.error(f"argument --scenario: {name}: {problem}")
 
 
 def _scenario_names() -> list[str]:

@@ -115,12 +115,29 @@ def stack_env(opts: DemoOptions) -> dict[str, str]:
     return {**env, **opts.env}
 
 
+def check_scenario(scenario: str, world: str) -> None:
+    """ValueError when the scenario does not load, was written for another world or does not fit
+    in this one (the CLI checks the same at parse time)."""
+    from services.sim.scenario import load_scenario, misfit
+    from services.sim.world import WorldError, load_world
+    try:
+        problem = misfit(load_scenario(scenario), load_world(world), world)
+    except WorldError as exc:
+        raise ValueError(str(exc)) from None
+    if problem:
+        raise ValueError(f"scenario {scenario}: {problem}")
+
+
 def private_group() -> str:
     """A multicast scouting group of its own for one stack (see common.bus)."""
     return f"224.0.0.224:{random.Random().randrange(20_000, 60_000)}"
 
 
 def run_demo(opts: DemoOptions) -> dict:
+    """One mission, its summary; ValueError before anything starts when the scenario does not
+    load or does not fit the world."""
+    if opts.scenario:
+        check_scenario(opts.scenario, opts.world)
     specs = load_compose(opts.compose)
     if not opts.record:
         specs = [s for s in specs if s.name != "recorder"]

@@ -35,7 +35,7 @@ from pathlib import Path
 import yaml
 
 from services.sim.walker import WalkSpec
-from services.sim.world import Obstacle, WorldError, parse_obstacle
+from services.sim.world import Obstacle, World, WorldError, parse_obstacle
 
 SCENARIOS_DIR = Path(__file__).parent / "scenarios"
 EVENT_KEYS = frozenset({"at_s", "within_m", "passed_within_m", "add", "remove", "walk"})
@@ -102,6 +102,19 @@ class Scenario:
             self._armed[i] = True
             return False
         return self._armed[i]
+
+
+def misfit(scenario: Scenario, world: World, world_arg: str) -> str:
+    """Why ``scenario`` cannot run in ``world`` (named ``world_arg`` on the command line), or ""
+    when it can: written for another world, or an obstacle outside this one's bounds."""
+    if scenario.world and scenario.world not in (world_arg, world.name):
+        return f"written for world {scenario.world}, not {world_arg}"
+    xmin, ymin, xmax, ymax = world.bounds_m
+    for obstacle_id, o in scenario.obstacles():
+        if not (xmin <= o.x_m <= xmax and ymin <= o.y_m <= ymax):
+            return (f"obstacle {obstacle_id} at ({o.x_m:g}, {o.y_m:g}) lies outside the world "
+                    f"{world_arg} (x {xmin:g}..{xmax:g}, y {ymin:g}..{ymax:g} m)")
+    return ""
 
 
 def known_scenarios() -> list[str]:

@@ -89,7 +89,7 @@ REJECTED = [
     (["demo", "--scenario", "earthquake"], "--scenario"),
     (["demo", "--scenario", "no/such/scenario.yaml"], "--scenario"),
     (["demo", "--scenario", "closed_door", "--world", "indoor_square"], "--scenario"),
-    (["demo", "--scenario", "table_5_5", "--world", "from_map"], "--scenario"),
+    (["demo", "--scenario", "table_5_5", "--world", "outdoor_open"], "--scenario"),
     (["sim", "obstacle", "add", "b1", "--at", "1,2"], "--box"),  # no shape
     (["sim", "obstacle", "add", "b1", "--box", "1,2", "--at", "1,2"], "--box"),
     (["sim", "obstacle", "add", "b1", "--box", "1,1,-1", "--at", "1,2"], "--box"),
@@ -234,3 +234,11 @@ def test_the_summary_says_what_was_given_up_and_why_waypoints_failed(capsys):
     assert "(3 failed: 1 no_progress, 2 timed_out)" in err
     assert "section 0 given up (plan_cap) after 4 plan(s): still uncovered after 4 plans" in err
     assert json.loads(out)["waypoints_failed_by_reason"] == {"timed_out": 2, "no_progress": 1}
+
+
+def test_run_demo_refuses_a_scenario_for_another_world_before_anything_starts(nothing_starts):
+    from common.demo import DemoOptions, run_demo
+    with pytest.raises(ValueError, match="written for world two_rooms, not indoor_square"):
+        run_demo(DemoOptions(world="indoor_square", scenario="closed_door"))
+    with pytest.raises(ValueError, match="unknown scenario 'earthquake'"):
+        run_demo(DemoOptions(scenario="earthquake"))
