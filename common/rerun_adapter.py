@@ -41,7 +41,7 @@ class RerunLogger:
             m.PoseEstimate: self._pose, m.CmdVel: self._cmd, m.LaserScan: self._scan,
             m.Cloud2D: self._cloud, m.CoverageProgress: self._progress, m.CoverageMap: self._covered,
             m.Path: self._path, m.Goal: self._goal, m.GoalStatus: self._status,
-            m.ExecutiveState: self._executive, m.Clock: self._clock,
+            m.ExecutiveState: self._executive, m.Clock: self._clock, m.TrueWorld: self._true_world,
         }
 
     def log(self, path: str, msg: m.Message) -> None:
@@ -118,6 +118,13 @@ class RerunLogger:
         rr.log(f"{path}/tree", rr.TextDocument(tree))
         rr.log(f"{path}/waypoints_reached", rr.Scalars(msg.waypoints_reached))
 
+    def _true_world(self, path: str, msg: m.TrueWorld) -> None:
+        """Outlines of the obstacles the map lacks; those above the robot (table tops) dimmer."""
+        outlines = [_outline(p) for p in msg.obstacles]
+        colors = [(255, 60, 60) if p.z_m < 0.55 else (255, 170, 170) for p in msg.obstacles]
+        rr.log(f"world/{path}", rr.LineStrips2D(outlines, colors=colors,
+                                                labels=[p.obstacle_id for p in msg.obstacles]))
+
     def _clock(self, path: str, msg: m.Clock) -> None:
         rr.log(f"{path}/real_time_factor", rr.Scalars(msg.real_time_factor))
 
@@ -128,6 +135,17 @@ class RerunLogger:
         c, s = math.cos(truth.yaw_rad), math.sin(truth.yaw_rad)
         world = points_base @ np.array([[c, s], [-s, c]]) + (truth.x_m, truth.y_m)
         rr.log(f"world/{path}", rr.Points2D(world, radii=0.02, colors=color))
+
+
+def _outline(p: m.Prism) -> np.ndarray:
+    """Closed outline (N, 2) of a prism's footprint in the map frame."""
+    if p.shape == "cylinder":
+        t = np.linspace(0.0, 2 * math.pi, 25)
+        return np.stack([p.x_m + p.size_m[0] * np.cos(t), p.y_m + p.size_m[0] * np.sin(t)], 1)
+    hx, hy = p.size_m[0] / 2, p.size_m[1] / 2
+    corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy], [-hx, -hy]])
+    c, s = math.cos(p.yaw_rad), math.sin(p.yaw_rad)
+    return corners @ np.array([[c, s], [-s, c]]) + (p.x_m, p.y_m)
 
 
 def _arrow(x: float, y: float, yaw: float, color) -> rr.Arrows2D:
