@@ -22,8 +22,8 @@ A ``walk`` adds its obstacle at the path's first point, then walks it to the las
 ever, stopping while the robot is within ``stop_within_m`` ahead of it (services/sim/walker.py);
 ``remove`` takes it away. An event fires once, in file order among those due in the same tick;
 an ``add`` or ``walk`` the simulator has to refuse (the robot stands on the spot) is re-armed and
-retried every tick. A file that does not validate is refused with the line of the offending
-event. Pure: no bus, no clock.
+retried every tick, and a later ``remove`` of it waits until it is in. A file that does not
+validate is refused with the line of the offending event. Pure: no bus, no clock.
 """
 
 from __future__ import annotations
@@ -75,10 +75,12 @@ class Scenario:
             positions: dict[str, tuple[float, float]]) -> list[Event]:
         """Events that fire now, given the sim time, the robot's position and where each unmapped
         obstacle currently stands. Each event fires once."""
-        fired = []
+        fired: list[Event] = []
         for i, ev in enumerate(self.events):
             if self._fired[i] or t_s < ev.at_s:
                 continue
+            if ev.add is None and any(e.obstacle_id == ev.obstacle_id for e in fired):
+                continue  # added in this very tick (if the sim takes it): removed from the next
             if self._ready(i, ev, robot_xy, positions):
                 self._fired[i] = True
                 fired.append(ev)
@@ -90,6 +92,8 @@ class Scenario:
 
     def _ready(self, i: int, ev: Event, robot_xy: tuple[float, float],
                positions: dict[str, tuple[float, float]]) -> bool:
+        if ev.add is None and self._add_pending(i, ev.obstacle_id):
+            return False  # its add is still being retried: the remove waits for it
         if math.isnan(ev.within_m) and math.isnan(ev.passed_within_m):
             return True
         where = positions.get(ev.obstacle_id)
@@ -102,6 +106,12 @@ class Scenario:
             self._armed[i] = True
             return False
         return self._armed[i]
+
+
+    def _add_pending(self, i: int, obstacle_id: str) -> bool:
+        """Whether an earlier add of ``obstacle_id`` has not fired (yet, or again)."""
+        return any(not self._fired[k] and e.add is not None and e.obstacle_id == obstacle_id
+                   for k, e in enumerate(self.events[:i]))
 
 
 def misfit(scenario: Scenario, world: World, world_arg: str) -> str:

@@ -162,3 +162,18 @@ def test_table_5_5_box_appears_at_60_s_and_leaves_once_the_robot_passed():
     sim.teleport(5.0, 5.5, 0.0)  # and away again: it goes
     run(sim, 0.0, 0.0, 0.1)
     assert "box1" not in sim.extra
+
+
+def test_a_remove_waits_for_its_add_that_the_robot_held_up():
+    scenario = parse_scenario(
+        "events:\n  - at_s: 0.1\n    add: {id: door, shape: box, x: 1.5, y: 1.0, size: [0.2, 1.4, 1]}\n"
+        "  - at_s: 0.3\n    remove: door\n")
+    sim = Simulator(load_world("indoor_square"), LIGHT, scenario)  # the robot stands there
+    ticks = run(sim, 0.0, 0.0, 0.5)
+    assert "door" not in sim.extra and not any("could not remove" in e for t in ticks
+                                               for e in t.events)
+    sim.teleport(4.0, 4.0, 0.0)
+    run(sim, 0.0, 0.0, 0.1)  # the door goes in, then out (its remove is overdue)
+    assert "door" not in sim.extra
+    events = [e for t in run(sim, 0.0, 0.0, 0.1) for e in t.events]
+    assert events == []
