@@ -266,6 +266,8 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
         "coverage_true": round(covered_fraction(ev.track.covered, coverable), 4)
         if ev.true_free.samples else None,
         "true_free_m2": round(float(coverable.sum()) * known.spec.cell_area_m2, 2),
+        "unmapped_seen_s": {k: [round(a, 1), round(b, 1)] for k, (a, b) in
+                            sorted(ev.true_free.seen_s.items())},
         "sim_time_s": round(sim_time, 2),
         "path_length_m": round(ev.path_length_m, 2),
         "collisions": ev.collisions,

@@ -31,10 +31,15 @@ class TrueFree:
     below_m: float  # an obstacle whose bottom is below this height blocks the ground under it
     always_blocked: np.ndarray | None = None  # bool (H, W); None until the first sample
     samples: int = 0
+    seen_s: dict[str, tuple[float, float]] = field(default_factory=dict)  # id -> first, last
     _version: int = field(default=-1, repr=False)
 
     def add(self, msg: m.TrueWorld) -> None:
         self.samples += 1
+        for p in msg.obstacles:
+            if p.obstacle_id:
+                first, _ = self.seen_s.get(p.obstacle_id, (msg.stamp, msg.stamp))
+                self.seen_s[p.obstacle_id] = (first, msg.stamp)
         if msg.version == self._version and self.always_blocked is not None:
             return  # the same world again (the 1 Hz repeat)
         self._version = msg.version

@@ -39,6 +39,7 @@ def test_a_cell_blocked_all_along_does_not_count_and_a_freed_one_does():
     assert coverable[cells(GOES)].all()  # freed: coverable
     assert not cells(TOP).any()  # a table top above the robot blocks no ground
     assert coverable.sum() == area.sum() - cells(STAYS).sum()
+    assert free.seen_s == {"stays": (0.0, 0.0), "goes": (0.0, 0.0), "top": (0.0, 0.0)}
 
     covered = area & ~cells(STAYS) & ~cells(GOES)  # the robot never went where "goes" stood
     assert covered_fraction(covered, coverable) < 1.0
@@ -52,8 +53,9 @@ def test_a_walker_blocks_no_cell_for_good_and_nothing_is_blocked_before_a_sample
     for k in range(10):
         walker = m.Prism(obstacle_id="person", shape="cylinder", x_m=0.5 + 0.3 * k, y_m=2.0,
                          size_m=(0.25, 1.7))
-        free.add(world(k, walker, stamp=0.1 * k))
+        free.add(world(k, walker, stamp=0.5 + k))
     assert free.coverable(area).all()
+    assert free.seen_s == {"person": (0.5, 9.5)}  # when it was seen first and last
 
 
 def test_the_demo_summary_reports_coverage_true_and_the_clearance_minima():
@@ -66,7 +68,7 @@ def test_the_demo_summary_reports_coverage_true_and_the_clearance_minima():
                              clearance_m=clearance, clearance_unmapped_m=clearance + 0.5))
     summary = _summary(DemoOptions(scenario="synthetic"), known, ev, None, None, None,
                        timed_out=False)
-    assert summary["scenario"] == "synthetic"
+    assert summary["scenario"] == "synthetic" and summary["unmapped_seen_s"] == {"stays": [0, 0]}
     assert summary["min_clearance_m"] == 0.05 and summary["min_clearance_unmapped_m"] == 0.55
     assert summary["coverage_true"] > summary["coverage"] > 0  # a smaller, truer denominator
     assert summary["true_free_m2"] == round((SPEC.width * SPEC.height - cells(STAYS).sum())
