@@ -4,6 +4,6 @@
 world: two_rooms
 events:
   - at_s: 30
-    add: {id: door, shape: box, x: 4.0, y: 2.0, size: [0.2, 1.4, 1.2]}
+    add: {id: door, shape: box, x: 4.0, y: 1.5, size: [0.2, 1.4, 1.2]}
   - at_s: 90
     remove: door
