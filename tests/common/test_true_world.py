@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from common import messages as m
-from common.demo import DemoOptions, Evaluator, _summary
+from common.demo import DemoOptions, Evaluator, _summary, print_summary
 from common.grid import FREE_PX, GridSpec, OccupancyMap
 from common.mapclient import KnownMap
 from common.true_world import TrueFree, blocked_cells
@@ -58,7 +58,7 @@ def test_a_walker_blocks_no_cell_for_good_and_nothing_is_blocked_before_a_sample
     assert free.seen_s == {"person": (0.5, 9.5)}  # when it was seen first and last
 
 
-def test_the_demo_summary_reports_coverage_true_and_the_clearance_minima():
+def test_the_demo_summary_reports_coverage_true_and_the_clearance_minima(capsys):
     image = np.full((SPEC.height, SPEC.width), FREE_PX, np.uint8)
     known = KnownMap(OccupancyMap(image, SPEC, "synthetic"), np.ones(image.shape, bool))
     ev = Evaluator(known)
@@ -73,3 +73,8 @@ def test_the_demo_summary_reports_coverage_true_and_the_clearance_minima():
     assert summary["coverage_true"] > summary["coverage"] > 0  # a smaller, truer denominator
     assert summary["true_free_m2"] == round((SPEC.width * SPEC.height - cells(STAYS).sum())
                                             * 0.01, 2)
+    print_summary({**summary, "wall_time_s": 1.0}, as_json=False)
+    line = next(t for t in capsys.readouterr().out.splitlines() if "scenario" in t)
+    assert line == (f"  scenario synthetic: coverage_true {summary['coverage_true']:.4f} of "
+                    f"{summary['true_free_m2']} m² free in the true world; min clearance 0.050 m "
+                    "to any object, 0.550 m to those the map lacks")
