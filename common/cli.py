@@ -63,6 +63,7 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     """The covnav parser and its ``up`` and ``demo`` subcommands' parsers (for checks that
     need more than one option, after parsing)."""
     from services.cpp_planner import algorithms
+    from services.executive.config import EXECUTIONS, ExecutiveConfig
     from services.localizer.config import METHODS
     parser = argparse.ArgumentParser(prog="covnav", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -96,6 +97,10 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
                       "(default: the world's area)")
     demo.add_argument("--no-virtual-boundary", dest="virtual_boundary", action="store_false",
                       help="let the robot leave the area of interest (default: its edge is a wall)")
+    demo.add_argument("--execution", choices=EXECUTIONS, default=None,
+                      help="waypoints: one goal at a time, each waited for (the thesis); "
+                      "continuous: the plan streamed ahead and driven through "
+                      f"(default: the executive's, {ExecutiveConfig().execution})")
     demo.add_argument("--record", metavar="FILE.rrd", type=argtypes.writable_file,
                       help="record every stream to this file (missing directories are created)")
     demo.add_argument("--json", action="store_true", help="last stdout line: one JSON summary")
@@ -198,7 +203,8 @@ def _demo(args: argparse.Namespace) -> int:
                        speed=args.speed, local_planner=args.local_planner, localizer=args.localizer,
                        record=args.record, timeout_s=args.timeout, compose=args.file,
                        seed=args.seed, quiet=not args.verbose,
-                       virtual_boundary=args.virtual_boundary, region=args.region)
+                       virtual_boundary=args.virtual_boundary, region=args.region,
+                       execution=args.execution or "")
     try:
         summary = run_demo(opts)
     except (RuntimeError, ValueError) as exc:

@@ -28,6 +28,7 @@ from common.loc_eval import LocalizationErrors
 from common.mapclient import KnownMap, fetch_map
 from common.robot import PANTHER
 from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
+from services.executive.config import ExecutiveConfig
 
 SERVICES_UP_TIMEOUT_S = 60.0
 
@@ -46,6 +47,7 @@ class DemoOptions:
     seed: int = 0
     quiet: bool = True
     virtual_boundary: bool = True
+    execution: str = ""  # waypoints | continuous; "" = the executive's default
     region: tuple[tuple[float, float], ...] = ()  # area-of-interest polygon; () = the world's
     group: str = ""  # Zenoh multicast group of the stack; "" = a private one
     env: dict[str, str] = field(default_factory=dict)  # more COVNAV_* overrides for the services
@@ -98,6 +100,8 @@ def stack_env(opts: DemoOptions) -> dict[str, str]:
         "COVNAV_ZENOH_GROUP": group,
         "COVNAV_COVERAGE_TRACKER_STATE_PATH": f"out/demo/{group.split(':')[1]}/coverage_state.npz",
     }
+    if opts.execution:
+        env["COVNAV_EXECUTIVE_EXECUTION"] = opts.execution
     return {**env, **opts.env}
 
 
@@ -216,6 +220,7 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
         "localizer": opts.localizer,
         "sections": opts.sections,
         "virtual_boundary": opts.virtual_boundary,
+        "execution": opts.execution or ExecutiveConfig().execution,
         "mission_state": final.mission_state.value if final else "unknown",
         "timed_out": timed_out,
         "sections_given_up": [

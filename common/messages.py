@@ -307,8 +307,27 @@ class GoalState(str, Enum):
 
 
 @dataclass(frozen=True, kw_only=True)
+class AheadWaypoint:
+    """One waypoint of the plan after a goal (a record inside Goal, not a message): continuous
+    execution streams the next few so that the local planner drives through the goal without
+    stopping. Position only; the local planner reports it by ``goal_id`` when it passes it."""
+
+    goal_id: str = ""
+    x_m: float = 0.0
+    y_m: float = 0.0
+    tolerance_m: float = 0.15
+    stop: bool = False  # a real stop (the path turns sharply or ends there); else driven through
+
+
+@dataclass(frozen=True, kw_only=True)
 class Goal(Message):
-    """Drive to a pose. ``yaw_tolerance_rad`` < 0 means: position only."""
+    """Drive to a pose. ``yaw_tolerance_rad`` < 0 means: position only.
+
+    ``ahead`` (continuous execution; empty: goal by goal) lists the plan's next waypoints in
+    order. The goal is then a point of a path: it counts as reached when the robot passes within
+    ``tolerance_m`` or crosses its normal line close to it (unless ``pass_through`` is False: a
+    real stop), and the robot drives on along ``ahead`` without waiting for the next goal,
+    reporting each ahead waypoint it passes under that waypoint's id."""
 
     goal_id: str = ""
     x_m: float = 0.0
@@ -322,10 +341,17 @@ class Goal(Message):
     reverse: bool = False  # drive there backwards, heading yaw_rad (a wall-reach excursion)
     pass_through: bool = False  # the path runs straight on through it: cross it at speed
     straight: bool = False  # a wall lane: track the line from prev, no room to steer around
+    ahead: list[AheadWaypoint] = field(default_factory=list)  # continuous execution (see above)
     cancel: bool = False
     finite_fields: ClassVar[tuple[str, ...]] = (
         "x_m", "y_m", "yaw_rad", "tolerance_m", "yaw_tolerance_rad", "timeout_s",
     )
+
+    def validate(self) -> None:
+        super().validate()
+        for i, point in enumerate(self.ahead):
+            if not all(math.isfinite(v) for v in (point.x_m, point.y_m, point.tolerance_m)):
+                raise MessageError(f"Goal.ahead[{i}] is not finite")
 
 
 class GoalFailure(StrEnum):

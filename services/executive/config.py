@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 from common.config import option
 
+EXECUTIONS = ("waypoints", "continuous")
+
 
 @dataclass(frozen=True)
 class ExecutiveConfig:
@@ -27,6 +29,16 @@ class ExecutiveConfig:
     wall_lane_tolerance_m: float = option(0.05, "tolerance of the waypoints on wall lanes [m]")
     wall_lane_join_tolerance_m: float = option(0.25, "tolerance of a wall lane's first waypoint, "
                                                "where the robot joins the lane [m]")
+    execution: str = option("waypoints", "waypoints: send one waypoint and wait for its result "
+                            "before the next (the thesis' Pseudocode 1); continuous: send each "
+                            "goal with the plan's next waypoints, which the local planner drives "
+                            "through without stopping")
+    window_waypoints: int = option(10, "continuous: waypoints per goal, the goal included (the "
+                                   "local planner slows to a stop at the window's end)")
+    stop_turn_rad: float = option(0.785, "continuous: a waypoint where the path turns by more than "
+                                  "this is a real stop, where the robot turns on the spot; smaller "
+                                  "turns are driven through, slowed by the curvature (Nav2 RPP's "
+                                  "rotate-to-heading angle)")
     goal_timeout_s: float = option(60.0, "per-waypoint timeout [sim s]")
     goal_resend_s: float = option(1.0, "re-send the current goal when unanswered this long [sim s]")
     plan_timeout_s: float = option(120.0, "coverage planner query timeout [wall s]")
@@ -45,5 +57,9 @@ class ExecutiveConfig:
             raise ValueError("rates and timeouts must be > 0")
         if self.max_plans_per_section < 1:
             raise ValueError(f"max_plans_per_section must be >= 1, got {self.max_plans_per_section}")
+        if self.execution not in EXECUTIONS:
+            raise ValueError(f"execution must be one of {EXECUTIONS}, got {self.execution!r}")
+        if self.window_waypoints < 1:
+            raise ValueError(f"window_waypoints must be >= 1, got {self.window_waypoints}")
         if self.planner_retries < 0:
             raise ValueError(f"planner_retries must be >= 0, got {self.planner_retries}")

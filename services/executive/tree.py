@@ -10,7 +10,10 @@
             │                       uncovered after max_plans_per_section plans, or whose planner
             │                       failed more than planner_retries times, is given up
             │                       (``outcome``: the mission ends incomplete)
-            └── ExecutePlan         send each waypoint, wait for its result, next
+            └── ExecutePlan         waypoints: send each waypoint, wait for its result, next;
+                                    continuous: each goal carries the next waypoints
+                                    (``Goal.ahead``), which the local planner drives through
+                                    and reports as it passes them
 
 Behaviours talk to the world only through ``Ports`` (a bus in the service, fakes in tests), send
 in ``initialise``, poll in ``update``, cancel in ``terminate`` and never block.
@@ -20,8 +23,9 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from concurrent.futures import Future
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
@@ -70,6 +74,7 @@ class Mission:
     failures_in_section: int = 0
     plan: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     plan_kind: str = ""  # "" (the mission's algorithm) or WALL_LANES
+    plan_offset: int = 0  # waypoints of the mission's earlier plans (goal ids count on from it)
     wall_lanes_done: bool = False  # this section's wall-lane pass was asked for
     waypoint: int = 0
     plans: int = 0
@@ -89,6 +94,20 @@ class Mission:
         self.sections_given_up.append(m.GivenUpSection(
             section=self.section, reason=reason, plans=self.plans_in_section, detail=detail))
         self.next_section(f"section {self.section} given up: {detail}")
+
+    def take_plan(self, poses: np.ndarray, kind: str = "") -> None:
+        """Make ``poses`` the plan to execute (``kind``: "" or WALL_LANES)."""
+        self.plan = poses
+        self.plan_kind = kind
+        self.waypoint = 0
+        self.plan_offset = self.waypoints_total
+        self.plans += 1
+        self.waypoints_total += len(poses)
+
+    def goal_id(self, waypoint: int) -> str:
+        """The goal id of the plan's waypoint ``waypoint``: unique in the mission, and known
+        before the goal is sent (continuous execution names the waypoints ahead by it)."""
+        return f"{self.mission_id}-{self.plan_offset + waypoint + 1}"
 
     def count_failed_waypoint(self, reason: m.GoalFailure) -> None:
         self.waypoints_failed += 1
@@ -234,10 +253,8 @@ class ComputePlan(py_trees.behaviour.Behaviour):
                                         f"last: {reply.code} {reply.message}".rstrip())
                 log.warning(mission.message)
             return Status.SUCCESS
-        mission.plan = reply.poses
-        mission.plans += 1
+        mission.take_plan(reply.poses)
         mission.plans_in_section += 1
-        mission.waypoints_total += len(reply.poses)
         mission.message = f"section {mission.section}: plan {mission.plans_in_section} with " \
                           f"{len(reply.poses)} waypoints"
         self.ports.publish_plan(reply.poses, f"{mission.mission_id}/s{mission.section}")
@@ -252,24 +269,27 @@ class ComputePlan(py_trees.behaviour.Behaviour):
                               f"{reply.message})"
             log.info(mission.message)
             return Status.SUCCESS
-        mission.plan = reply.poses
-        mission.plan_kind = WALL_LANES
-        mission.plans += 1
-        mission.waypoints_total += len(reply.poses)
+        mission.take_plan(reply.poses, WALL_LANES)
         mission.message = f"section {mission.section}: wall lanes, {len(reply.poses)} waypoints"
         self.ports.publish_plan(reply.poses, f"{mission.mission_id}/s{mission.section}/walls")
         return Status.SUCCESS
 
 
 class ExecutePlan(py_trees.behaviour.Behaviour):
-    """Send the plan's waypoints one at a time; wait for each result before the next."""
+    """Send the plan's waypoints one at a time and take each result before the next.
+
+    Waypoints (thesis Pseudocode 1): each goal alone; the next is sent on the tick after the
+    result. Continuous: each goal carries the waypoints after it (``goal_for``'s ``ahead``), the
+    local planner reports every waypoint it passes under its id, the next goal goes out in the
+    same tick, and a waypoint already reported (passed, or failed, while it was ahead) is taken
+    without being sent."""
 
     def __init__(self, cfg: ExecutiveConfig, mission: Mission, ports: Ports) -> None:
         super().__init__("ExecutePlan")
         self.cfg, self.mission, self.ports = cfg, mission, ports
         self.goal: m.Goal | None = None
         self.sent_at = -math.inf
-        self.counter = 0
+        self.continuous = cfg.execution == "continuous"
 
     def initialise(self) -> None:
         self.goal = None
@@ -287,30 +307,50 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
             log.warning(mission.message)
             mission.waypoint = len(mission.plan)
             return Status.SUCCESS
-        if self.goal is None:
-            self.goal = self._make_goal(now)
-            self._send(now)
-            return Status.RUNNING
-        status = self.ports.goal_status(self.goal.goal_id)
+        while mission.waypoint < len(mission.plan):
+            if self.goal is None:
+                self.goal = self._make_goal(now)
+                if not (self.continuous and self._take_result()):
+                    self._send(now)
+                    return Status.RUNNING
+            elif not self._take_result():
+                self._resend_if_unanswered(now)
+                return Status.RUNNING
+            if not self.continuous:
+                break  # the next goal goes out on the next tick
+        return Status.SUCCESS if mission.waypoint >= len(mission.plan) else Status.RUNNING
+
+    def _take_result(self) -> bool:
+        """Count the current goal's final status and move to the next waypoint; False while it
+        has none (unheard of, or active)."""
+        mission, goal = self.mission, self.goal
+        assert goal is not None
+        status = self.ports.goal_status(goal.goal_id)
         state = status.state if status else ""
-        reason = status.reason if status else ""
-        heard_at = status.stamp if status else -math.inf
         if state == m.GoalState.SUCCEEDED.value:
             mission.waypoints_reached += 1
-            self._advance()
         elif state in (m.GoalState.ABORTED.value, m.GoalState.TIMED_OUT.value,
                        m.GoalState.CANCELED.value):
             assert status is not None
             mission.count_failed_waypoint(status.failure_reason)
-            goal = self.goal
             mission.message = (f"waypoint {mission.waypoint} ({goal.x_m:.2f}, {goal.y_m:.2f}"
-                               f"{', reverse' if goal.reverse else ''}): {state} ({reason})")
+                               f"{', reverse' if goal.reverse else ''}): {state} ({status.reason})")
             log.warning(mission.message)
-            self._advance()
-        elif (state != m.GoalState.ACTIVE.value or heard_at < now - 2 * self.cfg.goal_resend_s) \
+        else:
+            return False
+        self._advance()
+        return True
+
+    def _resend_if_unanswered(self, now: float) -> None:
+        """Re-send the goal when no one answered it or the planner went quiet: whoever answers
+        now gets it."""
+        assert self.goal is not None
+        status = self.ports.goal_status(self.goal.goal_id)
+        active = status is not None and status.state == m.GoalState.ACTIVE.value
+        heard_at = status.stamp if status else -math.inf
+        if (not active or heard_at < now - 2 * self.cfg.goal_resend_s) \
                 and not 0.0 <= now - self.sent_at < self.cfg.goal_resend_s:  # (< 0: sim restarted)
-            self._send(now)  # unanswered or the planner went quiet: whoever answers now gets it
-        return Status.SUCCESS if mission.waypoint >= len(mission.plan) else Status.RUNNING
+            self._send(now)
 
     def terminate(self, new_status: Status) -> None:
         if new_status == Status.INVALID and self.goal is not None:
@@ -328,10 +368,12 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
 
     def _make_goal(self, now: float) -> m.Goal:
         mission = self.mission
-        self.counter += 1
-        return goal_for(mission.plan, mission.waypoint, self.cfg, stamp=now,
-                        goal_id=f"{mission.mission_id}-{self.counter}",
-                        wall_lanes=mission.plan_kind == WALL_LANES)
+        wall_lanes = mission.plan_kind == WALL_LANES
+        goal = goal_for(mission.plan, mission.waypoint, self.cfg, stamp=now,
+                        goal_id=mission.goal_id(mission.waypoint), wall_lanes=wall_lanes)
+        if not self.continuous or wall_lanes:
+            return goal  # wall lanes are driven goal by goal in either mode
+        return with_ahead(goal, mission.plan, mission.waypoint, self.cfg, mission.goal_id)
 
 
 def goal_for(plan: np.ndarray, i: int, cfg: ExecutiveConfig, *, stamp: float, goal_id: str,
@@ -377,6 +419,34 @@ def goal_for(plan: np.ndarray, i: int, cfg: ExecutiveConfig, *, stamp: float, go
                   prev_x_m=float(line_from[0]) if line_from is not None else math.nan,
                   prev_y_m=float(line_from[1]) if line_from is not None else math.nan,
                   reverse=reverse, pass_through=passing, straight=straight)
+
+
+def with_ahead(goal: m.Goal, plan: np.ndarray, i: int, cfg: ExecutiveConfig,
+               goal_id: Callable[[int], str]) -> m.Goal:
+    """Continuous execution: ``goal`` (waypoint ``i``'s, from ``goal_for``) with the plan's next
+    waypoints as ``ahead``, up to ``cfg.window_waypoints`` in all, and its stop flag and
+    tolerance by the same rule as theirs: a waypoint is a real stop where the path turns by
+    more than ``cfg.stop_turn_rad`` (or ends, or starts an excursion), else it is driven through
+    with the pass-through tolerance. A reverse goal stays a goal alone, and the window ends
+    before the next reverse waypoint. ``goal_id`` names waypoint k."""
+    if goal.reverse or goal.straight:
+        return goal
+    ahead: list[m.AheadWaypoint] = []
+    for k in range(i + 1, min(len(plan), i + cfg.window_waypoints)):
+        if _is_reverse(plan[k - 1], plan[k]):
+            break
+        stop, tolerance = _stop_and_tolerance(plan, k, cfg)
+        ahead.append(m.AheadWaypoint(goal_id=goal_id(k), x_m=float(plan[k, 0]),
+                                     y_m=float(plan[k, 1]), tolerance_m=tolerance, stop=stop))
+    stop, tolerance = _stop_and_tolerance(plan, i, cfg)
+    return replace(goal, ahead=ahead, pass_through=not stop, tolerance_m=tolerance)
+
+
+def _stop_and_tolerance(plan: np.ndarray, k: int, cfg: ExecutiveConfig) -> tuple[bool, float]:
+    """Continuous execution: whether waypoint k is a real stop, and its tolerance."""
+    excursion = k + 1 < len(plan) and _is_reverse(plan[k], plan[k + 1])
+    stop = excursion or not _passes_through(plan, k, cfg.stop_turn_rad)
+    return stop, cfg.goal_tolerance_m if stop else cfg.pass_through_tolerance_m
 
 
 def _passes_through(plan: np.ndarray, i: int, max_turn_rad: float) -> bool:

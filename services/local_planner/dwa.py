@@ -241,8 +241,11 @@ def _approach_speed_mps(distance_m: float, goal: GoalPose, cfg: DwaConfig) -> fl
     """Highest speed that still slows to the arrival speed on the goal's tolerance circle.
 
     A goal flagged ``pass_through`` is crossed faster: the next waypoint continues the run. (The
-    flag alone says so, as for pure pursuit; a wide tolerance used to, too.)
+    flag alone says so, as for pure pursuit; a wide tolerance used to, too.) A goal with its
+    own ``speed_mps`` (a route's carrot, continuous execution) is driven at that speed.
     """
+    if goal.speed_mps is not None:
+        return min(cfg.kinematics.max_v_mps, goal.speed_mps)
     tolerance_m = goal.xy_tolerance_m
     arrive_mps = cfg.pass_through_speed_mps if goal.pass_through else cfg.arrival_speed_mps
     to_go_m = max(distance_m - tolerance_m, 0.0)

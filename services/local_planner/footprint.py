@@ -42,6 +42,10 @@ class Footprint:
         return 0.5 * self.width_m
 
     @property
+    def inscribed_radius_m(self) -> float:
+        return min(self.half_length_m, self.half_width_m)
+
+    @property
     def circumscribed_radius_m(self) -> float:
         return math.hypot(self.half_length_m, self.half_width_m)
 

@@ -1,5 +1,12 @@
 """Goal handling of the local planner: one goal at a time, idempotent under duplicates.
 
+A goal with waypoints ahead (``Goal.ahead``, continuous execution) is tracked as a route
+(``route.Route``): the planner drives toward a carrot on it at the regulated speed; the goal
+succeeds when the robot passes it, and the next waypoint of the window becomes the active goal
+at once (its status goes under its own id), so the robot drives on without waiting for the
+executive; the executive's goal for that waypoint, when it comes, brings a longer window. A
+cancel of any waypoint of the route stops it. Wall lanes and reverse goals are never routes.
+
 ``GoalRunner.step`` is called every control cycle with sim-time stamps; it runs the chosen planner
 core behind the progress guard (recovery: rotate, back up, wait) and the collision monitor, and
 returns the command plus any status to publish. A goal re-sent with an id already finished gets its
@@ -33,13 +40,20 @@ from services.local_planner.motion import (
     RobotState,
     goal_reached,
     to_base_frame,
+    validate_inputs,
 )
 from services.local_planner.progress import GuardAction, ProgressConfig, ProgressGuard
-from services.local_planner.pure_pursuit import PurePursuitConfig, pure_pursuit_control
+from services.local_planner.pure_pursuit import (
+    PurePursuitConfig,
+    pure_pursuit_control,
+    pure_pursuit_route_control,
+)
+from services.local_planner.route import Route, RouteConfig, Target, target_speed_mps
 from services.local_planner.safety import SafetyConfig, limit_command
 from services.local_planner.turn_room import TurnRoomConfig, with_turn_room
 
 PlannerFn = Callable[[RobotState, GoalPose, np.ndarray, "tuple[float, float] | None"], Command]
+RouteFn = Callable[[RobotState, Target, np.ndarray], Command]
 FINISHED_MEMORY = 64
 
 
@@ -49,17 +63,49 @@ def make_planner(name: str, *, collision_margin_m: float | None = None) -> Plann
     The margin is the DWA's and its escapes'; pure pursuit's escapes and in-place turns keep
     their own tighter 1 cm (a forward-only base has no other way out)."""
     if name == "dwa":
-        dwa_cfg = DwaConfig()
-        if collision_margin_m is not None:
-            escape = replace(dwa_cfg.escape, collision_margin_m=collision_margin_m)
-            dwa_cfg = replace(dwa_cfg, collision_margin_m=collision_margin_m, escape=escape)
+        dwa_cfg = _dwa_config(collision_margin_m)
         return lambda s, g, o, prev: dwa_control(s, g, o, prev_waypoint=prev, cfg=dwa_cfg)
     if name == "pure_pursuit":
-        pp_cfg = PurePursuitConfig()
-        if collision_margin_m is not None:
-            pp_cfg = replace(pp_cfg, collision_margin_m=collision_margin_m)
+        pp_cfg = _pure_pursuit_config(collision_margin_m)
         return lambda s, g, o, prev: pure_pursuit_control(s, g, o, prev_waypoint=prev, cfg=pp_cfg)
     raise ValueError(f"unknown local planner {name!r} (dwa | pure_pursuit)")
+
+
+def make_route_planner(name: str, *, collision_margin_m: float | None = None,
+                       route_cfg: RouteConfig) -> RouteFn:
+    """The control function of planner ``name`` on a route's carrot (continuous execution).
+
+    The DWA gets the carrot as a goal with the route's regulated speed as the speed its critic
+    aims for, and the line from the robot's point on the route to the carrot to align with."""
+    if name == "dwa":
+        dwa_cfg = _dwa_config(collision_margin_m)
+
+        def dwa_route(state: RobotState, target: Target, obstacles: np.ndarray) -> Command:
+            carrot = GoalPose(target.x_m, target.y_m, target.tolerance_m,
+                              pass_through=not target.at_stop)
+            points = validate_inputs(state, carrot, obstacles)
+            speed_mps, _ = target_speed_mps(state, target, points, cfg=route_cfg)
+            return dwa_control(state, replace(carrot, speed_mps=speed_mps), points,
+                               prev_waypoint=(target.from_x_m, target.from_y_m), cfg=dwa_cfg)
+
+        return dwa_route
+    if name == "pure_pursuit":
+        pp_cfg = _pure_pursuit_config(collision_margin_m)
+        return lambda s, t, o: pure_pursuit_route_control(s, t, o, cfg=pp_cfg, route_cfg=route_cfg)
+    raise ValueError(f"unknown local planner {name!r} (dwa | pure_pursuit)")
+
+
+def _dwa_config(collision_margin_m: float | None) -> DwaConfig:
+    cfg = DwaConfig()
+    if collision_margin_m is None:
+        return cfg
+    escape = replace(cfg.escape, collision_margin_m=collision_margin_m)
+    return replace(cfg, collision_margin_m=collision_margin_m, escape=escape)
+
+
+def _pure_pursuit_config(collision_margin_m: float | None) -> PurePursuitConfig:
+    cfg = PurePursuitConfig()
+    return cfg if collision_margin_m is None else replace(cfg, collision_margin_m=collision_margin_m)
 
 
 @dataclass
@@ -69,14 +115,19 @@ class ActiveGoal:
     prev: tuple[float, float] | None
     accepted_s: float
     timeout_s: float
+    route: Route | None = None  # continuous execution: the goal and the waypoints ahead of it
 
 
 class GoalRunner:
     def __init__(
-        self, planner_name: str, *, forward_only: bool, collision_margin_m: float | None = None
+        self, planner_name: str, *, forward_only: bool, collision_margin_m: float | None = None,
+        route_cfg: RouteConfig | None = None,
     ) -> None:
         self.planner_name = planner_name
         self.plan = make_planner(planner_name, collision_margin_m=collision_margin_m)
+        self.route_cfg = route_cfg or RouteConfig()
+        self.plan_route = make_route_planner(planner_name, collision_margin_m=collision_margin_m,
+                                             route_cfg=self.route_cfg)
         self.forward_only = forward_only
         behaviours = ("rotate", "wait") if forward_only else ProgressConfig.behaviours
         progress = ProgressConfig(behaviours=behaviours)
@@ -91,13 +142,16 @@ class GoalRunner:
     def offer(self, goal: m.Goal, stamp_s: float, state: RobotState | None) -> m.GoalStatus | None:
         """Take a goal message; returns the status to publish now (if any)."""
         if goal.cancel:
-            if self.active and self.active.goal_id == goal.goal_id:
+            if self.active and (self.active.goal_id == goal.goal_id or (
+                    self.active.route is not None and goal.goal_id in self.active.route.ids)):
                 return self._finish(stamp_s, m.GoalState.CANCELED, "canceled by request",
                                     failure=m.GoalFailure.CANCELED)
             return None
         if goal.goal_id in self.finished:
             return self.finished[goal.goal_id]
         if self.active and self.active.goal_id == goal.goal_id:
+            if self.active.route is not None and goal.ahead:
+                self.active.route.extend(goal)  # the executive's goal for it: a longer window
             return self._status(stamp_s, m.GoalState.ACTIVE, "")
         preempted = self.active
         yaw = goal.yaw_rad if goal.yaw_tolerance_rad >= 0 else None
@@ -114,7 +168,11 @@ class GoalRunner:
             pass_through=goal.pass_through,
             straight=goal.straight,
         )
-        self.active = ActiveGoal(goal.goal_id, pose, prev, stamp_s, goal.timeout_s)
+        route = None
+        if goal.ahead and not pose.reverse and not pose.straight:
+            here = state or RobotState(goal.x_m, goal.y_m, 0.0)
+            route = Route.from_goal(goal, here, self.route_cfg)
+        self.active = ActiveGoal(goal.goal_id, pose, prev, stamp_s, goal.timeout_s, route)
         if state is not None:
             self.guard.reset(stamp_s=stamp_s, state=state, goal_distance_m=_distance_m(state, pose))
         if preempted is not None:
@@ -143,6 +201,8 @@ class GoalRunner:
         goal = self.active
         if goal is None:
             return stop, None
+        if goal.route is not None:
+            return self._step_route(stamp_s, state, obstacles, goal, goal.route)
         if goal_reached(state, goal.pose):
             return stop, self._finish(stamp_s, m.GoalState.SUCCEEDED, "reached")
         if stamp_s < goal.accepted_s:  # time went back (the sim restarted): its timeout restarts
@@ -181,6 +241,83 @@ class GoalRunner:
         if self.forward_only:
             command = Command(max(command.v_mps, 0.0), command.w_radps, command.reason)
         return limit_command(command, obstacles, cfg=self.safety).command, None
+
+    def _step_route(
+        self, stamp_s: float, state: RobotState, obstacles: np.ndarray, goal: ActiveGoal,
+        route: Route,
+    ) -> tuple[Command, m.GoalStatus | None]:
+        """A cycle of continuous execution: pass the next vertex (and make the one after it the
+        active goal, this very cycle), or drive toward the route's carrot."""
+        stop = self._brake(state, obstacles)
+        aim = self._route_aim(state, route, obstacles)
+        if route.passed(state, at=aim):
+            vertex = route.current
+            assert vertex is not None
+            vx, vy = aim or (vertex.x_m, vertex.y_m)
+            within = math.hypot(state.x_m - vx, state.y_m - vy) <= vertex.tolerance_m
+            status = self._finish(stamp_s, m.GoalState.SUCCEEDED,
+                                  "reached" if within else "passed (crossed its normal line)")
+            route.advance()
+            after = route.current
+            if after is None:
+                return stop, status
+            self.active = ActiveGoal(
+                after.goal_id, GoalPose(after.x_m, after.y_m, after.tolerance_m,
+                                        pass_through=not after.stop),
+                (vertex.x_m, vertex.y_m), stamp_s, goal.timeout_s, route)
+            self.guard.reset(stamp_s=stamp_s, state=state,
+                             goal_distance_m=_distance_m(state, self.active.pose))
+            # drive on this very cycle (a vertex passed at once is passed on the next)
+            command, _ = self._drive_route(stamp_s, state, obstacles, self.active, route,
+                                           self._route_aim(state, route, obstacles))
+            return command, status
+        return self._drive_route(stamp_s, state, obstacles, goal, route, aim)
+
+    def _drive_route(
+        self, stamp_s: float, state: RobotState, obstacles: np.ndarray, goal: ActiveGoal,
+        route: Route, aim: tuple[float, float] | None,
+    ) -> tuple[Command, m.GoalStatus | None]:
+        """Toward the route's carrot behind the timeout, the progress guard and the safety."""
+        stop = self._brake(state, obstacles)
+        if stamp_s < goal.accepted_s:  # time went back (the sim restarted): its timeout restarts
+            goal.accepted_s = stamp_s
+        if stamp_s - goal.accepted_s > goal.timeout_s:
+            return stop, self._finish(
+                stamp_s, m.GoalState.TIMED_OUT, f"not reached within {goal.timeout_s:.0f} s",
+                failure=m.GoalFailure.TIMED_OUT,
+            )
+        decision = self.guard.step(stamp_s=stamp_s, state=state, obstacles_base=obstacles,
+                                   goal_distance_m=_distance_m(state, goal.pose))
+        if decision.action is GuardAction.GIVE_UP:
+            return stop, self._finish(
+                stamp_s, m.GoalState.ABORTED, decision.reason, failure=m.GoalFailure.NO_PROGRESS
+            )
+        try:
+            command = decision.command or self.plan_route(state, route.target(state, at=aim),
+                                                          obstacles)
+        except InvalidInputError as exc:
+            return stop, self._finish(
+                stamp_s, m.GoalState.ABORTED, f"invalid input: {exc}",
+                failure=m.GoalFailure.INVALID_INPUT,
+            )
+        if command.reason in (Reason.GOAL_REACHED, Reason.YAW_BLOCKED):
+            return stop, None  # on a stop's circle but not past the next vertex: hold
+        if self.forward_only:
+            command = Command(max(command.v_mps, 0.0), command.w_radps, command.reason)
+        return limit_command(command, obstacles, cfg=self.safety).command, None
+
+    def _route_aim(
+        self, state: RobotState, route: Route, obstacles: np.ndarray
+    ) -> tuple[float, float] | None:
+        """Where a forward-only planner aims at the route's next vertex when that is a stop (it
+        turns there): moved out of the no-turn band along walls; None: at the vertex itself."""
+        vertex = route.current
+        if not self.forward_only or vertex is None or not vertex.stop \
+                or obstacles.ndim != 2 or obstacles.shape[-1] != 2:
+            return None
+        points = obstacles[np.isfinite(obstacles).all(axis=1)]
+        shifted = self._shifted(state, vertex.x_m, vertex.y_m, points)
+        return None if shifted == (vertex.x_m, vertex.y_m) else shifted
 
     def _aim(
         self, state: RobotState, goal: ActiveGoal, obstacles: np.ndarray

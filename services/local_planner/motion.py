@@ -71,6 +71,8 @@ class GoalPose:
     the goal is crossed at the planners' pass-through speed instead of the arrival speed.
     ``straight``: the segment from the previous waypoint runs beside a wall with no room to
     steer around (a wall lane); the DWA tracks that line instead of sampling arcs.
+    ``speed_mps``: the speed to drive at, set by continuous execution (a carrot on the route,
+    at the route's regulated speed); None: the planner's own approach speed to this goal.
     """
 
     x_m: float
@@ -81,6 +83,7 @@ class GoalPose:
     reverse: bool = False
     pass_through: bool = False
     straight: bool = False  # track the line from the previous waypoint (wall lanes)
+    speed_mps: float | None = None
 
 
 @dataclass(frozen=True)

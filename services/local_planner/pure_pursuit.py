@@ -38,6 +38,7 @@ from services.local_planner.motion import (
     to_base_frame,
     validate_inputs,
 )
+from services.local_planner.route import RouteConfig, Target, target_speed_mps
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,36 @@ def pure_pursuit_control(
         return _forward_only(
             limited_command(state, 0.0, 0.0, reason=Reason.BLOCKED, kin=cfg.kinematics)
         )
+    return command
+
+
+def pure_pursuit_route_control(
+    state: RobotState,
+    target: Target,
+    obstacles_base: np.ndarray,
+    *,
+    cfg: PurePursuitConfig,
+    route_cfg: RouteConfig,
+) -> Command:
+    """Continuous execution: pursue the route's carrot (``route.Route.target``) at the route's
+    regulated speed, turning on the spot first when it lies far off the heading (as above).
+    ``GOAL_REACHED`` (stop) when the carrot is the next stop and the robot is on it."""
+    carrot = GoalPose(target.x_m, target.y_m, target.tolerance_m)
+    points = validate_inputs(state, carrot, obstacles_base)
+    carrot_x, carrot_y = to_base_frame(state, target.x_m, target.y_m)
+    kin = cfg.kinematics
+    if target.at_stop and math.hypot(carrot_x, carrot_y) <= target.tolerance_m:
+        return _forward_only(limited_command(state, 0.0, 0.0, reason=Reason.GOAL_REACHED, kin=kin))
+    rotation = _rotate_to_heading(state, carrot_x, carrot_y, points, cfg)
+    if rotation is not None:
+        return _forward_only(rotation)
+    v, curvature = target_speed_mps(state, target, points, cfg=route_cfg)
+    w = v * curvature
+    if abs(w) > kin.max_w_radps:
+        v, w = v * kin.max_w_radps / abs(w), math.copysign(kin.max_w_radps, w)
+    command = _forward_only(limited_command(state, v, w, reason=Reason.TRACKING, kin=kin))
+    if not _arc_is_free(command, points, cfg):
+        return _forward_only(limited_command(state, 0.0, 0.0, reason=Reason.BLOCKED, kin=kin))
     return command
 
 

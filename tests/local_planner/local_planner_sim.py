@@ -3,6 +3,7 @@
 The world is a 6 m × 6 m room (walls from (0, 0) to (6, 6)) drawn as dense points, plus optional
 boxes. Each step the points are transformed into the robot base frame (what perception would
 publish), the planner is called, and the unicycle moves along the exact arc of the command.
+``drive_plan`` plays the executive for a whole plan, goal by goal or continuously.
 """
 
 from __future__ import annotations
@@ -13,8 +14,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from common import messages as m
+from services.executive.config import ExecutiveConfig
+from services.executive.tree import goal_for, with_ahead
 from services.local_planner.dwa import dwa_control
 from services.local_planner.footprint import Footprint, pose_clearances_m
+from services.local_planner.goals import GoalRunner
 from services.local_planner.motion import Command, Reason, RobotState
 
 CONTROL_PERIOD_S = 0.05
@@ -119,3 +124,71 @@ def drive_dwa(start: RobotState, goal, world: np.ndarray, *, steps: int, cfg,
         return finished and abs(state.v_mps) < 0.05
 
     return simulate(planner, start, world, steps=steps, footprint=cfg.footprint, stop=done)
+
+
+@dataclass
+class PlanRun:
+    """What ``drive_plan`` saw: the robot's states, the commands, each waypoint's final status
+    (by plan index) and the sim time at which the executive heard it."""
+
+    states: list[RobotState] = field(default_factory=list)
+    commands: list[Command] = field(default_factory=list)
+    results: dict[int, m.GoalStatus] = field(default_factory=dict)
+    heard_s: dict[int, float] = field(default_factory=dict)
+    min_clearance_m: float = math.inf
+    time_s: float = 0.0
+
+
+def drive_plan(
+    runner: GoalRunner,
+    plan: np.ndarray,
+    world_points: np.ndarray,
+    *,
+    start: RobotState,
+    cfg: ExecutiveConfig,
+    max_time_s: float = 300.0,
+    footprint: Footprint | None = None,
+) -> PlanRun:
+    """Drive ``plan`` (N, 3) with ``runner`` as the executive would: goals from ``goal_for`` (and
+    ``with_ahead`` when ``cfg.execution`` is continuous), statuses read at the executive's
+    10 Hz tick; the base follows each command exactly (``move``)."""
+    footprint = footprint or Footprint()
+    run = PlanRun(states=[start])
+    state, t, index = start, 0.0, 0
+    statuses: dict[str, m.GoalStatus] = {}
+    goal: m.Goal | None = None
+    tick = 0
+    while index < len(plan) and t < max_time_s:
+        if tick % 2 == 0:  # the executive's tick
+            while index < len(plan):
+                if goal is None:
+                    goal = _plan_goal(plan, index, cfg, t)
+                    status = runner.offer(goal, t, state)
+                    if status is not None:
+                        statuses[status.goal_id] = status
+                heard = statuses.get(goal.goal_id)
+                if heard is None or heard.state == m.GoalState.ACTIVE.value:
+                    break
+                run.results[index], run.heard_s[index] = heard, t
+                index, goal = index + 1, None
+                if cfg.execution != "continuous":
+                    break
+        command, status = runner.step(t, state, to_base(world_points, state))
+        if status is not None:
+            statuses[status.goal_id] = status
+        run.commands.append(command)
+        state = move(state, command)
+        run.states.append(state)
+        run.min_clearance_m = min(run.min_clearance_m,
+                                  true_clearance_m(world_points, state, footprint))
+        t += CONTROL_PERIOD_S
+        tick += 1
+    run.time_s = t
+    return run
+
+
+def _plan_goal(plan: np.ndarray, index: int, cfg: ExecutiveConfig, stamp: float) -> m.Goal:
+    goal = goal_for(plan, index, cfg, stamp=stamp, goal_id=f"w{index}")
+    if cfg.execution != "continuous":
+        return goal
+    return with_ahead(goal, plan, index, cfg, lambda k: f"w{k}")
