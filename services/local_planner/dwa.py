@@ -33,6 +33,7 @@ import numpy as np
 from services.local_planner.escape import EscapeConfig, escape_to_turn
 from services.local_planner.footprint import (
     Footprint,
+    beyond_reach_ignored,
     motion_is_free,
     pose_clearances_m,
     rotation_is_free,
@@ -325,6 +326,9 @@ def _sample_window(
     clearances = pose_clearances_m(
         points, poses, footprint=cfg.footprint, cap_m=cfg.clearance_cap_m
     )
+    if goal.stop_within_m is not None:  # a route's stop: the robot stops before what lies beyond
+        clearances = beyond_reach_ignored(clearances, poses, reach_m=goal.stop_within_m,
+                                          cap_m=cfg.clearance_cap_m)
     current = pose_clearances_m(
         points, np.zeros((1, 3)), footprint=cfg.footprint, cap_m=cfg.clearance_cap_m
     )

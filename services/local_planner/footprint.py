@@ -99,6 +99,17 @@ def motion_is_free(
     return np.all(clearances_m >= threshold_m, axis=-1)
 
 
+def beyond_reach_ignored(
+    clearances_m: np.ndarray, poses: np.ndarray, *, reach_m: float, cap_m: float
+) -> np.ndarray:
+    """``clearances_m`` (..., S) of trajectories ``poses`` (..., S, 3) from the base origin, with
+    every pose farther along its trajectory than ``reach_m`` counted free (``cap_m``): the robot
+    stops before it (a route's stop), so what lies there does not count."""
+    steps = np.diff(poses[..., :2], axis=-2, prepend=np.zeros_like(poses[..., :1, :2]))
+    travelled_m = np.cumsum(np.hypot(steps[..., 0], steps[..., 1]), axis=-1)
+    return np.where(travelled_m <= reach_m, clearances_m, cap_m)
+
+
 def clearance_threshold_m(
     current_clearance_m: float, *, margin_m: float, tolerance_m: float
 ) -> float:

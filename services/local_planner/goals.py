@@ -48,7 +48,12 @@ from services.local_planner.pure_pursuit import (
     pure_pursuit_control,
     pure_pursuit_route_control,
 )
-from services.local_planner.route import Route, RouteConfig, Target, target_speed_mps
+from services.local_planner.route import (
+    Route,
+    RouteConfig,
+    Target,
+    target_speed_mps,
+)
 from services.local_planner.safety import SafetyConfig, limit_command
 from services.local_planner.turn_room import TurnRoomConfig, with_turn_room
 
@@ -85,7 +90,9 @@ def make_route_planner(name: str, *, collision_margin_m: float | None = None,
                               pass_through=not target.at_stop)
             points = validate_inputs(state, carrot, obstacles)
             speed_mps, _ = target_speed_mps(state, target, points, cfg=route_cfg)
-            return dwa_control(state, replace(carrot, speed_mps=speed_mps), points,
+            carrot = replace(carrot, speed_mps=speed_mps,
+                             stop_within_m=target.stop_reach_m)
+            return dwa_control(state, carrot, points,
                                prev_waypoint=(target.from_x_m, target.from_y_m), cfg=dwa_cfg)
 
         return dwa_route
@@ -292,9 +299,9 @@ class GoalRunner:
             return stop, self._finish(
                 stamp_s, m.GoalState.ABORTED, decision.reason, failure=m.GoalFailure.NO_PROGRESS
             )
+        target = route.target(state, at=aim)
         try:
-            command = decision.command or self.plan_route(state, route.target(state, at=aim),
-                                                          obstacles)
+            command = decision.command or self.plan_route(state, target, obstacles)
         except InvalidInputError as exc:
             return stop, self._finish(
                 stamp_s, m.GoalState.ABORTED, f"invalid input: {exc}",
@@ -304,7 +311,9 @@ class GoalRunner:
             return stop, None  # on a stop's circle but not past the next vertex: hold
         if self.forward_only:
             command = Command(max(command.v_mps, 0.0), command.w_radps, command.reason)
-        return limit_command(command, obstacles, cfg=self.safety).command, None
+        within_m = None if decision.command else target.stop_reach_m
+        return limit_command(command, obstacles, cfg=self.safety,
+                             stop_within_m=within_m).command, None
 
     def _route_aim(
         self, state: RobotState, route: Route, obstacles: np.ndarray

@@ -73,6 +73,8 @@ class GoalPose:
     steer around (a wall lane); the DWA tracks that line instead of sampling arcs.
     ``speed_mps``: the speed to drive at, set by continuous execution (a carrot on the route,
     at the route's regulated speed); None: the planner's own approach speed to this goal.
+    ``stop_within_m``: the robot stops within this distance (a route's stop, approached at a
+    speed it can stop from): collision checks ignore what lies beyond it; None: check it all.
     """
 
     x_m: float
@@ -84,6 +86,7 @@ class GoalPose:
     pass_through: bool = False
     straight: bool = False  # track the line from the previous waypoint (wall lanes)
     speed_mps: float | None = None
+    stop_within_m: float | None = None
 
 
 @dataclass(frozen=True)

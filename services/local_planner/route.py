@@ -52,6 +52,7 @@ class RouteConfig:
     cost_scaling_gain: float = 1.0  # RPP cost_scaling_gain
     approach_decel_mps2: float = 0.8  # as the planners' goal approach
     arrival_speed_mps: float = 0.15  # at a stop's tolerance circle, as the planners'
+    stop_overrun_m: float = 0.10  # collision checks of a stop's approach end this far past it
     pass_lateral_m: float = 0.35
     pass_beyond_m: float = 1.0
 
@@ -76,6 +77,7 @@ class Target:
     from_x_m: float  # the robot's projection onto the path (the line to the carrot starts here)
     from_y_m: float
     to_stop_m: float  # along the path, from the projection to the next stop's tolerance circle
+    stop_reach_m: float  # ... to the stop itself plus the overrun: collision checks end there
     at_stop: bool  # the carrot is the next stop itself
     tolerance_m: float  # of the carrot (its vertex's when at_stop)
 
@@ -155,9 +157,10 @@ class Route:
         vertex = self.vertices[j - 1]
         along, _ = self._normal_offsets(state.x_m - b[0], state.y_m - b[1])
         if along > 0.0:  # beyond the vertex's normal line, not passed: back to the vertex
-            back_m = math.hypot(state.x_m - b[0], state.y_m - b[1]) - vertex.tolerance_m
+            back_m = math.hypot(state.x_m - b[0], state.y_m - b[1])
             return Target(float(b[0]), float(b[1]), float(from_xy[0]), float(from_xy[1]),
-                          max(back_m, 0.0), True, vertex.tolerance_m)
+                          max(back_m - vertex.tolerance_m, 0.0), back_m + cfg.stop_overrun_m,
+                          True, vertex.tolerance_m)
         lookahead = min(cfg.max_lookahead_m, max(cfg.min_lookahead_m,
                                                  abs(state.v_mps) * cfg.lookahead_time_s))
         # arc length from the projection to each vertex j .. stop
@@ -169,7 +172,7 @@ class Route:
         if lookahead >= to_stop:
             end = self.points[stop]
             return Target(float(end[0]), float(end[1]), float(from_xy[0]), float(from_xy[1]),
-                          to_circle_m, True, stop_tolerance_m)
+                          to_circle_m, to_stop + cfg.stop_overrun_m, True, stop_tolerance_m)
         k = int(np.searchsorted(to_vertex, lookahead))  # the carrot is on segment j+k-1 -> j+k
         start = self.points[j + k - 1]
         before = 0.0 if k == 0 else float(to_vertex[k - 1])
@@ -177,7 +180,7 @@ class Route:
         seg_k = self.points[j + k] - start
         carrot = start + seg_k * (offset / max(float(np.hypot(*seg_k)), 1e-9))
         return Target(float(carrot[0]), float(carrot[1]), float(from_xy[0]), float(from_xy[1]),
-                      to_circle_m, False, vertex.tolerance_m)
+                      to_circle_m, to_stop + cfg.stop_overrun_m, False, vertex.tolerance_m)
 
     def _next_stop(self) -> int:
         """Index (into points) of the first stop at or after the next vertex; the window's end."""

@@ -16,7 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.local_planner.footprint import Footprint, clearance_threshold_m, pose_clearances_m
+from services.local_planner.footprint import (
+    Footprint,
+    beyond_reach_ignored,
+    clearance_threshold_m,
+    pose_clearances_m,
+)
 from services.local_planner.motion import Command, InvalidInputError, arc_poses
 
 
@@ -42,16 +47,19 @@ class SafetyResult:
 
 
 def limit_command(
-    command: Command, obstacles_base: np.ndarray, *, cfg: SafetyConfig
+    command: Command, obstacles_base: np.ndarray, *, cfg: SafetyConfig,
+    stop_within_m: float | None = None,
 ) -> SafetyResult:
-    """Scale ``command`` so that it does not collide within ``cfg.time_before_collision_s``."""
+    """Scale ``command`` so that it does not collide within ``cfg.time_before_collision_s``;
+    ``stop_within_m``: the robot stops within this distance along its motion (a route's stop,
+    driven at a speed it can stop from there), so contacts beyond it do not count."""
     points = np.asarray(obstacles_base, dtype=np.float32)
     if points.ndim != 2 or points.shape[1] != 2:
         raise InvalidInputError(f"obstacles must be (M, 2), got shape {points.shape}")
     points = points[np.isfinite(points).all(axis=1)]
     if command.v_mps == 0.0 and command.w_radps == 0.0:
         return SafetyResult(command, 1.0, None)
-    contact_s = time_to_collision_s(command, points, cfg=cfg)
+    contact_s = time_to_collision_s(command, points, cfg=cfg, stop_within_m=stop_within_m)
     if contact_s is None:
         return SafetyResult(command, 1.0, None)
     scale = contact_s / cfg.time_before_collision_s if contact_s > cfg.stop_below_s else 0.0
@@ -59,12 +67,17 @@ def limit_command(
     return SafetyResult(scaled, scale, contact_s)
 
 
-def time_to_collision_s(command: Command, points: np.ndarray, *, cfg: SafetyConfig) -> float | None:
-    """First simulated time at which the rectangle comes closer than allowed; None if never."""
+def time_to_collision_s(command: Command, points: np.ndarray, *, cfg: SafetyConfig,
+                        stop_within_m: float | None = None) -> float | None:
+    """First simulated time at which the rectangle comes closer than allowed; None if never
+    (poses beyond ``stop_within_m`` along the motion are not checked)."""
     steps = max(1, round(cfg.time_before_collision_s / cfg.sim_dt_s))
     times_s = cfg.sim_dt_s * np.arange(0, steps + 1)
     poses = arc_poses(np.asarray(command.v_mps), np.asarray(command.w_radps), times_s)
-    clearances = pose_clearances_m(points, poses, footprint=cfg.footprint, cap_m=cfg.margin_m + 1.0)
+    cap_m = cfg.margin_m + 1.0
+    clearances = pose_clearances_m(points, poses, footprint=cfg.footprint, cap_m=cap_m)
+    if stop_within_m is not None:
+        clearances = beyond_reach_ignored(clearances, poses, reach_m=stop_within_m, cap_m=cap_m)
     threshold_m = clearance_threshold_m(
         float(clearances[0]), margin_m=cfg.margin_m, tolerance_m=cfg.tolerance_m
     )

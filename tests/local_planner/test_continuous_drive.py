@@ -1,0 +1,58 @@
+"""Continuous execution in the unicycle room, with the executive's goals (``goal_for`` +
+``with_ahead``) read at its 10 Hz tick: a straight run of pass-through waypoints is driven at
+speed, the last waypoint is a real stop that is reached and stopped at, and goal by goal the same
+run slows at every waypoint."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from local_planner_sim import drive_plan, room_points, to_base
+
+from services.executive.config import ExecutiveConfig
+from services.local_planner.goals import GoalRunner
+from services.local_planner.motion import Kinematics, RobotState
+
+ROOM = room_points()
+V_MAX = Kinematics().max_v_mps
+START = RobotState(0.7, 3.0, 0.0)
+PASS_X = np.linspace(1.2, 4.6, 10)  # ten pass-through waypoints, 0.38 m apart
+STOP_X = 5.2  # the plan's end, the front 0.4 m from the east wall
+# the start (the plan's first pose), the run, the end
+PLAN = np.array([(START.x_m, 3.0, 0.0), *((x, 3.0, 0.0) for x in PASS_X), (STOP_X, 3.0, 0.0)])
+CONTINUOUS = ExecutiveConfig(execution="continuous")
+
+
+@pytest.mark.parametrize("planner", ["dwa", "pure_pursuit"])
+def test_a_straight_run_of_pass_through_waypoints_is_driven_at_speed(planner):
+    runner = GoalRunner(planner, forward_only=planner == "pure_pursuit")
+    run = drive_plan(runner, PLAN, ROOM, start=START, cfg=CONTINUOUS, max_time_s=20.0)
+    assert [s.state for s in run.results.values()] == ["succeeded"] * len(PLAN)
+    between = [s.v_mps for s in run.states if PASS_X[0] <= s.x_m <= PASS_X[-1]]
+    assert len(between) > 50 and min(between) >= 0.8 * V_MAX
+    assert run.min_clearance_m > 0.0
+
+
+@pytest.mark.parametrize("planner", ["dwa", "pure_pursuit"])
+def test_the_last_waypoint_is_a_real_stop_reached_and_stopped_at(planner):
+    runner = GoalRunner(planner, forward_only=planner == "pure_pursuit")
+    run = drive_plan(runner, PLAN, ROOM, start=START, cfg=CONTINUOUS, max_time_s=20.0)
+    last = run.results[len(PLAN) - 1]
+    assert last.state == "succeeded" and last.reason == "reached"
+    state = run.states[-1]
+    for k in range(20):  # the plan is over: nothing more comes
+        command, _ = runner.step(run.time_s + 0.05 * k, state, to_base(ROOM, state))
+        assert (command.v_mps, command.w_radps) == (0.0, 0.0)
+    assert math.hypot(state.x_m - STOP_X, state.y_m - 3.0) <= CONTINUOUS.goal_tolerance_m
+    assert max(s.x_m for s in run.states) <= STOP_X + 0.02  # no overshoot past the stop
+    assert abs(state.v_mps) < 0.2  # the arrival speed, then the zero command
+
+
+def test_goal_by_goal_the_same_run_slows_at_every_waypoint():
+    runner = GoalRunner("dwa", forward_only=False)
+    run = drive_plan(runner, PLAN, ROOM, start=START, cfg=ExecutiveConfig(), max_time_s=40.0)
+    assert [s.state for s in run.results.values()] == ["succeeded"] * len(PLAN)
+    between = [s.v_mps for s in run.states if PASS_X[0] <= s.x_m <= PASS_X[-1]]
+    assert min(between) < 0.5 * V_MAX
