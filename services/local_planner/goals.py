@@ -16,7 +16,8 @@ succeeds with the reason ``Reason.YAW_BLOCKED`` (the executive's goals are posit
 reverse excursions). A forward-only planner recovers with rotate and wait only (never v < 0),
 and aims at the goal (and the previous waypoint) moved out of the no-turn band along walls
 (``turn_room``): it has no other way out of a corner.
-Between goals the command is zero (the executive sends the next goal a tick later).
+Between goals the command is zero (the executive sends the next goal a tick later); a route
+never has a gap between its waypoints.
 
 Pure: no bus. Times are sim seconds from the input stamps.
 """

@@ -1,4 +1,5 @@
-"""local_planner: drives to one waypoint goal at a time, avoiding what the map does not show.
+"""local_planner: drives to one waypoint goal at a time (or through the goal and the waypoints
+streamed ahead of it: continuous execution), avoiding what the map does not show.
 
 Reads:  covnav/<robot>/localizer/pose (PoseEstimate), covnav/<robot>/perception/cloud2d (Cloud2D),
         covnav/<robot>/sim/odom (Odometry: measured velocity), covnav/<robot>/local_planner/goal,
