@@ -93,8 +93,13 @@ def make_route_planner(name: str, *, collision_margin_m: float | None = None,
             speed_mps, _ = target_speed_mps(state, target, points, cfg=route_cfg)
             carrot = replace(carrot, speed_mps=speed_mps,
                              stop_within_m=target.stop_reach_m)
-            return dwa_control(state, carrot, points,
-                               prev_waypoint=(target.from_x_m, target.from_y_m), cfg=dwa_cfg)
+            command = dwa_control(state, carrot, points,
+                                  prev_waypoint=(target.from_x_m, target.from_y_m), cfg=dwa_cfg)
+            if command.v_mps <= speed_mps:
+                return command
+            # the regulated speed is a limit, not only the critic's aim: slow down along the arc
+            scale = speed_mps / command.v_mps
+            return Command(speed_mps, command.w_radps * scale, command.reason)
 
         return dwa_route
     if name == "pure_pursuit":
@@ -124,6 +129,7 @@ class ActiveGoal:
     accepted_s: float
     timeout_s: float
     route: Route | None = None  # continuous execution: the goal and the waypoints ahead of it
+    after_stop: bool = False  # promoted at a stop: come to a standstill before driving on
 
 
 class GoalRunner:
@@ -272,13 +278,19 @@ class GoalRunner:
             self.active = ActiveGoal(
                 after.goal_id, GoalPose(after.x_m, after.y_m, after.tolerance_m,
                                         pass_through=not after.stop),
-                (vertex.x_m, vertex.y_m), stamp_s, goal.timeout_s, route)
+                (vertex.x_m, vertex.y_m), stamp_s, goal.timeout_s, route, after_stop=vertex.stop)
             self.guard.reset(stamp_s=stamp_s, state=state,
                              goal_distance_m=_distance_m(state, self.active.pose))
+            if vertex.stop:
+                return stop, status  # brake: it turns on the spot from a standstill
             # drive on this very cycle (a vertex passed at once is passed on the next)
             command, _ = self._drive_route(stamp_s, state, obstacles, self.active, route,
                                            self._route_aim(state, route, obstacles))
             return command, status
+        if goal.after_stop:
+            if abs(state.v_mps) > self.route_cfg.standstill_mps:
+                return stop, None
+            goal.after_stop = False
         return self._drive_route(stamp_s, state, obstacles, goal, route, aim)
 
     def _drive_route(

@@ -53,6 +53,7 @@ class RouteConfig:
     approach_decel_mps2: float = 0.8  # as the planners' goal approach
     arrival_speed_mps: float = 0.15  # at a stop's tolerance circle, as the planners'
     stop_overrun_m: float = 0.10  # collision checks of a stop's approach end this far past it
+    standstill_mps: float = 0.02  # after a stop, drive on (turn) only below this speed
     pass_lateral_m: float = 0.35
     pass_beyond_m: float = 1.0
 
