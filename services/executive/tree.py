@@ -279,10 +279,11 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
     """Send the plan's waypoints one at a time and take each result before the next.
 
     Waypoints (thesis Pseudocode 1): each goal alone; the next is sent on the tick after the
-    result. Continuous: each goal carries the waypoints after it (``goal_for``'s ``ahead``), the
-    local planner reports every waypoint it passes under its id, the next goal goes out in the
-    same tick, and a waypoint already reported (passed, or failed, while it was ahead) is taken
-    without being sent."""
+    result. Continuous: each goal carries the waypoints after it (``with_ahead``), the local
+    planner reports every waypoint it passes under its id, the next goal goes out in the same
+    tick, and a waypoint already reported (passed, or failed, while it was ahead) is taken
+    without being sent. A goal without waypoints ahead (wall lanes, reverse goals, a plan's
+    end) is followed goal by goal in either mode."""
 
     def __init__(self, cfg: ExecutiveConfig, mission: Mission, ports: Ports) -> None:
         super().__init__("ExecutePlan")
@@ -313,11 +314,13 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
                 if not (self.continuous and self._take_result()):
                     self._send(now)
                     return Status.RUNNING
-            elif not self._take_result():
-                self._resend_if_unanswered(now)
-                return Status.RUNNING
-            if not self.continuous:
-                break  # the next goal goes out on the next tick
+            else:
+                taken = self.goal
+                if not self._take_result():
+                    self._resend_if_unanswered(now)
+                    return Status.RUNNING
+                if not taken.ahead:
+                    break  # goal by goal: the next goal goes out on the next tick
         return Status.SUCCESS if mission.waypoint >= len(mission.plan) else Status.RUNNING
 
     def _take_result(self) -> bool:
