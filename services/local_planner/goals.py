@@ -263,7 +263,7 @@ class GoalRunner:
         """A cycle of continuous execution: pass the next vertex (and make the one after it the
         active goal, this very cycle), or drive toward the route's carrot."""
         stop = self._brake(state, obstacles)
-        aim = self._route_aim(state, route, obstacles)
+        from_aim, aim = self._route_aim(state, route, obstacles)
         if route.passed(state, at=aim):
             vertex = route.current
             assert vertex is not None
@@ -291,11 +291,11 @@ class GoalRunner:
             if abs(state.v_mps) > self.route_cfg.standstill_mps:
                 return stop, None
             goal.after_stop = False
-        return self._drive_route(stamp_s, state, obstacles, goal, route, aim)
+        return self._drive_route(stamp_s, state, obstacles, goal, route, (from_aim, aim))
 
     def _drive_route(
         self, stamp_s: float, state: RobotState, obstacles: np.ndarray, goal: ActiveGoal,
-        route: Route, aim: tuple[float, float] | None,
+        route: Route, aims: tuple[tuple[float, float] | None, tuple[float, float] | None],
     ) -> tuple[Command, m.GoalStatus | None]:
         """Toward the route's carrot behind the timeout, the progress guard and the safety."""
         stop = self._brake(state, obstacles)
@@ -312,7 +312,7 @@ class GoalRunner:
             return stop, self._finish(
                 stamp_s, m.GoalState.ABORTED, decision.reason, failure=m.GoalFailure.NO_PROGRESS
             )
-        target = route.target(state, at=aim)
+        target = route.target(state, from_at=aims[0], at=aims[1])
         try:
             command = decision.command or self.plan_route(state, target, obstacles)
         except InvalidInputError as exc:
@@ -330,16 +330,19 @@ class GoalRunner:
 
     def _route_aim(
         self, state: RobotState, route: Route, obstacles: np.ndarray
-    ) -> tuple[float, float] | None:
-        """Where a forward-only planner aims at the route's next vertex when that is a stop (it
-        turns there): moved out of the no-turn band along walls; None: at the vertex itself."""
-        vertex = route.current
-        if not self.forward_only or vertex is None or not vertex.stop \
+    ) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
+        """Where a forward-only planner aims at the route's segment into the next vertex (its
+        start and end, as ``_aim`` does for a goal and its previous waypoint): moved out of the
+        no-turn band along walls; None for a point that stays where it is."""
+        if not self.forward_only or route.current is None \
                 or obstacles.ndim != 2 or obstacles.shape[-1] != 2:
-            return None
+            return None, None
         points = obstacles[np.isfinite(obstacles).all(axis=1)]
-        shifted = self._shifted(state, vertex.x_m, vertex.y_m, points)
-        return None if shifted == (vertex.x_m, vertex.y_m) else shifted
+        moved: list[tuple[float, float] | None] = []
+        for x_m, y_m in route.points[route.next - 1:route.next + 1]:
+            shifted = self._shifted(state, float(x_m), float(y_m), points)
+            moved.append(None if shifted == (float(x_m), float(y_m)) else shifted)
+        return moved[0], moved[1]
 
     def _aim(
         self, state: RobotState, goal: ActiveGoal, obstacles: np.ndarray

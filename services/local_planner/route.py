@@ -138,13 +138,18 @@ class Route:
         along, lateral = self._normal_offsets(dx, dy)
         return 0.0 <= along <= self.cfg.pass_beyond_m and abs(lateral) <= self.cfg.pass_lateral_m
 
-    def target(self, state: RobotState, *, at: tuple[float, float] | None = None) -> Target:
-        """The carrot for ``state`` (see the module docstring); ``at`` moves the next vertex."""
-        if at is not None:
+    def target(self, state: RobotState, *, at: tuple[float, float] | None = None,
+               from_at: tuple[float, float] | None = None) -> Target:
+        """The carrot for ``state`` (see the module docstring); ``at`` moves the next vertex,
+        ``from_at`` the one before it (the start of the segment the robot is on)."""
+        if at is not None or from_at is not None:
             moved = Route.__new__(Route)
             moved.cfg, moved.vertices, moved.next = self.cfg, self.vertices, self.next
             moved.points = self.points.copy()
-            moved.points[self.next] = at
+            if at is not None:
+                moved.points[self.next] = at
+            if from_at is not None:
+                moved.points[self.next - 1] = from_at
             return moved.target(state)
         cfg = self.cfg
         j = self.next

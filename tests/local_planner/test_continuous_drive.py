@@ -56,3 +56,15 @@ def test_goal_by_goal_the_same_run_slows_at_every_waypoint():
     assert [s.state for s in run.results.values()] == ["succeeded"] * len(PLAN)
     between = [s.v_mps for s in run.states if PASS_X[0] <= s.x_m <= PASS_X[-1]]
     assert min(between) < 0.5 * V_MAX
+
+
+def test_a_forward_only_base_leaves_a_corner_stop_of_a_route():
+    # the north-west lane end of indoor_square's boustrophedon, 0.57 m from two walls: the
+    # forward-only base stops short of it where it can turn, then turns east along the wall
+    plan = np.array([(0.57, 4.48, 1.57), (0.57, 5.43, 1.57), (1.12, 5.43, 0.0),
+                     (1.38, 5.43, 0.0), (2.4, 5.43, 0.0)])
+    runner = GoalRunner("pure_pursuit", forward_only=True)
+    run = drive_plan(runner, plan, ROOM, start=RobotState(0.62, 4.48, 1.57), cfg=CONTINUOUS,
+                     max_time_s=30.0)
+    assert [s.state for s in run.results.values()] == ["succeeded"] * len(plan)
+    assert run.min_clearance_m > 0.0 and min(c.v_mps for c in run.commands) >= 0.0
