@@ -324,7 +324,9 @@ class GoalRunner:
             return stop, None  # on a stop's circle but not past the next vertex: hold
         if self.forward_only:
             command = Command(max(command.v_mps, 0.0), command.w_radps, command.reason)
-        within_m = None if decision.command else target.stop_reach_m
+        # collision checks end at the next stop, except for recoveries and a forward-only base
+        # (which cannot back out of an overshoot beside a wall)
+        within_m = None if decision.command or self.forward_only else target.stop_reach_m
         return limit_command(command, obstacles, cfg=self.safety,
                              stop_within_m=within_m).command, None
 

@@ -22,7 +22,6 @@ import numpy as np
 from services.local_planner.escape import EscapeConfig, escape_to_turn
 from services.local_planner.footprint import (
     Footprint,
-    beyond_reach_ignored,
     motion_is_free,
     pose_clearances_m,
     rotation_is_free,
@@ -132,7 +131,9 @@ def pure_pursuit_route_control(
     if abs(w) > kin.max_w_radps:
         v, w = v * kin.max_w_radps / abs(w), math.copysign(kin.max_w_radps, w)
     command = _forward_only(limited_command(state, v, w, reason=Reason.TRACKING, kin=kin))
-    if not _arc_is_free(command, points, cfg, stop_within_m=target.stop_reach_m):
+    # the whole arc is checked, beyond the next stop too: a forward-only base that overshoots a
+    # stop beside a wall cannot back out of where it cannot turn
+    if not _arc_is_free(command, points, cfg):
         return _forward_only(limited_command(state, 0.0, 0.0, reason=Reason.BLOCKED, kin=kin))
     return command
 
@@ -222,17 +223,14 @@ def _regulated_velocity(
     return v, w
 
 
-def _arc_is_free(command: Command, points: np.ndarray, cfg: PurePursuitConfig,
-                 stop_within_m: float | None = None) -> bool:
-    """Collision check of the commanded arc over ``collision_horizon_s`` against the rectangle
-    (up to ``stop_within_m`` along it, where the robot stops, when given)."""
+def _arc_is_free(command: Command, points: np.ndarray, cfg: PurePursuitConfig) -> bool:
+    """Collision check of the commanded arc over ``collision_horizon_s`` against the rectangle."""
     steps = max(1, round(cfg.collision_horizon_s / cfg.collision_dt_s))
     times_s = cfg.collision_dt_s * np.arange(0, steps + 1)
     poses = arc_poses(np.asarray(command.v_mps), np.asarray(command.w_radps), times_s)
-    cap_m = cfg.collision_margin_m + 1.0
-    clearances = pose_clearances_m(points, poses, footprint=cfg.footprint, cap_m=cap_m)
-    if stop_within_m is not None:
-        clearances = beyond_reach_ignored(clearances, poses, reach_m=stop_within_m, cap_m=cap_m)
+    clearances = pose_clearances_m(
+        points, poses, footprint=cfg.footprint, cap_m=cfg.collision_margin_m + 1.0
+    )
     return bool(
         motion_is_free(
             clearances[1:],
