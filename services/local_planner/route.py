@@ -20,7 +20,9 @@ when there is none; vertex 1 the goal; then the ahead waypoints) and which verte
   distance d from the robot's centre to the nearest obstacle (the footprint's clearance plus its
   inscribed radius) is below 0.6 m (proximity), floored at 0.25 m/s; then capped by the speed
   from which the robot still slows to the arrival speed at the next stop,
-  √(v_arrive² + 2·a·distance), as the planners' goal approach does.
+  √(v_arrive² + 2·a·distance), as the planners' goal approach does. Since the robot can stop
+  there, the DWA's collision checks and the collision monitor's end ``stop_overrun_m`` past the
+  next stop (``Target.stop_reach_m``); a forward-only base keeps its full checks.
 
 Map frame; positions in metres. Pure: no bus, no clock.
 """
