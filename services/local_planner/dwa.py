@@ -33,6 +33,7 @@ import numpy as np
 from services.local_planner.escape import EscapeConfig, escape_to_turn
 from services.local_planner.footprint import (
     Footprint,
+    beyond_reach_ignored,
     motion_is_free,
     pose_clearances_m,
     rotation_is_free,
@@ -241,8 +242,11 @@ def _approach_speed_mps(distance_m: float, goal: GoalPose, cfg: DwaConfig) -> fl
     """Highest speed that still slows to the arrival speed on the goal's tolerance circle.
 
     A goal flagged ``pass_through`` is crossed faster: the next waypoint continues the run. (The
-    flag alone says so, as for pure pursuit; a wide tolerance used to, too.)
+    flag alone says so, as for pure pursuit; a wide tolerance used to, too.) A goal with its
+    own ``speed_mps`` (a route's carrot, continuous execution) is driven at that speed.
     """
+    if goal.speed_mps is not None:
+        return min(cfg.kinematics.max_v_mps, goal.speed_mps)
     tolerance_m = goal.xy_tolerance_m
     arrive_mps = cfg.pass_through_speed_mps if goal.pass_through else cfg.arrival_speed_mps
     to_go_m = max(distance_m - tolerance_m, 0.0)
@@ -322,6 +326,9 @@ def _sample_window(
     clearances = pose_clearances_m(
         points, poses, footprint=cfg.footprint, cap_m=cfg.clearance_cap_m
     )
+    if goal.stop_within_m is not None:  # a route's stop: the robot stops before what lies beyond
+        clearances = beyond_reach_ignored(clearances, poses, reach_m=goal.stop_within_m,
+                                          cap_m=cfg.clearance_cap_m)
     current = pose_clearances_m(
         points, np.zeros((1, 3)), footprint=cfg.footprint, cap_m=cfg.clearance_cap_m
     )
