@@ -28,8 +28,11 @@ from common.loc_eval import LocalizationErrors
 from common.mapclient import KnownMap, fetch_map
 from common.robot import PANTHER
 from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
+from services.local_planner.limits import max_speed_mps
 
 SERVICES_UP_TIMEOUT_S = 60.0
+COVERAGE_SAMPLE_S = 2.0  # sim seconds between (time, coverage) samples of the coverage curve
+TRAJECTORY_SAMPLE_S = 0.1  # sim seconds between kept ground-truth positions (for figures)
 
 
 @dataclass(frozen=True)
@@ -64,9 +67,17 @@ class Evaluator:
     last: m.GroundTruth | None = None
     outside_samples: int = 0
     samples: int = 0
+    goals: Fifo | None = None  # the executive's waypoint goals, to place failed ones
+    statuses: Fifo | None = None  # the local planner's goal statuses
+    coverage_vs_time: list[tuple[float, float]] = field(default_factory=list)  # (sim s, fraction)
+    trajectory: list[tuple[float, float, float]] = field(default_factory=list)  # (sim s, x_m, y_m)
+    failed_goals: dict[str, tuple[float, float, str]] = field(default_factory=dict)  # id: x, y, why
+    goal_xy: dict[str, tuple[float, float]] = field(default_factory=dict)
+    area: np.ndarray = field(init=False)  # free cells of the area of interest: coverage counts these
 
     def __post_init__(self) -> None:
         self.track = CoverageTrack(self.known.spec, PANTHER, max_jump_m=5.0)
+        self.area = self.known.region & self.known.occupancy.free
 
     def add(self, gt: m.GroundTruth) -> None:
         if self.last is not None:
@@ -82,6 +93,26 @@ class Evaluator:
         self.loc.add_truth(gt)
         for pose in self.poses.drain() if self.poses is not None else ():
             self.loc.add_pose(pose)
+        if not self.trajectory or gt.stamp - self.trajectory[-1][0] >= TRAJECTORY_SAMPLE_S:
+            self.trajectory.append((gt.stamp, gt.x_m, gt.y_m))
+        if not self.coverage_vs_time or gt.stamp - self.coverage_vs_time[-1][0] >= COVERAGE_SAMPLE_S:
+            self.sample_coverage(gt.stamp)
+        self._note_goals()
+
+    def sample_coverage(self, stamp: float) -> None:
+        """One point of the coverage curve: the ground-truth covered share of the area now."""
+        self.coverage_vs_time.append((round(stamp, 2),
+                                      round(covered_fraction(self.track.covered, self.area), 4)))
+
+    def _note_goals(self) -> None:
+        """Where each goal was, and which ended without being reached (any failure reason)."""
+        for goal in self.goals.drain() if self.goals is not None else ():
+            if not goal.cancel:
+                self.goal_xy[goal.goal_id] = (goal.x_m, goal.y_m)
+        for status in self.statuses.drain() if self.statuses is not None else ():
+            reason = status.failure_reason
+            if reason is not m.GoalFailure.NONE and status.goal_id in self.goal_xy:
+                self.failed_goals[status.goal_id] = (*self.goal_xy[status.goal_id], reason.value)
 
 
 def stack_env(opts: DemoOptions) -> dict[str, str]:
@@ -106,7 +137,20 @@ def private_group() -> str:
     return f"224.0.0.224:{random.Random().randrange(20_000, 60_000)}"
 
 
+@dataclass(frozen=True)
+class MissionResult:
+    """A demo's summary and the ground-truth bookkeeping behind it (for figures)."""
+
+    summary: dict
+    evaluator: Evaluator
+
+
 def run_demo(opts: DemoOptions) -> dict:
+    return run_mission(opts).summary
+
+
+def run_mission(opts: DemoOptions) -> MissionResult:
+    """``run_demo``, keeping the Evaluator: the covered mask, the area, the trajectory."""
     specs = load_compose(opts.compose)
     if not opts.record:
         specs = [s for s in specs if s.name != "recorder"]
@@ -118,16 +162,16 @@ def run_demo(opts: DemoOptions) -> dict:
     stack.start()
     try:
         with Node("demo", bus_from_env(group=env["COVNAV_ZENOH_GROUP"])) as node:
-            summary = _mission(node, stack, opts, wall_t0)
+            summary, evaluator = _mission(node, stack, opts, wall_t0)
     finally:
         stack.stop()
     summary["wall_time_s"] = round(time.monotonic() - wall_t0, 2)
     summary["services_died"] = stack.unexpected
     summary["service_cpu_s"] = {name: round(s, 2) for name, s in stack.cpu_s.items()}
-    return summary
+    return MissionResult(summary, evaluator)
 
 
-def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> dict:
+def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> tuple[dict, Evaluator]:
     _wait_for_services(node, [s.name for s in stack.specs])
     known = fetch_map(node, timeout_s=30.0)
     region_png = b""
@@ -137,7 +181,9 @@ def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> dic
             raise ValueError(f"--region {opts.region} holds no free cell of the map {known.spec}")
         known = KnownMap(known.occupancy, area)
         region_png = encode_png(area)
-    evaluator = Evaluator(known, poses=node.subscribe("pose", Fifo[m.PoseEstimate](100_000)))
+    evaluator = Evaluator(known, poses=node.subscribe("pose", Fifo[m.PoseEstimate](100_000)),
+                          goals=node.subscribe("goal", Fifo[m.Goal](10_000)),
+                          statuses=node.subscribe("goal_status", Fifo[m.GoalStatus](10_000)))
     truth = node.subscribe("ground_truth", Fifo[m.GroundTruth](100_000))
     clock = node.subscribe("clock", Latest[m.Clock]())
     progress = node.subscribe("progress", Latest[m.CoverageProgress]())
@@ -155,8 +201,10 @@ def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> dic
                                progress)
     for gt in truth.drain():
         evaluator.add(gt)
+    if evaluator.last is not None:
+        evaluator.sample_coverage(evaluator.last.stamp)
     return _summary(opts, known, evaluator, final, progress.peek(), clock.peek(),
-                    timed_out=timed_out)
+                    timed_out=timed_out), evaluator
 
 
 def _follow(node, stack, opts, wall_t0, mission_id, truth, evaluator, state, progress):
@@ -209,6 +257,7 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
     passable = region if opts.virtual_boundary else free
     reachable = reachable_band_mask(passable, known.spec, PANTHER) & region
     sim_time = clock.stamp if clock else 0.0
+    region_m2 = float(region.sum()) * known.spec.cell_area_m2
     return {
         "world": opts.world,
         "algorithm": opts.algorithm,
@@ -236,10 +285,19 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
         "outside_region_fraction": round(ev.outside_samples / max(1, ev.samples), 4),
         **{k: v for k, v in ev.loc.summary().items()
            if k in ("loc_err_mean_m", "loc_err_p95_m", "loc_yaw_err_mean_deg")},
-        "region_m2": round(float(region.sum()) * known.spec.cell_area_m2, 2),
+        "region_m2": round(region_m2, 2),
+        "time_limit_s": round(time_limit_s(region_m2, opts.local_planner), 2),
         "region": [list(p) for p in opts.region] or None,
         "rrd": opts.record,
+        "coverage_vs_time": [list(sample) for sample in ev.coverage_vs_time],
+        "failed_waypoints": [[round(x, 3), round(y, 3), why] for x, y, why in ev.failed_goals.values()],
     }
+
+
+def time_limit_s(free_area_m2: float, local_planner: str) -> float:
+    """The physical lower bound of a mission's time: the area swept once at the coverage width
+    (the footprint's inscribed diameter) and the local planner's top forward speed, no turns."""
+    return free_area_m2 / (2 * PANTHER.coverage_radius_m) / max_speed_mps(local_planner)
 
 
 def print_summary(summary: dict, *, as_json: bool) -> None:
