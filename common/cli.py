@@ -4,6 +4,7 @@
     covnav up [-f compose.yaml]        every compose.yaml service as a local process (default:
                                        the compose.yaml installed with covnav)
     covnav demo [options]              a full coverage mission end to end, with a summary
+    covnav eval [options]              the thesis' mission tables 5.3-5.5: a matrix of demos
     covnav plan / covnav bench cpp     coverage planning from the command line / benchmark
     covnav interfaces                  the key-expression table (docs/interfaces.md)
 """
@@ -43,6 +44,8 @@ def main(argv: list[str] | None = None) -> int:
         return _bench(argv[1:])
     if argv[:1] == ["plan"]:
         return importlib.import_module("services.cpp_planner.plan_cli").main(argv[1:])
+    if argv[:1] == ["eval"]:
+        return importlib.import_module("common.evaluation").main(argv[1:])
     parser, subcommands = _parser()
     args = parser.parse_args(argv)
     if args.command == "up":
@@ -108,6 +111,8 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     demo.add_argument("--verbose", action="store_true", help="show every service's log")
     sub.add_parser("bench", help=f"benchmarks: covnav bench {{{','.join(BENCHES)}}} --help")
     sub.add_parser("plan", help="plan one map: covnav plan --help")
+    sub.add_parser("eval", help="the thesis' system evaluation, a matrix of missions: "
+                   "covnav eval --help")
     sub.add_parser("interfaces", help="print the key-expression table as markdown")
     return parser, {"up": up, "demo": demo}
 
