@@ -96,11 +96,15 @@ def main(argv: list[str] | None = None) -> int:
                         run_one=lambda run, stem: run_worker(run, stem, version=version,
                                                              record_rrd=args.record, stop=stop))
     except KeyboardInterrupt:
-        print("covnav eval: interrupted; finished runs are kept, a rerun resumes", file=sys.stderr)
-        return 130
+        stats = None
     records = [r for run in runs if (r := load_record(run.stem(out, version))) is not None]
-    header.append(f"Load average (1, 5, 15 min) at the end: {_loadavg()}.")
+    header.append(f"Load average (1, 5, 15 min) at the end: {_loadavg()}."
+                  + ("" if stats else f" Interrupted: {len(records)} of {len(runs)} runs done."))
     write_results(Path(args.results), records, out=out, version=version, header=header)
+    if stats is None:
+        print(f"covnav eval: interrupted; {len(records)} of {len(runs)} runs are kept (summary "
+              f"{args.results}), a rerun resumes", file=sys.stderr)
+        return 130
     print(f"covnav eval: {len(records)} records ({stats['ran']} run now, {stats['cached']} cached, "
           f"{stats['failed']} failed); summary {args.results}", file=sys.stderr)
     if args.json:
