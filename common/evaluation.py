@@ -51,7 +51,10 @@ DEFAULT_WORLDS = ("indoor_square", "outdoor_open")
 DEFAULT_SEEDS = 3
 TABLE_5_5 = ("indoor_square", "table_5_5", ("grid_tsp", "contour_lines"))  # world, scenario, algs
 WORKER_GRACE_S = 300.0  # a worker's wall limit beyond the mission's own (start-up, tear-down)
-CODE_PATHS = ("common", "services", "pyproject.toml", "requirements.txt")
+# What a run's record depends on: everything but the matrix and summary code (this module and
+# eval_report), so a change to how results are tabulated keeps the runs cached.
+CODE_PATHS = ("common", "services", "pyproject.toml", "requirements.txt",
+              ":(exclude)common/evaluation.py", ":(exclude)common/eval_report.py")
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -88,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     version = code_version()
     out = Path(args.out)
     header = _header(argv if argv is not None else sys.argv[1:], version, len(runs), args.jobs)
+    t0 = time.monotonic()
     signal.signal(signal.SIGTERM, _interrupt)
     stop = threading.Event()
     try:
@@ -98,7 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         stats = None
     records = [r for run in runs if (r := load_record(run.stem(out, version))) is not None]
-    header.append(f"Load average (1, 5, 15 min) at the end: {_loadavg()}."
+    header.insert(3, f"Load average (1, 5, 15 min) at the end: {_loadavg()}, after "
+                  f"{_hms(time.monotonic() - t0)} of wall time."
                   + ("" if stats else f" Interrupted: {len(records)} of {len(runs)} runs done."))
     write_results(Path(args.results), records, out=out, version=version, header=header)
     if stats is None:
@@ -321,9 +326,9 @@ def load_record(stem: Path) -> dict | None:
 
 
 def code_version() -> str:
-    """The last commit that changed the code (CODE_PATHS), with ``-dirty-<hash>`` of the
-    uncommitted changes to it; results and docs do not change it. ``nogit-<version>`` outside a
-    git checkout."""
+    """The last commit that changed the code the runs depend on (CODE_PATHS), with
+    ``-dirty-<hash>`` of the uncommitted changes to it; results, docs and tests do not change
+    it. ``nogit-<version>`` outside a git checkout."""
     def git(*cmd: str) -> str:
         return subprocess.run(["git", "-C", str(REPO), *cmd], capture_output=True, text=True,
                               check=True).stdout
@@ -375,6 +380,7 @@ def write_results(path: Path, records: list[dict], *, out: Path, version: str,
                                               r["summary"].get("coverage_vs_time", [])))
     plots = {}
     for (label, planner), series in curves.items():
+        series.sort(key=lambda s: s[1])  # the legend by algorithm number
         target = files / f"coverage_{label.replace(':', '-')}_{planner}.png"
         coverage_plot(target, series, title=f"coverage (ground truth), {label}, {planner}")
         plots[(label, planner)] = f"{files.name}/{target.name}"
@@ -390,6 +396,7 @@ def _header(argv: Iterable[str], version: str, runs: int, jobs: int) -> list[str
         "",
         f"Machine: {os.cpu_count()} cores ({cpu}), {platform.system()} {platform.release()}, "
         f"shared with other work: load average (1, 5, 15 min) at the start {_loadavg()}.",
+        "",
         "Time is sim time (the mission's duration, the thesis' \"tiempo de ejecución\"); missions "
         "run at --speed max, so the real-time factor depends on the machine's load. The physical "
         "limit is the area's free cells / coverage width (0.80 m) / the local planner's top speed.",
