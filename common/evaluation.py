@@ -36,7 +36,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from common import argtypes
@@ -252,14 +252,10 @@ class Progress:
     total: int
     done: int
     jobs: int
-    t0: float = 0.0
-    durations: list[float] | None = None
-
-    def __post_init__(self) -> None:
-        self.t0, self.durations = time.monotonic(), []
+    t0: float = field(default_factory=time.monotonic)
+    durations: list[float] = field(default_factory=list)  # wall s of each run finished here
 
     def finished(self, duration_s: float, what: str) -> None:
-        assert self.durations is not None
         self.done += 1
         self.durations.append(duration_s)
         self.report(what)
