@@ -162,3 +162,17 @@ def test_an_interrupted_matrix_resumes_with_only_the_runs_without_a_record(tmp_p
     assert stats == {"ran": 1, "cached": 1, "failed": 0} and ran[-1] == "grid_tsp"
     stats = ev.execute(runs, out=tmp_path, version="v2", jobs=1, run_one=completes)  # new code
     assert stats["ran"] == 2
+
+
+def test_a_run_becomes_the_demo_options_of_its_cell():
+    from common.eval_worker import demo_options
+    run = ev.matrix(args(worlds=("outdoor_open",), algorithms=("grid_tsp",),
+                         local_planners=("pure_pursuit",), seeds=(2,)))[0]
+    opts = demo_options(run.cell(), rrd=None)
+    assert (opts.world, opts.algorithm, opts.local_planner, opts.localizer, opts.seed) == (
+        "outdoor_open", "grid_tsp", "pure_pursuit", "amcl", 2)
+    assert opts.region == ((6.0, 20.0), (28.0, 20.0), (28.0, 34.0), (6.0, 34.0))
+    assert opts.group.startswith("224.0.0.224:") and opts.record is None
+    if not ev.scenarios_supported():
+        with pytest.raises(ValueError, match="no scenarios"):
+            demo_options({**run.cell(), "scenario": "table_5_5"}, rrd=None)
