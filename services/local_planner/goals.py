@@ -219,13 +219,8 @@ class GoalRunner:
             return self._step_route(stamp_s, state, obstacles, goal, goal.route)
         if goal_reached(state, goal.pose):
             return stop, self._finish(stamp_s, m.GoalState.SUCCEEDED, "reached")
-        if stamp_s < goal.accepted_s:  # time went back (the sim restarted): its timeout restarts
-            goal.accepted_s = stamp_s
-        if stamp_s - goal.accepted_s > goal.timeout_s:
-            return stop, self._finish(
-                stamp_s, m.GoalState.TIMED_OUT, f"not reached within {goal.timeout_s:.0f} s",
-                failure=m.GoalFailure.TIMED_OUT,
-            )
+        if (timed_out := self._timeout(stamp_s, goal)) is not None:
+            return stop, timed_out
         decision = self.guard.step(
             stamp_s=stamp_s,
             state=state,
@@ -293,19 +288,25 @@ class GoalRunner:
             goal.after_stop = False
         return self._drive_route(stamp_s, state, obstacles, goal, route, (from_aim, aim))
 
+    def _timeout(self, stamp_s: float, goal: ActiveGoal) -> m.GoalStatus | None:
+        """The goal's TIMED_OUT end once its timeout has run out, else None; a stamp that went
+        back (the sim restarted) restarts the timeout."""
+        if stamp_s < goal.accepted_s:
+            goal.accepted_s = stamp_s
+        if stamp_s - goal.accepted_s <= goal.timeout_s:
+            return None
+        return self._finish(stamp_s, m.GoalState.TIMED_OUT,
+                            f"not reached within {goal.timeout_s:.0f} s",
+                            failure=m.GoalFailure.TIMED_OUT)
+
     def _drive_route(
         self, stamp_s: float, state: RobotState, obstacles: np.ndarray, goal: ActiveGoal,
         route: Route, aims: tuple[tuple[float, float] | None, tuple[float, float] | None],
     ) -> tuple[Command, m.GoalStatus | None]:
         """Toward the route's carrot behind the timeout, the progress guard and the safety."""
         stop = self._brake(state, obstacles)
-        if stamp_s < goal.accepted_s:  # time went back (the sim restarted): its timeout restarts
-            goal.accepted_s = stamp_s
-        if stamp_s - goal.accepted_s > goal.timeout_s:
-            return stop, self._finish(
-                stamp_s, m.GoalState.TIMED_OUT, f"not reached within {goal.timeout_s:.0f} s",
-                failure=m.GoalFailure.TIMED_OUT,
-            )
+        if (timed_out := self._timeout(stamp_s, goal)) is not None:
+            return stop, timed_out
         decision = self.guard.step(stamp_s=stamp_s, state=state, obstacles_base=obstacles,
                                    goal_distance_m=_distance_m(state, goal.pose))
         if decision.action is GuardAction.GIVE_UP:
