@@ -25,6 +25,7 @@ def drive(node, x0: float, x1: float, t0: float) -> float:
     for x in np.arange(x0, x1, 0.05):
         t += 0.05
         pub.put(m.PoseEstimate(stamp=t, x_m=float(x), y_m=3.0, yaw_rad=0.0, covariance=np.eye(3)))
+        time.sleep(0.005)  # the pose key drops under congestion (a sensor stream): no burst
     return t
 
 
