@@ -24,7 +24,7 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, Protocol, TypeVar
 
 import zenoh
 
@@ -33,7 +33,15 @@ from common.keys import ALIVE_TEMPLATE, Key, key
 from common.timesanity import SimTime, TimeSanityConfig
 
 T = TypeVar("T")
-S = TypeVar("S", bound="Latest[Any] | Fifo[Any]")
+
+
+class Sink(Protocol):
+    """Where a subscription hands its decoded samples (a channel, or the runner's loop)."""
+
+    def put(self, value: Any, /) -> None: ...
+
+
+S = TypeVar("S", bound=Sink)
 
 log = logging.getLogger("covnav.bus")
 
@@ -186,7 +194,7 @@ class Node:
         self.drops = DropCounter(service)
         self.sim_time = SimTime(time) if time is not None else None
         self._time_lock = threading.Lock()
-        self._clock_sinks: list[Latest[Any] | Fifo[Any]] = []
+        self._clock_sinks: list[Sink] = []
         self._clock_watched = False
         self.session = zenoh.open(zenoh_config(bus))
         self._declared: list = []

@@ -29,7 +29,6 @@ from common.bus import BusConfig, Node, bus_from_env
 from common.timesanity import TimeSanityConfig
 
 C = TypeVar("C")
-StepFn = Callable[[float], bool]
 
 log = logging.getLogger("covnav.service")
 
@@ -145,7 +144,7 @@ def parse_config(service: str, config_cls: Any, description: str,
     return cfg, bus, args
 
 
-def run(service: str, config_cls: Any, make_loop: Callable[[Node, Any], StepFn],
+def run(service: str, config_cls: Any, make_loop: Callable[[Node, Any], Any],
         argv: list[str] | None = None, description: str = "") -> int:
     """Parse config, open the session, run the loop until a signal or ``--max-steps``."""
     cfg: Any
