@@ -13,7 +13,7 @@ LATEST := .venv-latest
 PIP_COMPILE := $(BIN)/pip-compile --quiet --allow-unsafe --generate-hashes --strip-extras \
 	--no-emit-index-url --no-emit-find-links
 
-.PHONY: demo test lint lint-latest unit e2e interfaces lock clean
+.PHONY: demo test lint lint-latest unit e2e interfaces lock lock-upgrade clean
 
 # The lock pins pip and setuptools too; the project itself goes in editable, without its
 # dependencies (they all came from the lock) and built with the locked setuptools.
@@ -55,10 +55,15 @@ interfaces: $(STAMP)
 
 # Re-resolve the locks to the newest releases within pyproject.toml's ranges; then run
 # `make clean test demo` and commit the locks with what they changed (see README).
+# lock: re-resolve after a change to pyproject.toml, keeping every pin that still fits (a new
+# dependency gets its newest release, the rest stay); lock-upgrade: move everything to the newest.
 lock: $(STAMP)
-	$(PIP_COMPILE) --upgrade --extra dev -o $(LOCK) pyproject.toml
-	$(PIP_COMPILE) --upgrade -o $(RUNTIME_LOCK) pyproject.toml
-	$(PIP_COMPILE) --upgrade --only-build-deps --all-build-deps -o $(BUILD_LOCK) pyproject.toml
+	$(PIP_COMPILE) $(UPGRADE) --extra dev -o $(LOCK) pyproject.toml
+	$(PIP_COMPILE) $(UPGRADE) -o $(RUNTIME_LOCK) pyproject.toml
+	$(PIP_COMPILE) $(UPGRADE) --only-build-deps --all-build-deps -o $(BUILD_LOCK) pyproject.toml
+
+lock-upgrade:
+	$(MAKE) lock UPGRADE=--upgrade
 
 clean:
 	rm -rf $(VENV) $(LATEST) out .pytest_cache .mypy_cache .ruff_cache

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import threading
 import time
@@ -164,16 +165,31 @@ class Fifo(Generic[T]):
 
 @dataclass
 class DropCounter:
-    """Counts rejected payloads per key; logs the first of each reason, then every 100th."""
+    """Counts rejected payloads per key; logs the first at once, then at most one line per key
+    per ``LOG_EVERY_S`` with how many came since (a monotonic clock: this paces lines for people,
+    it is no robot time)."""
 
     service: str
     counts: dict[str, int] = field(default_factory=dict)
+    _logged: dict[str, tuple[float, int]] = field(default_factory=dict)  # where -> (when, count)
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    LOG_EVERY_S = 1.0
 
     def reject(self, where: str, reason: str) -> None:
-        n = self.counts.get(where, 0) + 1
-        self.counts[where] = n
-        if n == 1 or n % 100 == 0:
-            log.warning("%s: dropped payload on %s (%d so far): %s", self.service, where, n, reason)
+        now = time.monotonic()
+        with self._lock:
+            n = self.counts.get(where, 0) + 1
+            self.counts[where] = n
+            last_s, last_n = self._logged.get(where, (-math.inf, 0))
+            if now - last_s < self.LOG_EVERY_S:
+                return
+            self._logged[where] = (now, n)
+        if n == 1:
+            log.warning("%s: dropped payload on %s: %s", self.service, where, reason)
+        else:
+            log.warning("%s: dropped %d more payloads on %s (%d so far), the last: %s",
+                        self.service, n - last_n, where, n, reason)
 
     @property
     def total(self) -> int:
@@ -238,6 +254,10 @@ class Node:
                 return sink
 
         def on_sample(sample: zenoh.Sample) -> None:
+            if len(sample.payload) > k.max_bytes:
+                self.drops.reject(k.name, f"payload of {len(sample.payload)} bytes, more than "
+                                  f"the key's {k.max_bytes}")
+                return
             try:
                 msg = m.decode(sample.payload.to_bytes(), k.message)
             except m.MessageError as exc:
@@ -322,6 +342,9 @@ class Node:
             for reply in replies:
                 if reply.ok is None:
                     continue
+                if len(reply.ok.payload) > k.max_bytes:
+                    raise RequestError(f"{name}: reply of {len(reply.ok.payload)} bytes, more "
+                                       f"than the key's {k.max_bytes}")
                 try:
                     return m.decode(reply.ok.payload.to_bytes(), k.reply)
                 except m.MessageError as exc:
@@ -400,6 +423,11 @@ class Queryable:
         return answered
 
     def _answer(self, query: zenoh.Query, handler, on_invalid) -> m.Message:
+        size = len(query.payload) if query.payload is not None else 0
+        if size > self.key.max_bytes:
+            reason = f"request of {size} bytes, more than the key's {self.key.max_bytes}"
+            self._drops.reject(self.key.name, reason)
+            return on_invalid(reason)
         payload = query.payload.to_bytes() if query.payload is not None else b""
         try:
             request = m.decode(payload, self.key.message)

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 from common import messages as m
 
+KIB, MIB = 1024, 1024 * 1024
+
 
 @dataclass(frozen=True)
 class Key:
@@ -21,6 +23,7 @@ class Key:
     reliable: bool  # True: BLOCK congestion control, must not be dropped
     reply: type[m.Message] | None = None  # queryables: the reply type
     doc: str = ""
+    max_bytes: int = 256 * KIB  # larger payloads are refused unread (requests and replies alike)
 
     def expr(self, robot: str) -> str:
         return self.template.format(robot=robot)
@@ -29,7 +32,7 @@ class Key:
 _KEYS = (
     Key("clock", "covnav/{robot}/sim/clock", m.Clock, "pub", 50, False, doc="sim time"),
     Key("lidar", "covnav/{robot}/sim/lidar/points", m.LidarPoints, "pub", 10, False,
-        doc="3D lidar revolution, sensor frame"),
+        doc="3D lidar revolution, sensor frame", max_bytes=8 * MIB),
     Key("odom", "covnav/{robot}/sim/odom", m.Odometry, "pub", 50, False, doc="wheel odometry"),
     Key("ground_truth", "covnav/{robot}/sim/ground_truth", m.GroundTruth, "pub", 50, False,
         doc="true pose + collision count, evaluation only"),
@@ -37,13 +40,14 @@ _KEYS = (
         doc="initial-pose hint (the world's start), re-published unchanged with its stamp"),
     Key("true_world", "covnav/{robot}/sim/true_world", m.TrueWorld, "pub", 1, True,
         doc="obstacles the map lacks, where they stand; on change (<= 10 Hz) and at 1 Hz, "
-        "evaluation only"),
+        "evaluation only", max_bytes=1 * MIB),
     Key("obstacles", "covnav/{robot}/sim/obstacles", m.ObstacleRequest, "queryable", 0, True,
         reply=m.Reply, doc="add/remove/list unmapped obstacles, time control, teleport"),
     Key("cmd_vel", "covnav/{robot}/cmd_vel", m.CmdVel, "pub", 20, False, doc="velocity command"),
-    Key("scan", "covnav/{robot}/perception/scan", m.LaserScan, "pub", 10, False, doc="2D laser scan"),
+    Key("scan", "covnav/{robot}/perception/scan", m.LaserScan, "pub", 10, False,
+        doc="2D laser scan", max_bytes=1 * MIB),
     Key("cloud2d", "covnav/{robot}/perception/cloud2d", m.Cloud2D, "pub", 10, False,
-        doc="2D obstacle cloud, base frame"),
+        doc="2D obstacle cloud, base frame", max_bytes=2 * MIB),
     Key("pose", "covnav/{robot}/localizer/pose", m.PoseEstimate, "pub", 50, False,
         doc="robot pose in the map frame, at the odometry rate"),
     Key("map_from_odom", "covnav/{robot}/localizer/map_from_odom", m.MapFromOdom, "pub", 10, False,
@@ -51,29 +55,30 @@ _KEYS = (
     Key("localizer_cmd", "covnav/{robot}/localizer/command", m.LocalizerCommand, "queryable", 0,
         True, reply=m.Reply, doc="set_pose / global_localise"),
     Key("map", "covnav/map", m.MapRequest, "queryable", 0, True, reply=m.MapMsg,
-        doc="a-priori occupancy map + area of interest"),
+        doc="a-priori occupancy map + area of interest", max_bytes=32 * MIB),
     Key("coverage_plan", "covnav/{robot}/planner/coverage", m.CoveragePlanRequest, "queryable", 0,
-        True, reply=m.CoveragePlanReply, doc="coverage path planning"),
+        True, reply=m.CoveragePlanReply, doc="coverage path planning", max_bytes=32 * MIB),
     Key("goal", "covnav/{robot}/local_planner/goal", m.Goal, "pub", 0, True,
         doc="waypoint goal (re-sent until acknowledged)"),
     Key("virtual_scan", "covnav/{robot}/local_planner/virtual_scan", m.LaserScan, "pub", 2, False,
-        doc="the area's boundary ray-cast as a scan, base frame (what the planner avoids)"),
+        doc="the area's boundary ray-cast as a scan, base frame (what the planner avoids)",
+        max_bytes=1 * MIB),
     Key("goal_status", "covnav/{robot}/local_planner/status", m.GoalStatus, "pub", 2, True,
         doc="goal state, re-published while active"),
     Key("progress", "covnav/{robot}/coverage/progress", m.CoverageProgress, "pub", 2, True,
         doc="covered fraction of the region"),
     Key("coverage_map", "covnav/{robot}/coverage/map", m.CoverageMap, "pub", 1, False,
-        doc="covered mask"),
+        doc="covered mask", max_bytes=8 * MIB),
     Key("coverage_cmd", "covnav/{robot}/coverage/command", m.CoverageCommand, "queryable", 0, True,
-        reply=m.CoverageStatus, doc="reset / uncovered mask"),
+        reply=m.CoverageStatus, doc="reset / uncovered mask", max_bytes=8 * MIB),
     Key("plan", "covnav/{robot}/executive/plan", m.Path, "pub", 0, True,
-        doc="the coverage plan being executed"),
+        doc="the coverage plan being executed", max_bytes=8 * MIB),
     Key("executive_state", "covnav/{robot}/executive/state", m.ExecutiveState, "pub", 2, True,
-        doc="mission state and BT snapshot"),
+        doc="mission state and BT snapshot", max_bytes=1 * MIB),
     Key("area", "covnav/{robot}/executive/area", m.AreaOfInterest, "pub", 2, True,
-        doc="area of interest of the running mission (virtual boundary)"),
+        doc="area of interest of the running mission (virtual boundary)", max_bytes=8 * MIB),
     Key("mission", "covnav/{robot}/executive/mission", m.MissionCommand, "queryable", 0, True,
-        reply=m.ExecutiveState, doc="start / pause / resume / cancel / status"),
+        reply=m.ExecutiveState, doc="start / pause / resume / cancel / status", max_bytes=8 * MIB),
 )
 
 KEYS: dict[str, Key] = {k.name: k for k in _KEYS}

@@ -31,9 +31,22 @@ class MessageError(ValueError):
     """A payload that does not decode or validate."""
 
 
-def _array(dtype: str, ndim: int | None = None, cols: int | None = None, finite: bool = True):
-    """Field metadata: an ndarray of ``dtype``, with optional rank / column count / finiteness."""
-    return field(metadata={"dtype": dtype, "ndim": ndim, "cols": cols, "finite": finite})
+def _array(dtype: str, ndim: int | None = None, cols: int | None = None, finite: bool = True,
+           rows: int | None = None):
+    """Field metadata: an ndarray of ``dtype``, with optional rank / row and column count /
+    finiteness."""
+    return field(metadata={"dtype": dtype, "ndim": ndim, "cols": cols, "finite": finite,
+                           "rows": rows})
+
+
+def _nonfinite(default: float) -> Any:
+    """Field metadata: a float that may be NaN or inf (NaN usually means "none")."""
+    return field(default=default, metadata={"nonfinite": True})
+
+
+def _at_least(default: float, low: float, *, strict: bool = False) -> Any:
+    """Field metadata: a number >= ``low`` (> ``low`` when ``strict``)."""
+    return field(default=default, metadata={"low": low, "strict": strict})
 
 
 def _png(*, required: bool = False) -> Any:
@@ -111,13 +124,31 @@ class GroundTruth(Message):
                                                 "clearance_unmapped_m")
 
 
+class Shape(StrEnum):
+    BOX = "box"  # size = x, y, z
+    CYLINDER = "cylinder"  # size = radius, height
+
+
+class ObstacleAction(StrEnum):
+    """What an ObstacleRequest asks the sim: unmapped obstacles, sim time, teleport."""
+
+    ADD = "add"
+    REMOVE = "remove"
+    CLEAR = "clear"
+    LIST = "list"
+    PAUSE = "pause"
+    RESUME = "resume"
+    STEP = "step"
+    TELEPORT = "teleport"
+
+
 @dataclass(frozen=True, kw_only=True)
 class Prism:
     """One obstacle as the sim models it (a record inside TrueWorld, not a message): a vertical
     box (size = x, y, z) or cylinder (size = radius, height) standing from z_m up."""
 
     obstacle_id: str = ""  # "" for the world file's own obstacles
-    shape: str = "box"
+    shape: Shape = Shape.BOX
     x_m: float = 0.0
     y_m: float = 0.0
     yaw_rad: float = 0.0
@@ -157,9 +188,9 @@ class ObstacleRequest(Message):
     """Add, remove or list unmapped obstacles (``list``: one line per obstacle in the Reply's
     message). ``shape`` is 'box' (size = x, y, z) or 'cylinder' (r, h)."""
 
-    action: str = "add"  # add | remove | clear | list (and the sim's time / teleport actions)
+    action: ObstacleAction = ObstacleAction.ADD
     obstacle_id: str = ""
-    shape: str = "box"
+    shape: Shape = Shape.BOX
     x_m: float = 0.0
     y_m: float = 0.0
     yaw_rad: float = 0.0
@@ -195,7 +226,7 @@ class MapMsg(Message):
     name: str = ""
     image_png: bytes = _png()
     region_png: bytes = _png()  # 255 = inside the area of interest; same grid
-    resolution_m: float = 0.05
+    resolution_m: float = _at_least(0.05, 0.0, strict=True)
     origin_x_m: float = 0.0
     origin_y_m: float = 0.0
     finite_fields: ClassVar[tuple[str, ...]] = ("resolution_m", "origin_x_m", "origin_y_m")
@@ -215,8 +246,8 @@ class LaserScan(Message):
 
     ranges: np.ndarray = _array("float32", ndim=1, finite=False)
     angle_min_rad: float = -math.pi
-    angle_increment_rad: float = 2 * math.pi / 720
-    range_max_m: float = 5.0
+    angle_increment_rad: float = _at_least(2 * math.pi / 720, 0.0, strict=True)
+    range_max_m: float = _at_least(5.0, 0.0, strict=True)
     valid: bool = True
     finite_fields: ClassVar[tuple[str, ...]] = ("angle_min_rad", "angle_increment_rad", "range_max_m")
 
@@ -248,7 +279,7 @@ class PoseEstimate(Message):
     x_m: float = 0.0
     y_m: float = 0.0
     yaw_rad: float = 0.0
-    covariance: np.ndarray = _array("float64", ndim=2, cols=3)
+    covariance: np.ndarray = _array("float64", ndim=2, rows=3, cols=3)
     source: str = ""  # which localizer published it
     valid: bool = True
     finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad")
@@ -265,16 +296,21 @@ class MapFromOdom(Message):
     finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad")
 
 
+class LocalizerAction(StrEnum):
+    SET_POSE = "set_pose"
+    GLOBAL_LOCALISE = "global_localise"
+
+
 @dataclass(frozen=True, kw_only=True)
 class LocalizerCommand(Message):
     """``set_pose``: re-initialise at (x, y, yaw) with ``covariance`` (3×3, map frame);
     ``global_localise``: spread the belief over the whole free space (kidnap recovery)."""
 
-    action: str = "set_pose"  # set_pose | global_localise
+    action: LocalizerAction = LocalizerAction.SET_POSE
     x_m: float = 0.0
     y_m: float = 0.0
     yaw_rad: float = 0.0
-    covariance: np.ndarray = _array("float64", ndim=2, cols=3)
+    covariance: np.ndarray = _array("float64", ndim=2, rows=3, cols=3)
     finite_fields: ClassVar[tuple[str, ...]] = ("x_m", "y_m", "yaw_rad")
 
 
@@ -287,13 +323,14 @@ class CoveragePlanRequest(Message):
 
     free_png: bytes = _png()  # traversable free space of the a-priori map
     target_png: bytes = _png()  # cells still to cover (empty: all free cells)
-    resolution_m: float = 0.05
+    resolution_m: float = _at_least(0.05, 0.0, strict=True)
     origin_x_m: float = 0.0
     origin_y_m: float = 0.0
-    robot_radius_m: float = 0.58
-    coverage_radius_m: float = 0.40
-    footprint_length_m: float = 0.0  # rectangle along x; 0 = unknown (no wall-reach excursions)
-    footprint_width_m: float = 0.0
+    robot_radius_m: float = _at_least(0.58, 0.0)
+    coverage_radius_m: float = _at_least(0.40, 0.0, strict=True)
+    # a rectangle along x; 0 = unknown (no wall-reach excursions)
+    footprint_length_m: float = _at_least(0.0, 0.0)
+    footprint_width_m: float = _at_least(0.0, 0.0)
     start_x_m: float = 0.0
     start_y_m: float = 0.0
     start_yaw_rad: float = 0.0
@@ -330,7 +367,7 @@ class Path(Message):
 # --- local planner -------------------------------------------------------------------------------
 
 
-class GoalState(str, Enum):
+class GoalState(StrEnum):
     ACTIVE = "active"
     SUCCEEDED = "succeeded"
     ABORTED = "aborted"
@@ -347,7 +384,7 @@ class AheadWaypoint:
     goal_id: str = ""
     x_m: float = 0.0
     y_m: float = 0.0
-    tolerance_m: float = 0.15
+    tolerance_m: float = _at_least(0.15, 0.0)
     stop: bool = False  # a real stop (the path turns sharply or ends there); else driven through
 
 
@@ -365,11 +402,11 @@ class Goal(Message):
     x_m: float = 0.0
     y_m: float = 0.0
     yaw_rad: float = 0.0
-    tolerance_m: float = 0.15
+    tolerance_m: float = _at_least(0.15, 0.0)
     yaw_tolerance_rad: float = -1.0
-    timeout_s: float = 60.0
-    prev_x_m: float = math.nan  # previous waypoint, for segment alignment (NaN = none)
-    prev_y_m: float = math.nan
+    timeout_s: float = _at_least(60.0, 0.0, strict=True)
+    prev_x_m: float = _nonfinite(math.nan)  # previous waypoint, for segment alignment (NaN: none)
+    prev_y_m: float = _nonfinite(math.nan)
     reverse: bool = False  # drive there backwards, heading yaw_rad (a wall-reach excursion)
     pass_through: bool = False  # the path runs straight on through it: cross it at speed
     straight: bool = False  # a wall lane: track the line from prev, no room to steer around
@@ -412,7 +449,7 @@ class PlanStatus(StrEnum):
 @dataclass(frozen=True, kw_only=True)
 class GoalStatus(Message):
     goal_id: str = ""
-    state: str = GoalState.ACTIVE.value
+    state: GoalState = GoalState.ACTIVE
     reason: str = ""  # free text for people; ``failure`` is the code
     failure: GoalFailure = GoalFailure.NONE
     planner: str = ""
@@ -450,7 +487,7 @@ class CoverageProgress(Message):
     fraction: float = 0.0
     covered_m2: float = 0.0
     region_m2: float = 0.0
-    gt_fraction: float = math.nan
+    gt_fraction: float = _nonfinite(math.nan)
     mission_id: str = ""
 
 
@@ -462,11 +499,17 @@ class CoverageMap(Message):
     mission_id: str = ""
 
 
+class CoverageAction(StrEnum):
+    RESET = "reset"  # a new mission with its region
+    STATUS = "status"  # the covered mask
+    UNCOVERED = "uncovered"  # the still uncovered free cells of the section in region_png
+
+
 @dataclass(frozen=True, kw_only=True)
 class CoverageCommand(Message):
     """Reset the tracker for a new mission (region = PNG mask on the map grid) or query its state."""
 
-    action: str = "status"  # reset | status | uncovered (the section in region_png)
+    action: CoverageAction = CoverageAction.STATUS
     mission_id: str = ""
     region_png: bytes = _png()
 
@@ -483,14 +526,22 @@ class CoverageStatus(Message):
 # --- executive -----------------------------------------------------------------------------------
 
 
+class MissionAction(StrEnum):
+    START = "start"
+    PAUSE = "pause"
+    RESUME = "resume"
+    CANCEL = "cancel"
+    STATUS = "status"
+
+
 @dataclass(frozen=True, kw_only=True)
 class MissionCommand(Message):
     """start | pause | resume | cancel | status. Region PNG empty = the map's area of interest."""
 
-    command: str = "status"
+    command: MissionAction = MissionAction.STATUS
     mission_id: str = ""
     algorithm: str = "boustrophedon"
-    sections: int = 1
+    sections: int = _at_least(1, 1)
     region_png: bytes = _png()
     params: dict[str, float] = field(default_factory=dict)
 
@@ -505,7 +556,7 @@ class AreaOfInterest(Message):
 
     mission_id: str = ""
     region_png: bytes = _png(required=True)
-    resolution_m: float = 0.05
+    resolution_m: float = _at_least(0.05, 0.0, strict=True)
     origin_x_m: float = 0.0
     origin_y_m: float = 0.0
     virtual_boundary: bool = True
@@ -596,6 +647,9 @@ def decode(payload: bytes, expected: type[M]) -> M:
         raise MessageError(f"schema version {body.get('_v')!r}, this build speaks {SCHEMA_VERSION}")
     kwargs = {}
     hints = _hints(expected)
+    unknown = set(body) - _field_names(expected) - {"_type", "_v"}
+    if unknown:
+        raise MessageError(f"{expected.__name__}: unknown fields {sorted(map(str, unknown))}")
     for f in dataclasses.fields(expected):
         if f.name not in body:
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
@@ -603,13 +657,21 @@ def decode(payload: bytes, expected: type[M]) -> M:
             if f.metadata.get("dtype"):
                 raise MessageError(f"{expected.__name__}.{f.name} is missing")
             continue
-        kwargs[f.name] = _coerce(body[f.name], hints[f.name], f, expected.__name__)
+        kwargs[f.name] = _coerce(body[f.name], hints[f.name], f, f"{expected.__name__}.{f.name}")
     msg = expected(**kwargs)
     msg.validate()
     return msg
 
 
 _HINTS: dict[type, dict[str, Any]] = {}  # get_type_hints re-evaluates every annotation: cached
+_FIELDS: dict[type, frozenset[str]] = {}
+
+
+def _field_names(cls: type) -> frozenset[str]:
+    names = _FIELDS.get(cls)
+    if names is None:
+        names = _FIELDS[cls] = frozenset(f.name for f in dataclasses.fields(cls))
+    return names
 
 
 def _hints(cls: type) -> dict[str, Any]:
@@ -634,16 +696,25 @@ def _pack_value(value: Any) -> Any:
     return value
 
 
-def _coerce(value: Any, hint: Any, f: dataclasses.Field, owner: str) -> Any:
-    where = f"{owner}.{f.name}"
+def _coerce(value: Any, hint: Any, f: dataclasses.Field, where: str) -> Any:
+    """One field's value, checked against its type and its metadata (array, PNG, range)."""
     if f.metadata.get("dtype"):
         return _unpack_array(value, f.metadata, where)
     if f.metadata.get("png"):
         return _png_bytes(value, required=f.metadata["required"], where=where)
-    return _coerce_value(value, hint, where)
+    coerced = _coerce_value(value, hint, where, finite=not f.metadata.get("nonfinite", False))
+    if "low" in f.metadata:
+        low, strict = f.metadata["low"], f.metadata["strict"]
+        if coerced < low or (strict and coerced == low):
+            raise MessageError(f"{where} must be {'>' if strict else '>='} {low:g}, got {coerced}")
+    return coerced
 
 
-def _coerce_value(value: Any, hint: Any, where: str) -> Any:
+INT64 = 2**63
+EXACT_FLOAT_INT = 2**53  # an integer beyond this is no exact float: no sender means it
+
+
+def _coerce_value(value: Any, hint: Any, where: str, *, finite: bool = True) -> Any:
     """``value`` as the type ``hint`` names, element by element for lists and maps."""
     origin = typing.get_origin(hint)
     args = typing.get_args(hint)
@@ -660,10 +731,16 @@ def _coerce_value(value: Any, hint: Any, where: str) -> Any:
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise MessageError(f"{where} must be a number")
+        if isinstance(value, int) and abs(value) > EXACT_FLOAT_INT:
+            raise MessageError(f"{where}: integer {value} is out of range for a float field")
+        if finite and not math.isfinite(value):
+            raise MessageError(f"{where} is not finite ({value})")
         return float(value)
     if hint is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise MessageError(f"{where} must be an integer")
+        if not -INT64 <= value < INT64:
+            raise MessageError(f"{where}: {value} is out of the int64 range")
         return value
     if hint is bool:
         if not isinstance(value, bool):
@@ -702,7 +779,7 @@ def _coerce_record(value: Any, cls: type, where: str) -> Any:
     unknown = set(value) - {f.name for f in dataclasses.fields(cls)}
     if unknown:
         raise MessageError(f"{where}: unknown fields {sorted(unknown)} for {cls.__name__}")
-    return cls(**{f.name: _coerce_value(value[f.name], hints[f.name], f"{where}.{f.name}")
+    return cls(**{f.name: _coerce(value[f.name], hints[f.name], f, f"{where}.{f.name}")
                   for f in dataclasses.fields(cls) if f.name in value})
 
 
@@ -753,6 +830,8 @@ def _unpack_array(value: Any, meta: typing.Mapping[str, Any], where: str) -> np.
         raise MessageError(f"{where} must have {meta['ndim']} dimensions, got shape {arr.shape}")
     if meta["cols"] is not None and arr.shape[-1] != meta["cols"]:
         raise MessageError(f"{where} must have {meta['cols']} columns, got shape {arr.shape}")
+    if meta["rows"] is not None and arr.shape[0] != meta["rows"]:
+        raise MessageError(f"{where} must have {meta['rows']} rows, got shape {arr.shape}")
     if meta["finite"] and arr.dtype.kind == "f" and not np.isfinite(arr).all():
         raise MessageError(f"{where} contains NaN or inf")
     return arr

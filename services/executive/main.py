@@ -117,7 +117,7 @@ class ExecutiveLoop:
             return self._state_msg(f"region is {region.shape}, map is {self.ports.known.region.shape}")
         try:
             reset = self.node.request("coverage_cmd", m.CoverageCommand(
-                stamp=self.ports.now(), action="reset", mission_id=req.mission_id,
+                stamp=self.ports.now(), action=m.CoverageAction.RESET, mission_id=req.mission_id,
                 region_png=req.region_png), timeout_s=5.0)
         except RequestError as exc:
             return self._state_msg(f"coverage tracker: {exc}")

@@ -396,7 +396,7 @@ class GoalRunner:
     ) -> m.GoalStatus:
         gid = goal_id if goal_id is not None else (self.active.goal_id if self.active else "")
         return m.GoalStatus(
-            stamp=stamp_s, goal_id=gid, state=state.value, reason=reason, failure=failure,
+            stamp=stamp_s, goal_id=gid, state=state, reason=reason, failure=failure,
             planner=self.planner_name, reverses=not self.forward_only,
         )
 

@@ -97,7 +97,7 @@ def _drive_and_kidnap(node: Node, pacer: ScanPacer, waypoints: list[tuple[float,
         if gt.stamp >= next_kidnap_s and _mid_lane(gt, lane_from, goal, distance_m):
             to = _back_along_lane(gt, lane_from, goal, distance_m, TURNS_RAD[turn_i % 4])
             reply = node.request("obstacles", m.ObstacleRequest(
-                stamp=gt.stamp, action="teleport", x_m=to[0], y_m=to[1], yaw_rad=to[2]),
+                stamp=gt.stamp, action=m.ObstacleAction.TELEPORT, x_m=to[0], y_m=to[1], yaw_rad=to[2]),
                 timeout_s=10.0)
             if isinstance(reply, m.Reply) and reply.ok:
                 # the sim's stamp when it served the teleport (gt may be a tick or two older)

@@ -85,8 +85,8 @@ def _parser() -> argparse.ArgumentParser:
 
 def _request(args: argparse.Namespace) -> m.ObstacleRequest:
     if args.action == "add":
-        shape, size = ("box", args.box) if args.box else ("cylinder", args.cylinder)
-        return m.ObstacleRequest(stamp=0.0, action="add", obstacle_id=args.id, shape=shape,
+        shape, size = (m.Shape.BOX, args.box) if args.box else (m.Shape.CYLINDER, args.cylinder)
+        return m.ObstacleRequest(stamp=0.0, action=m.ObstacleAction.ADD, obstacle_id=args.id, shape=shape,
                                  x_m=args.at[0], y_m=args.at[1], yaw_rad=args.yaw, size_m=size,
                                  z_m=args.z)
     return m.ObstacleRequest(stamp=0.0, action=args.action,

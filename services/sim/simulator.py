@@ -293,7 +293,7 @@ class Simulator:
 
 
 def _prism(obstacle_id: str, o: Obstacle) -> m.Prism:
-    return m.Prism(obstacle_id=obstacle_id, shape=o.shape, x_m=o.x_m, y_m=o.y_m,
+    return m.Prism(obstacle_id=obstacle_id, shape=m.Shape(o.shape), x_m=o.x_m, y_m=o.y_m,
                    yaw_rad=o.yaw_rad, size_m=tuple(o.size_m), z_m=o.z_m)
 
 

@@ -12,6 +12,7 @@ import pytest
 from common import messages as m
 from common.bus import Fifo, Latest, Node, bus_from_env
 from common.demo import private_group
+from common.keys import key
 from common.timesanity import TimeSanityConfig
 
 pytestmark = pytest.mark.e2e  # real Zenoh sessions (in this process)
@@ -78,3 +79,15 @@ def test_judge_serves_a_raw_subscriber_as_the_recorder_has(nodes):
 def test_a_node_without_time_sanity_passes_everything(nodes):
     _, test = nodes
     assert test.sim_time is None and test.judge("pose", pose(1e12))
+
+
+def test_a_payload_over_the_key_limit_is_dropped_unread(nodes):
+    svc, test = nodes
+    goals = svc.subscribe("goal", Fifo[m.Goal](8))
+    pub = test.publisher("goal")
+    settle(pub, m.Goal(stamp=1.0, goal_id="small"), goals)
+    big = m.Goal(stamp=1.0, goal_id="x" * (key("goal").max_bytes + 1))
+    pub.put(big)
+    pub.put(m.Goal(stamp=1.0, goal_id="after"))
+    assert goals.get(5.0).goal_id == "after"
+    assert svc.drops.counts == {"goal": 1}

@@ -26,7 +26,7 @@ def sample(cls: type[m.Message]) -> m.Message:
         if meta.get("png"):
             kwargs[f.name] = PNG
         if meta.get("dtype"):
-            shape = (4, meta["cols"]) if meta["cols"] else (4,)
+            shape = (meta.get("rows") or 4, meta["cols"]) if meta["cols"] else (4,)
             if meta["ndim"] == 2 and not meta["cols"]:
                 shape = (4, 4)
             kwargs[f.name] = np.arange(np.prod(shape)).reshape(shape).astype(meta["dtype"])
