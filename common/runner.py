@@ -25,9 +25,10 @@ ticks and publishes. ``run_core`` is what a service's ``main`` calls.
 
 Staleness follows openpilot's SubMaster: an input is *fresh* while ``now_s - stamp`` is within
 its ``max_age_s`` (by default ``STALE_PERIODS`` periods of the registry rate; keys sent on event
-never go stale) and *ok* when fresh and, for messages that carry one, ``valid``. Lag: a trigger
-sample replaced before the loop took it is counted as skipped, and a warning says how many were
-skipped per ``LAG_WARN_EVERY_S`` of sim time.
+never go stale) and *ok* when fresh and, for messages that carry one, ``valid``. Lag: a core paced
+at ``rate_hz`` is late when a step comes more than ``LATE_PERIODS`` periods of sim time after the
+one before; a core that steps at every trigger sample lags when a sample is replaced before the
+loop took it. A warning says how often, at most once per ``LAG_WARN_EVERY_S`` of sim time.
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ log = logging.getLogger("covnav.runner")
 
 STALE_PERIODS = 5.0  # an input is stale after this many periods of its registry rate
 LAG_WARN_EVERY_S = 10.0  # sim seconds between lag warnings
+LATE_PERIODS = 1.5  # a paced step this many periods after the one before is late
 
 Out = tuple[str, m.Message]
 
@@ -182,6 +184,7 @@ class Inputs:
 class LoopStats:
     steps: int = 0
     skipped_triggers: int = 0  # trigger samples replaced before a step took them
+    late_steps: int = 0  # paced steps later than LATE_PERIODS periods after the one before
     overflows: dict[str, int] = field(default_factory=dict)  # queued samples dropped, per input
 
 
@@ -201,7 +204,8 @@ class Loop:
             i.name: deque(maxlen=i.queue if i.queue > 0 else 1) for i in self.spec.inputs}
         self._due = Every(1.0 / self.spec.rate_hz) if self.spec.rate_hz > 0 else None
         self._lag_warn = Every(LAG_WARN_EVERY_S)
-        self._skipped_warned = 0
+        self._lag_warned = 0
+        self._last_step_s: float | None = None
         self.rejects: list[tuple[str, str]] = []  # (where, reason) the core refused; the owner drains
 
     def offer(self, name: str, msg: m.Message) -> None:
@@ -274,12 +278,18 @@ class Loop:
             raise TypeError(f"{name} carries {expected.__name__}, the core gave {type(msg).__name__}")
 
     def _note_lag(self, now_s: float) -> None:
-        skipped = self.stats.skipped_triggers - self._skipped_warned
-        if skipped and self._lag_warn.due(now_s):
-            log.warning("lagging: %d %s samples arrived while a step was running and were not "
-                        "stepped on (%d in all)", skipped, self.spec.trigger,
-                        self.stats.skipped_triggers)
-            self._skipped_warned = self.stats.skipped_triggers
+        rate_hz = self.spec.rate_hz
+        last, self._last_step_s = self._last_step_s, now_s
+        if rate_hz > 0:
+            if last is not None and 0.0 < now_s - last > LATE_PERIODS / rate_hz:
+                self.stats.late_steps += 1
+            lag, what = self.stats.late_steps, f"steps later than {LATE_PERIODS:g} periods"
+        else:
+            lag, what = self.stats.skipped_triggers, f"{self.spec.trigger} samples not stepped on"
+        if lag > self._lag_warned and self._lag_warn.due(now_s):
+            log.warning("lagging: %d %s since the last warning (%d in all)",
+                        lag - self._lag_warned, what, lag)
+            self._lag_warned = lag
 
 
 class _Sink:
@@ -359,9 +369,9 @@ class LiveLoop:
         if close is not None:
             close()
         stats = self.loop.stats
-        if stats.skipped_triggers or stats.overflows:
-            log.info("%d steps; %d %s samples skipped; queue overflows %s", stats.steps,
-                     stats.skipped_triggers, self.loop.spec.trigger, stats.overflows or "none")
+        log.info("%d steps (%d late); %d %s samples not stepped on; queue overflows %s",
+                 stats.steps, stats.late_steps, stats.skipped_triggers, self.loop.spec.trigger,
+                 stats.overflows or "none")
 
     def _answer(self, name: str, request: m.Message) -> m.Message:
         with self._cond:

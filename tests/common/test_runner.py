@@ -208,3 +208,14 @@ def test_forget_drops_held_samples_after_a_time_restart():
     loop.offer("pose", pose(0.0))
     loop.tick()
     assert core.seen[-1].latest("cloud2d") is None
+
+
+def test_a_paced_core_is_late_only_when_it_misses_a_period():
+    loop = Loop(Recorder(spec(rate_hz=10.0)))
+    for stamp in (1.0, 1.02, 1.04, 1.1, 1.2):  # samples between steps: no lag
+        loop.offer("pose", pose(stamp))
+    loop.tick()
+    for stamp in (1.1, 1.2, 1.3, 1.5):  # 1.3 -> 1.5: two periods
+        loop.offer("pose", pose(stamp))
+        loop.tick()
+    assert loop.stats.late_steps == 1
