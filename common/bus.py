@@ -190,6 +190,7 @@ class Node:
         self._clock_watched = False
         self.session = zenoh.open(zenoh_config(bus))
         self._declared: list = []
+        self._query_log: Publisher | None = None
         self._requests = ThreadPoolExecutor(max_workers=2, thread_name_prefix=f"{service}-req")
         if announce:
             self.announce()
@@ -295,7 +296,20 @@ class Node:
         pending: Fifo[zenoh.Query] = Fifo(64)
         q = self.session.declare_queryable(k.expr(self.bus.robot), pending.put)
         self._declared.append(q)
-        return Queryable(k, pending, self.drops)
+        if self._query_log is None:
+            self._query_log = self.publisher("query_log")
+        return Queryable(k, pending, self.drops, self._record_query)
+
+    def _record_query(self, k: Key, request: bytes, reply_stamp_s: float, reply: bytes) -> None:
+        """Publish one QueryRecord (``query_log``) for an answered query; counted, never raised."""
+        now_s = self.sim_time.now_s if self.sim_time is not None else None
+        record = m.QueryRecord(stamp=reply_stamp_s if now_s is None else now_s,
+                               service=self.service, key=k.name, request=request, reply=reply)
+        try:
+            assert self._query_log is not None
+            self._query_log.put(record)
+        except zenoh.ZError as exc:
+            self.drops.reject("query_log", f"not published: {exc}")
 
     def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
         """Send a query and return the first decoded reply; raises RequestError.
@@ -368,12 +382,15 @@ class Publisher:
 
 
 class Queryable:
-    """Queries wait in a FIFO (the callback only hands them off); the loop answers them."""
+    """Queries wait in a FIFO (the callback only hands them off); the loop answers them, and
+    ``record`` is told of each answer (the Node publishes it as a QueryRecord)."""
 
-    def __init__(self, k: Key, pending: Fifo[zenoh.Query], drops: DropCounter) -> None:
+    def __init__(self, k: Key, pending: Fifo[zenoh.Query], drops: DropCounter,
+                 record: Callable[[Key, bytes, float, bytes], None]) -> None:
         self.key = k
         self._pending = pending
         self._drops = drops
+        self._record = record
 
     def poll(self, handler: Callable[[Any], m.Message],
              on_invalid: Callable[[str], m.Message], timeout_s: float = 0.0) -> int:
@@ -384,15 +401,17 @@ class Queryable:
         answered = 0
         query = self._pending.get(timeout_s)
         while query is not None:
-            reply = self._answer(query, handler, on_invalid)
-            query.reply(query.key_expr, m.encode(reply))
+            request = query.payload.to_bytes() if query.payload is not None else b""
+            reply = self._answer(request, handler, on_invalid)
+            payload = m.encode(reply)
+            query.reply(query.key_expr, payload)
             query.drop()
+            self._record(self.key, request, reply.stamp, payload)
             answered += 1
             query = self._pending.get()
         return answered
 
-    def _answer(self, query: zenoh.Query, handler, on_invalid) -> m.Message:
-        payload = query.payload.to_bytes() if query.payload is not None else b""
+    def _answer(self, payload: bytes, handler, on_invalid) -> m.Message:
         try:
             request = m.decode(payload, self.key.message)
         except m.MessageError as exc:

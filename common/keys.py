@@ -74,6 +74,8 @@ _KEYS = (
         doc="area of interest of the running mission (virtual boundary)"),
     Key("mission", "covnav/{robot}/executive/mission", m.MissionCommand, "queryable", 0, True,
         reply=m.ExecutiveState, doc="start / pause / resume / cancel / status"),
+    Key("query_log", "covnav/{robot}/log/query", m.QueryRecord, "pub", 0, False,
+        doc="one record per answered query (request and reply payloads), published by the server"),
 )
 
 KEYS: dict[str, Key] = {k.name: k for k in _KEYS}

@@ -570,6 +570,21 @@ class ExecutiveState(Message):
     tree: list[list[Any]] = field(default_factory=list)  # [name, status, depth] per behaviour
 
 
+# --- logging -------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class QueryRecord(Message):
+    """One answered query, as its server saw it (``common.bus.Queryable.poll`` publishes one per
+    reply): the request and the reply payloads verbatim, as they crossed the bus. ``stamp`` is
+    the server's latest sim clock where it judges time, else the reply's stamp."""
+
+    service: str = ""  # the answering service
+    key: str = ""  # registry name of the queryable key, e.g. "map"
+    request: bytes = b""  # the query's payload (msgpack of key.message; b"" = none)
+    reply: bytes = b""  # the reply's payload (msgpack of key.reply)
+
+
 # --- generic encode / decode ---------------------------------------------------------------------
 
 M = TypeVar("M", bound=Message)

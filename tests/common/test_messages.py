@@ -203,7 +203,17 @@ def test_the_png_fields_are_the_ones_we_expect():
                      ("MissionCommand", "region_png")}
     bytes_fields = {(c.__name__, f.name) for c in m.all_message_types()
                     for f in dataclasses.fields(c) if typing.get_type_hints(c)[f.name] is bytes}
-    assert bytes_fields == names, "a bytes field that is not declared as PNG (or the reverse)"
+    raw = {("QueryRecord", "request"), ("QueryRecord", "reply")}  # payloads, not images
+    assert bytes_fields == names | raw, "a bytes field that is not declared as PNG (or the reverse)"
+
+
+def test_query_record_keeps_request_and_reply_payloads_verbatim():
+    request = m.encode(m.MapRequest(stamp=0.0))
+    reply = m.encode(m.MapMsg(stamp=3.5, name="indoor", image_png=PNG))
+    record = m.QueryRecord(stamp=3.5, service="sim", key="map", request=request, reply=reply)
+    back = m.decode(m.encode(record), m.QueryRecord)
+    assert back == record
+    assert m.decode(back.reply, m.MapMsg).image_png == PNG
 
 
 @pytest.mark.parametrize("data", [b"", b"x", b"GIF89a", m.PNG_SIGNATURE, m.PNG_SIGNATURE + b"\0" * 40,
