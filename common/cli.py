@@ -7,6 +7,8 @@
     covnav eval [options]              the thesis' mission tables 5.3-5.5: a matrix of demos
     covnav plan / covnav bench cpp     coverage planning from the command line / benchmark
     covnav sim obstacle add|remove|list   unmapped obstacles in a running simulator
+    covnav log info LOG.mcap           a session log's channels, counts and time spans
+    covnav replay LOG.mcap --live      re-publish a session log onto the bus at its sim times
     covnav interfaces                  the key-expression table (docs/interfaces.md)
 """
 
@@ -29,6 +31,7 @@ BENCHES = {
     "sim": "services.sim.bench",
     "tracker": "services.coverage_tracker.bench",
     "costmap": "services.navigation.bench",
+    "recording": "common.recording_bench",
 }
 DEFAULT_WORLD = "indoor_square"
 COMPOSE_HELP = "compose file (default: the compose.yaml installed with covnav, common/compose.yaml)"
@@ -51,6 +54,10 @@ def main(argv: list[str] | None = None) -> int:
         return importlib.import_module("services.cpp_planner.plan_cli").main(argv[1:])
     if argv[:1] == ["eval"]:
         return importlib.import_module("common.evaluation").main(argv[1:])
+    if argv[:1] == ["log"]:
+        return importlib.import_module("common.logtools").log_main(argv[1:])
+    if argv[:1] == ["replay"]:
+        return importlib.import_module("common.logtools").replay_main(argv[1:])
     parser, subcommands = _parser()
     args = parser.parse_args(argv)
     if args.command == "up":
@@ -129,6 +136,8 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     sub.add_parser("sim", help="a running simulator's obstacles: covnav sim obstacle --help")
     sub.add_parser("eval", help="the thesis' system evaluation, a matrix of missions: "
                    "covnav eval --help")
+    sub.add_parser("log", help="a session log: covnav log info LOG.mcap")
+    sub.add_parser("replay", help="replay a session log: covnav replay LOG.mcap --live")
     sub.add_parser("interfaces", help="print the key-expression table as markdown")
     return parser, {"up": up, "demo": demo}
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from common.config import option
 
@@ -10,7 +11,20 @@ from common.config import option
 @dataclass(frozen=True)
 class RecorderConfig:
     rrd: str = option("out/recording.rrd", "write the recording to this .rrd file ('' = no file)")
+    mcap: str = option("", "write the lossless raw log to this .mcap file ('' = the .rrd's path "
+                       "with .mcap; no raw log without an .rrd)")
+    raw_log: bool = option(True, "write the lossless raw log (MCAP) at all")
     spawn: bool = option(False, "spawn a live Rerun viewer")
     connect_url: str = option("", "stream to a running viewer (e.g. rerun+http://127.0.0.1:9876/proxy)")
     recording_id: str = option("covnav", "shared Rerun recording id")
-    lidar_every: int = option(1, "log every n-th lidar revolution")
+    view_period_s: float = option(0.1, "Rerun view: at most one sample per key this often [sim s] "
+                                  "(the raw log keeps every one)")
+    view_lidar_period_s: float = option(1.0, "Rerun view: one lidar revolution this often [sim s]")
+
+    def mcap_path(self) -> str:
+        """Where the raw log goes ('' = none)."""
+        if not self.raw_log:
+            return ""
+        if self.mcap:
+            return self.mcap
+        return str(Path(self.rrd).with_suffix(".mcap")) if self.rrd else ""

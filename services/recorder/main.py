@@ -1,20 +1,27 @@
-"""recorder: subscribes to every covnav stream and logs it to Rerun (.rrd file or live viewer).
+"""recorder: subscribes to every covnav stream; writes every sample verbatim to a lossless MCAP
+log (common/mcaplog.py) and a decimated view of it to Rerun (.rrd file or live viewer).
 
-Reads: covnav/** (every key of the registry; unknown keys are ignored), covnav/map (query, once)
-Writes: the Rerun recording; nothing on the bus. Entity paths mirror the keys; time = sim stamps.
-Time sanity as in every service (``Node.judge``): clock samples that jump without a declared reset,
-and messages stamped ahead of the sim clock, are dropped and counted, not logged to the timeline.
+Reads: covnav/** (every key of the registry, answered queries included as ``query_log``
+records; unknown keys are ignored), covnav/map (query, once, for the Rerun view)
+Writes: the raw log and the Rerun recording; nothing on the bus. Entity paths mirror the keys;
+time = sim stamps. The view shows each key at most every ``view_period_s`` and the lidar every
+``view_lidar_period_s`` sim seconds; the raw log keeps every sample, stamped by wall receive time
+and sim time. Time sanity as in every service (``Node.judge``): clock samples that jump without a
+declared reset, and messages stamped ahead of the sim clock, are dropped from the view and
+counted (the raw log still holds them: it records what was on the bus).
 """
 
 from __future__ import annotations
 
 import logging
 import sys
+import time
 from pathlib import Path
 
 from common import messages as m
 from common.bus import Fifo, Node, RequestError
-from common.keys import by_expr
+from common.keys import KEYS
+from common.mcaplog import LogWriter
 from common.rerun_adapter import RerunLogger, close_recording, open_recording
 from common.service import run
 from services.recorder.config import RecorderConfig
@@ -22,41 +29,58 @@ from services.recorder.config import RecorderConfig
 log = logging.getLogger("covnav.recorder")
 
 
-def make_loop(node: Node, cfg: RecorderConfig):
-    if cfg.rrd:
-        Path(cfg.rrd).parent.mkdir(parents=True, exist_ok=True)
-    open_recording(application_id="covnav", recording_id=cfg.recording_id, rrd_path=cfg.rrd or None,
-                   spawn=cfg.spawn, connect_url=cfg.connect_url or None)
-    logger = RerunLogger()
-    samples: Fifo[tuple[str, bytes]] = Fifo(20_000)
-    node.session.declare_subscriber(
-        "covnav/**", lambda s: samples.put((str(s.key_expr), s.payload.to_bytes())))
-    state = {"map_logged": False, "lidar_seen": 0}
+class Recorder:
+    def __init__(self, node: Node, cfg: RecorderConfig) -> None:
+        self.node, self.cfg = node, cfg
+        for path in (cfg.rrd, cfg.mcap_path()):
+            if path:
+                Path(path).parent.mkdir(parents=True, exist_ok=True)
+        open_recording(application_id="covnav", recording_id=cfg.recording_id,
+                       rrd_path=cfg.rrd or None, spawn=cfg.spawn, connect_url=cfg.connect_url or None)
+        self.view = RerunLogger()
+        self.raw = LogWriter(cfg.mcap_path()) if cfg.mcap_path() else None
+        self.keys = {k.expr(node.bus.robot): k for k in KEYS.values() if k.kind == "pub"}
+        self.last_viewed: dict[str, float] = {}
+        self.map_logged = False
+        self.samples: Fifo[tuple[str, bytes, int]] = Fifo(20_000)
+        node.session.declare_subscriber("covnav/**", lambda s: self.samples.put(
+            (str(s.key_expr), s.payload.to_bytes(), time.time_ns())))
 
-    def step(timeout_s: float) -> bool:
-        if not state["map_logged"]:
-            state["map_logged"] = _try_log_map(node, logger)
-        first = samples.get(timeout_s)
+    def step(self, timeout_s: float) -> bool:
+        if not self.map_logged:
+            self.map_logged = _try_log_map(self.node, self.view)
+        first = self.samples.get(timeout_s)
         if first is None:
             return False
-        for expr, payload in [first, *samples.drain()]:
-            k = by_expr(expr, node.bus.robot)
-            if k is None or k.kind != "pub":
-                continue
-            if k.name == "lidar":
-                state["lidar_seen"] += 1
-                if state["lidar_seen"] % cfg.lidar_every:
-                    continue
-            try:
-                msg = m.decode(payload, k.message)
-            except m.MessageError as exc:
-                node.drops.reject(k.name, str(exc))
-                continue
-            if node.judge(k.name, msg):
-                logger.log(expr, msg)
+        for expr, payload, wall_ns in [first, *self.samples.drain()]:
+            k = self.keys.get(expr)
+            if k is not None:
+                self._sample(k, expr, payload, wall_ns)
         return True
 
-    return step
+    def _sample(self, k, expr: str, payload: bytes, wall_ns: int) -> None:
+        try:
+            msg = m.decode(payload, k.message)
+        except m.MessageError as exc:
+            self.node.drops.reject(k.name, str(exc))
+            msg = None
+        if self.raw is not None:
+            self.raw.write(k, expr, payload, wall_ns=wall_ns, msg=msg)
+        if msg is None or not self.node.judge(k.name, msg):
+            return
+        period_s = self.cfg.view_lidar_period_s if k.name == "lidar" else self.cfg.view_period_s
+        last_s = self.last_viewed.get(k.name)
+        if last_s is None or not 0.0 <= msg.stamp - last_s < period_s:
+            self.last_viewed[k.name] = msg.stamp
+            self.view.log(expr, msg)
+
+    def close(self) -> None:
+        if self.raw is not None:
+            self.raw.close()
+            log.info("raw log %s: %d lidar revolutions as range images, %d verbatim, "
+                     "%d undecodable samples", self.cfg.mcap_path(), self.raw.range_images,
+                     self.raw.raw_lidar, self.raw.undecodable)
+        close_recording()
 
 
 def _try_log_map(node: Node, logger: RerunLogger) -> bool:
@@ -70,11 +94,13 @@ def _try_log_map(node: Node, logger: RerunLogger) -> bool:
     return False
 
 
+def make_loop(node: Node, cfg: RecorderConfig):
+    """The recorder; ``run`` steps it and calls its ``close`` on the way out."""
+    return Recorder(node, cfg)
+
+
 def main(argv: list[str] | None = None) -> int:
-    try:
-        return run("recorder", RecorderConfig, make_loop, argv, description=__doc__ or "")
-    finally:
-        close_recording()
+    return run("recorder", RecorderConfig, make_loop, argv, description=__doc__ or "")
 
 
 if __name__ == "__main__":
