@@ -56,8 +56,9 @@ def replay_main(argv: list[str]) -> int:
                         "(default: all)")
     args = parser.parse_args(argv)
     if args.service:
-        print("covnav replay --service: not available yet (in-process replay into a service core "
-              "needs common/runner.py)", file=sys.stderr)
+        print("covnav replay --service: not available yet from the command line (in-process "
+              "replay is common/process_replay.py, fed by common.mcaplog.process_records; the "
+              "command that picks a service's core is still to come)", file=sys.stderr)
         return 2
     keys = [k for k in args.keys.split(",") if k] or None
     unknown = sorted(set(keys or ()) - set(KEYS))

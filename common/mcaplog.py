@@ -1,7 +1,8 @@
 """covnav session logs in MCAP (https://mcap.dev): the raw payload of every sample on every key of
 the registry, written by the recorder and read back by ``covnav log`` and ``covnav replay``.
 
-``read_log(path)`` is the reader's entry point; ``LogWriter`` the writer's.
+``read_log(path)`` is the reader's entry point, ``process_records(path)`` the same log as process
+replay's samples and exchanges (``common/process_replay.py``); ``LogWriter`` is the writer.
 
 Layout:
 - one channel per registry key, topic = the key expression (``covnav/r1/sim/odom``), message
@@ -35,6 +36,7 @@ from mcap.writer import CompressionType, Writer
 
 from common import messages as m
 from common.keys import KEYS, Key
+from common.process_replay import Exchange, Record, Sample
 from common.range_image import RangeImageEncoder, decode_revolution
 
 MSGPACK = "msgpack"
@@ -74,6 +76,24 @@ def read_log(path: str | Path, *, keys: Iterable[str] | None = None) -> Iterator
                 payload = m.encode(decode_revolution(payload))
             yield LogRecord(name, channel.topic, message.publish_time / NS_PER_S, message.log_time,
                             payload)
+
+
+def process_records(path: str | Path, *, keys: Iterable[str] | None = None) -> Iterator[Record]:
+    """The log as process replay reads it: a ``Sample`` per published message and an
+    ``Exchange`` per query record (served key, request, reply), at their log times. Payloads that
+    do not decode (they were bad on the bus too) are left out."""
+    for record in read_log(path, keys=keys):
+        try:
+            msg = record.message()
+            if not isinstance(msg, m.QueryRecord):
+                yield Sample(record.key, record.wall_ns, msg)
+                continue
+            served = KEYS[msg.key]
+            assert served.reply is not None
+            yield Exchange(msg.key, record.wall_ns, m.decode(msg.request, served.message),
+                           m.decode(msg.reply, served.reply))
+        except (m.MessageError, KeyError):
+            continue
 
 
 @dataclass(frozen=True)

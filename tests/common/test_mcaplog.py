@@ -12,7 +12,8 @@ from test_messages import sample
 from common import messages as m
 from common.keys import KEYS
 from common.logtools import log_main
-from common.mcaplog import LogWriter, log_info, read_log
+from common.mcaplog import LogWriter, log_info, process_records, read_log
+from common.process_replay import Exchange, Sample
 
 
 def lidar_revolution(stamp: float) -> m.LidarPoints:
@@ -73,3 +74,19 @@ def test_log_info_counts_channels_and_the_sim_span(tmp_path, capsys):
     assert log_main(["info", str(path)]) == 0
     out = capsys.readouterr().out
     assert "covnav/r1/sim/clock" in out and "LidarPoints (covnav-range-image)" in out
+
+
+def test_process_records_give_samples_and_exchanges(tmp_path):
+    path = tmp_path / "log.mcap"
+    writer = LogWriter(path)
+    odom = m.Odometry(stamp=1.0, x_m=2.0)
+    writer.write(KEYS["odom"], "covnav/r1/sim/odom", m.encode(odom), wall_ns=10)
+    record = m.QueryRecord(stamp=1.5, service="sim", key="map",
+                           request=m.encode(m.MapRequest(stamp=0.0)),
+                           reply=m.encode(m.MapMsg(stamp=1.5, name="w")))
+    writer.write(KEYS["query_log"], "covnav/r1/log/query", m.encode(record), wall_ns=20)
+    writer.close()
+    sample, exchange = list(process_records(path))
+    assert isinstance(sample, Sample) and (sample.name, sample.log_ns, sample.msg) == ("odom", 10, odom)
+    assert isinstance(exchange, Exchange) and (exchange.name, exchange.log_ns) == ("map", 20)
+    assert exchange.request == m.MapRequest(stamp=0.0) and exchange.reply.name == "w"
