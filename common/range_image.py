@@ -79,18 +79,18 @@ class BeamTable:
     elevations_rad: np.ndarray
     columns: int
     azimuth0_rad: float
-    rays: np.ndarray = field(init=False, repr=False)  # (C, W, 3) unit rays, sensor frame
+    rays: np.ndarray = field(init=False, repr=False)  # (C·W, 3) unit rays, sensor frame, row-major
 
     def __post_init__(self) -> None:
         el = self.elevations_rad[:, None]
         az = self.azimuth0_rad + np.arange(self.columns)[None, :] * (2 * math.pi / self.columns)
         rays = np.stack(np.broadcast_arrays(np.cos(el) * np.cos(az), np.cos(el) * np.sin(az),
                                             np.sin(el)), axis=-1)
-        object.__setattr__(self, "rays", rays)
+        object.__setattr__(self, "rays", rays.reshape(-1, 3))
 
-    def directions(self, ring: np.ndarray, column: np.ndarray) -> np.ndarray:
-        """(N, 3) unit rays of the beams at (ring, column), sensor frame."""
-        return self.rays[ring, column]
+    def directions(self, cell: np.ndarray) -> np.ndarray:
+        """(N, 3) unit rays of the beams at cells ``ring · columns + column``, sensor frame."""
+        return np.take(self.rays, cell, axis=0)
 
 
 def _encode(msg: m.LidarPoints, points: np.ndarray, ranges_m: np.ndarray, table: BeamTable,
@@ -98,11 +98,10 @@ def _encode(msg: m.LidarPoints, points: np.ndarray, ranges_m: np.ndarray, table:
     ring = msg.ring.astype(np.int64)
     if ring.max() >= len(table.elevations_rad):
         return None
-    column = _columns(points, table)
-    cell = ring * table.columns + column
+    cell = ring * table.columns + _columns(msg.points, table)
     range_mm = np.rint(ranges_m * MM_PER_M)
     on_grid = (range_mm >= 1) & (range_mm <= 65535)
-    rebuilt = table.directions(ring, column) * (range_mm / MM_PER_M)[:, None]
+    rebuilt = table.directions(cell) * (range_mm / MM_PER_M)[:, None]
     on_grid &= np.abs(rebuilt.astype(np.float32) - msg.points).max(axis=1) <= MAX_ERROR_M
     on_grid &= _increasing(cell, on_grid)
     if (~on_grid).sum() > max_outlier_share * len(points):
@@ -175,6 +174,8 @@ def _beam_table(points: np.ndarray, ring: np.ndarray, ranges_m: np.ndarray) -> B
 
 
 def _columns(points: np.ndarray, table: BeamTable) -> np.ndarray:
+    """Column index of each point (float32 azimuths: a column is 12 mrad at 512, and a point
+    placed in the wrong one fails the 1 mm check)."""
     azimuth = np.arctan2(points[:, 1], points[:, 0])
     step = 2 * math.pi / table.columns
     return np.rint((azimuth - table.azimuth0_rad) / step).astype(np.int64) % table.columns
@@ -182,9 +183,10 @@ def _columns(points: np.ndarray, table: BeamTable) -> np.ndarray:
 
 def _points(image: np.ndarray, table: BeamTable) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3) float32 points and (N,) uint16 rings of the image's returns, row-major."""
-    rows, cols = np.nonzero(image)
-    r = image[rows, cols].astype(np.float64) / MM_PER_M
-    return (table.directions(rows, cols) * r[:, None]).astype(np.float32), rows.astype(np.uint16)
+    cell = np.flatnonzero(image)
+    r = image.reshape(-1)[cell].astype(np.float64) / MM_PER_M
+    rows = cell // table.columns
+    return (table.directions(cell) * r[:, None]).astype(np.float32), rows.astype(np.uint16)
 
 
 def _pack_image(image: np.ndarray) -> bytes:
