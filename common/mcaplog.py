@@ -25,12 +25,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import typing
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
 
+import msgpack
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
@@ -147,8 +149,9 @@ def format_info(path: str | Path, info: LogInfo) -> str:
 
 
 class LogWriter:
-    """Writes samples as they arrive: ``write(key, payload, wall_ns=...)``; ``close()`` finishes
-    the file (its summary and index). Payloads that do not decode are kept too, stamped 0."""
+    """Writes samples as they arrive: ``write(key, topic, payload, wall_ns=...)``; ``close()``
+    finishes the file (its summary and index). Payloads without a stamp are kept too, stamped 0.
+    Only lidar payloads are decoded (validated); of the others only the stamp is read."""
 
     def __init__(self, path: str | Path, *, range_images: bool = True) -> None:
         self._stream: BinaryIO = open(path, "wb")  # noqa: SIM115 (closed in close())
@@ -162,22 +165,24 @@ class LogWriter:
         self.undecodable = 0
 
     def write(self, k: Key, topic: str, payload: bytes, *, wall_ns: int,
-              msg: m.Message | None = None) -> None:
-        """Log one sample of key ``k`` on ``topic``; ``msg`` is its decoded message if the caller
-        has it (None: decoded here for the stamp, or counted as undecodable)."""
-        if msg is None:
-            msg = _decoded(payload, k)
-        if msg is None:
-            self.undecodable += 1
+              stamp_s: float | None = None) -> None:
+        """Log one sample of key ``k`` on ``topic``, received at ``wall_ns``; ``stamp_s`` is its
+        ``stamp_of`` if the caller has read it (None: read here)."""
         data, encoding = payload, MSGPACK
-        if self._lidar is not None and isinstance(msg, m.LidarPoints):
-            image = self._lidar.encode(msg)
+        if self._lidar is not None and k.message is m.LidarPoints:
+            msg = _decoded(payload, k)
+            image = self._lidar.encode(msg) if isinstance(msg, m.LidarPoints) else None
             if image is not None:
                 data, encoding = image, RANGE_IMAGE
                 self.range_images += 1
             else:
                 self.raw_lidar += 1
-        stamp_ns = round(msg.stamp * NS_PER_S) if msg is not None and msg.stamp >= 0 else 0
+            stamp_s = msg.stamp if msg is not None else None
+        elif stamp_s is None:
+            stamp_s = stamp_of(payload)
+        if stamp_s is None:
+            self.undecodable += 1
+        stamp_ns = round(stamp_s * NS_PER_S) if stamp_s is not None and stamp_s >= 0 else 0
         self._writer.add_message(channel_id=self._channel(k, topic, encoding), log_time=wall_ns,
                                  publish_time=stamp_ns, data=data)
 
@@ -212,3 +217,15 @@ def _decoded(payload: bytes, k: Key) -> m.Message | None:
     except m.MessageError:
         return None
 
+
+
+def stamp_of(payload: bytes) -> float | None:
+    """The finite ``stamp`` of a covnav payload, the rest unvalidated (None: there is none)."""
+    try:
+        body = msgpack.unpackb(payload, raw=False)
+    except Exception:  # msgpack raises several unrelated exception types
+        return None
+    stamp = body.get("stamp") if isinstance(body, dict) else None
+    if isinstance(stamp, bool) or not isinstance(stamp, (int, float)) or not math.isfinite(stamp):
+        return None
+    return float(stamp)

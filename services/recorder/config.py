@@ -17,9 +17,9 @@ class RecorderConfig:
     spawn: bool = option(False, "spawn a live Rerun viewer")
     connect_url: str = option("", "stream to a running viewer (e.g. rerun+http://127.0.0.1:9876/proxy)")
     recording_id: str = option("covnav", "shared Rerun recording id")
-    view_period_s: float = option(0.1, "Rerun view: at most one sample per key this often [sim s] "
+    view_period_s: float = option(0.25, "Rerun view: at most one sample per key this often [sim s] "
                                   "(the raw log keeps every one)")
-    view_lidar_period_s: float = option(1.0, "Rerun view: one lidar revolution this often [sim s]")
+    view_lidar_period_s: float = option(2.0, "Rerun view: one lidar revolution this often [sim s]")
 
     def mcap_path(self) -> str:
         """Where the raw log goes ('' = none)."""

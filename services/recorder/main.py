@@ -5,10 +5,11 @@ Reads: covnav/** (every key of the registry, answered queries included as ``quer
 records; unknown keys are ignored), covnav/map (query, once, for the Rerun view)
 Writes: the raw log and the Rerun recording; nothing on the bus. Entity paths mirror the keys;
 time = sim stamps. The view shows each key at most every ``view_period_s`` and the lidar every
-``view_lidar_period_s`` sim seconds; the raw log keeps every sample, stamped by wall receive time
-and sim time. Time sanity as in every service (``Node.judge``): clock samples that jump without a
-declared reset, and messages stamped ahead of the sim clock, are dropped from the view and
-counted (the raw log still holds them: it records what was on the bus).
+``view_lidar_period_s`` sim seconds (only those samples are decoded); the raw log keeps every
+sample, stamped by wall receive time and sim time. Time sanity as in every service
+(``Node.judge``), on the samples the view takes: clock samples that jump without a declared
+reset, and messages stamped ahead of the sim clock, are dropped from the view and counted (the
+raw log still holds them: it records what was on the bus).
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ from pathlib import Path
 
 from common import messages as m
 from common.bus import Fifo, Node, RequestError
-from common.keys import KEYS
-from common.mcaplog import LogWriter
+from common.keys import KEYS, Key
+from common.mcaplog import LogWriter, stamp_of
 from common.rerun_adapter import RerunLogger, close_recording, open_recording
 from common.service import run
 from services.recorder.config import RecorderConfig
@@ -58,21 +59,26 @@ class Recorder:
                 self._sample(k, expr, payload, wall_ns)
         return True
 
-    def _sample(self, k, expr: str, payload: bytes, wall_ns: int) -> None:
+    def _sample(self, k: Key, expr: str, payload: bytes, wall_ns: int) -> None:
+        stamp_s = stamp_of(payload)
+        if self.raw is not None:
+            self.raw.write(k, expr, payload, wall_ns=wall_ns, stamp_s=stamp_s)
+        if stamp_s is not None and not self._due(k.name, stamp_s):
+            return
         try:
             msg = m.decode(payload, k.message)
         except m.MessageError as exc:
             self.node.drops.reject(k.name, str(exc))
-            msg = None
-        if self.raw is not None:
-            self.raw.write(k, expr, payload, wall_ns=wall_ns, msg=msg)
-        if msg is None or not self.node.judge(k.name, msg):
             return
-        period_s = self.cfg.view_lidar_period_s if k.name == "lidar" else self.cfg.view_period_s
-        last_s = self.last_viewed.get(k.name)
-        if last_s is None or not 0.0 <= msg.stamp - last_s < period_s:
+        if self.node.judge(k.name, msg):
             self.last_viewed[k.name] = msg.stamp
             self.view.log(expr, msg)
+
+    def _due(self, name: str, stamp_s: float) -> bool:
+        """Whether the view takes this sample (its key's period has passed, or time went back)."""
+        period_s = self.cfg.view_lidar_period_s if name == "lidar" else self.cfg.view_period_s
+        last_s = self.last_viewed.get(name)
+        return last_s is None or not 0.0 <= stamp_s - last_s < period_s
 
     def close(self) -> None:
         if self.raw is not None:

@@ -1,6 +1,7 @@
 """The recorder's raw log against real processes on a real Zenoh session: a short session of the
 sim is recorded; the MCAP holds every key seen on the bus, a query record for the
-map query the test sends (request and reply verbatim), and ``covnav log info`` reads it."""
+map query the test sends (request and reply verbatim); ``covnav replay --live`` re-publishes its
+clock in order and paced by sim time; ``covnav log info`` reads it."""
 
 from __future__ import annotations
 
@@ -12,8 +13,10 @@ import pytest
 from e2e_harness import running
 
 from common import messages as m
-from common.bus import Fifo
+from common.bus import Fifo, Node, bus_from_env
+from common.demo import private_group
 from common.keys import by_expr
+from common.logtools import replay_live
 from common.mcaplog import log_info, read_log
 
 pytestmark = pytest.mark.e2e
@@ -50,6 +53,17 @@ def test_the_raw_log_holds_every_key_and_the_map_query(tmp_path, stack_log):
     revolutions = [r.message() for r in read_log(mcap, keys=["lidar"])]
     assert revolutions and all(isinstance(x, m.LidarPoints) and len(x.points) > 1000
                                for x in revolutions)
+
+    with Node("replay-test", bus_from_env(group=private_group()), announce=False) as node:
+        clocks = node.subscribe("clock", Fifo[m.Clock](10_000))
+        logged = [r.message().stamp for r in read_log(mcap, keys=["clock"])]
+        t0 = time.monotonic()
+        assert replay_live(node, mcap, speed=10.0, keys=["clock"]) == len(logged)
+        wall_s = time.monotonic() - t0
+        time.sleep(0.3)
+        replayed = [c.stamp for c in clocks.drain()]
+    assert replayed == logged  # in order, none lost on loopback
+    assert wall_s >= 0.8 * (logged[-1] - logged[0]) / 10.0  # paced by sim time
 
     out = subprocess.run([sys.executable, "-m", "common.cli", "log", "info", str(mcap)],
                          capture_output=True, text=True, timeout=30, check=True).stdout
