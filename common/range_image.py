@@ -60,7 +60,7 @@ class RangeImageEncoder:
     def encode(self, msg: m.LidarPoints) -> bytes | None:
         if len(msg.points) < 2:
             return None
-        points = msg.points.astype(np.float64)
+        points = msg.points  # float32, as LidarPoints validates
         ranges_m = np.sqrt(np.einsum("ij,ij->i", points, points))
         if self.table is not None:
             data = _encode(msg, points, ranges_m, self.table, REUSE_OUTLIER_SHARE)
@@ -86,7 +86,7 @@ class BeamTable:
         az = self.azimuth0_rad + np.arange(self.columns)[None, :] * (2 * math.pi / self.columns)
         rays = np.stack(np.broadcast_arrays(np.cos(el) * np.cos(az), np.cos(el) * np.sin(az),
                                             np.sin(el)), axis=-1)
-        object.__setattr__(self, "rays", rays.reshape(-1, 3))
+        object.__setattr__(self, "rays", rays.reshape(-1, 3).astype(np.float32))
 
     def directions(self, cell: np.ndarray) -> np.ndarray:
         """(N, 3) unit rays of the beams at cells ``ring · columns + column``, sensor frame."""
@@ -101,8 +101,8 @@ def _encode(msg: m.LidarPoints, points: np.ndarray, ranges_m: np.ndarray, table:
     cell = ring * table.columns + _columns(msg.points, table)
     range_mm = np.rint(ranges_m * MM_PER_M)
     on_grid = (range_mm >= 1) & (range_mm <= 65535)
-    rebuilt = table.directions(cell) * (range_mm / MM_PER_M)[:, None]
-    on_grid &= np.abs(rebuilt.astype(np.float32) - msg.points).max(axis=1) <= MAX_ERROR_M
+    rebuilt = table.directions(cell) * (range_mm / np.float32(MM_PER_M))[:, None]  # as decoded
+    on_grid &= np.abs(rebuilt - msg.points).max(axis=1) <= MAX_ERROR_M
     on_grid &= _increasing(cell, on_grid)
     if (~on_grid).sum() > max_outlier_share * len(points):
         return None
@@ -184,9 +184,9 @@ def _columns(points: np.ndarray, table: BeamTable) -> np.ndarray:
 def _points(image: np.ndarray, table: BeamTable) -> tuple[np.ndarray, np.ndarray]:
     """(N, 3) float32 points and (N,) uint16 rings of the image's returns, row-major."""
     cell = np.flatnonzero(image)
-    r = image.reshape(-1)[cell].astype(np.float64) / MM_PER_M
+    r = image.reshape(-1)[cell].astype(np.float32) / np.float32(MM_PER_M)
     rows = cell // table.columns
-    return (table.directions(cell) * r[:, None]).astype(np.float32), rows.astype(np.uint16)
+    return table.directions(cell) * r[:, None], rows.astype(np.uint16)
 
 
 def _pack_image(image: np.ndarray) -> bytes:

@@ -20,6 +20,8 @@ class RecorderConfig:
     view_period_s: float = option(0.25, "Rerun view: at most one sample per key this often [sim s] "
                                   "(the raw log keeps every one)")
     view_lidar_period_s: float = option(2.0, "Rerun view: one lidar revolution this often [sim s]")
+    batch_period_s: float = option(0.05, "handle the samples received in batches this often "
+                                   "[wall s] (one wake-up per batch, not per sample)")
 
     def mcap_path(self) -> str:
         """Where the raw log goes ('' = none)."""

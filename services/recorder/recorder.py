@@ -1,0 +1,94 @@
+"""The recorder's loop: every sample to the raw log, a decimated view of them to Rerun (see
+services/recorder/main.py for what it reads and writes)."""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+from common import messages as m
+from common.bus import Fifo, Node, RequestError
+from common.keys import KEYS, Key
+from common.mcaplog import LogWriter, stamp_of
+from common.rerun_adapter import RerunLogger, close_recording, open_recording
+from services.recorder.config import RecorderConfig
+
+log = logging.getLogger("covnav.recorder")
+
+
+class Recorder:
+    def __init__(self, node: Node, cfg: RecorderConfig) -> None:
+        self.node, self.cfg = node, cfg
+        for path in (cfg.rrd, cfg.mcap_path()):
+            if path:
+                Path(path).parent.mkdir(parents=True, exist_ok=True)
+        open_recording(application_id="covnav", recording_id=cfg.recording_id,
+                       rrd_path=cfg.rrd or None, spawn=cfg.spawn, connect_url=cfg.connect_url or None)
+        self.view = RerunLogger()
+        self.raw = LogWriter(cfg.mcap_path()) if cfg.mcap_path() else None
+        self.keys = {k.expr(node.bus.robot): k for k in KEYS.values() if k.kind == "pub"}
+        self.last_viewed: dict[str, float] = {}
+        self.map_logged = False
+        self.next_batch = 0.0  # time.monotonic() of the next batch
+        self.samples: Fifo[tuple[str, bytes, int]] = Fifo(20_000)
+        node.session.declare_subscriber("covnav/**", lambda s: self.samples.put(
+            (str(s.key_expr), s.payload.to_bytes(), time.time_ns())))
+
+    def step(self, timeout_s: float) -> bool:
+        """Handle what arrived, in batches at most every ``batch_period_s`` (wall clock, absolute
+        deadlines): one wake-up per batch instead of one per sample."""
+        wait_s = self.next_batch - time.monotonic()
+        if wait_s > 0:
+            time.sleep(min(wait_s, timeout_s))
+        self.next_batch = time.monotonic() + self.cfg.batch_period_s
+        if not self.map_logged:
+            self.map_logged = _try_log_map(self.node, self.view)
+        first = self.samples.get(timeout_s)
+        if first is None:
+            return False
+        for expr, payload, wall_ns in [first, *self.samples.drain()]:
+            k = self.keys.get(expr)
+            if k is not None:
+                self._sample(k, expr, payload, wall_ns)
+        return True
+
+    def _sample(self, k: Key, expr: str, payload: bytes, wall_ns: int) -> None:
+        stamp_s = stamp_of(payload)
+        if self.raw is not None:
+            self.raw.write(k, expr, payload, wall_ns=wall_ns, stamp_s=stamp_s)
+        if stamp_s is not None and not self._due(k.name, stamp_s):
+            return
+        try:
+            msg = m.decode(payload, k.message)
+        except m.MessageError as exc:
+            self.node.drops.reject(k.name, str(exc))
+            return
+        if self.node.judge(k.name, msg):
+            self.last_viewed[k.name] = msg.stamp
+            self.view.log(expr, msg)
+
+    def _due(self, name: str, stamp_s: float) -> bool:
+        """Whether the view takes this sample (its key's period has passed, or time went back)."""
+        period_s = self.cfg.view_lidar_period_s if name == "lidar" else self.cfg.view_period_s
+        last_s = self.last_viewed.get(name)
+        return last_s is None or not 0.0 <= stamp_s - last_s < period_s
+
+    def close(self) -> None:
+        if self.raw is not None:
+            self.raw.close()
+            log.info("raw log %s: %d lidar revolutions as range images, %d verbatim, "
+                     "%d undecodable samples", self.cfg.mcap_path(), self.raw.range_images,
+                     self.raw.raw_lidar, self.raw.undecodable)
+        close_recording()
+
+
+def _try_log_map(node: Node, logger: RerunLogger) -> bool:
+    try:
+        reply = node.request("map", m.MapRequest(stamp=0.0), timeout_s=0.5)
+    except RequestError:
+        return False
+    if isinstance(reply, m.MapMsg) and reply.image_png:
+        logger.log_map(reply)
+        return True
+    return False
