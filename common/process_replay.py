@@ -66,7 +66,7 @@ Record = Sample | Exchange
 
 @dataclass
 class ReplayResult:
-    outputs: list[Sample] = field(default_factory=list)  # published and replied, in order
+    outputs: list[Record] = field(default_factory=list)  # published samples and answered queries
     steps: int = 0
     inputs_fed: int = 0
     rejects: list[tuple[str, str]] = field(default_factory=list)
@@ -154,7 +154,7 @@ def replay(make_core: Callable[[Ports], Core], records: Iterable[Record], *,
         if isinstance(record, Exchange):
             if record.name in spec.serves:
                 reply = loop.answer(record.name, record.request)
-                result.outputs.append(Sample(record.name, record.log_ns, reply))
+                result.outputs.append(Exchange(record.name, record.log_ns, record.request, reply))
             continue
         if record.name not in inputs:
             continue
@@ -212,9 +212,12 @@ class Diff:
         return "\n".join(lines)
 
 
-def diff(reference: Iterable[Sample], outputs: Iterable[Sample], *,
-         tolerances: dict[str, float] | None = None, keys: Iterable[str] | None = None) -> Diff:
-    """Each key's samples paired in order; numbers agree within the key's absolute tolerance."""
+def diff(reference: Iterable[Record], outputs: Iterable[Record], *,
+         tolerances: dict[str, float] | None = None, keys: Iterable[str] | None = None,
+         by_stamp: bool = False) -> Diff:
+    """Each key's samples paired in order (``by_stamp``: the first unpaired one of the same
+    stamp, for a live log whose samples the replay may order differently); numbers agree within
+    the key's absolute tolerance."""
     tolerances = {} if tolerances is None else tolerances
     ref_by, out_by = _by_key(reference), _by_key(outputs)
     names = sorted(set(ref_by) | set(out_by)) if keys is None else sorted(keys)
@@ -223,7 +226,8 @@ def diff(reference: Iterable[Sample], outputs: Iterable[Sample], *,
         refs, outs = ref_by.get(name, []), out_by.get(name, [])
         tol = tolerances.get(name, 0.0)
         equal, first = 0, ""
-        for i, (a, b) in enumerate(zip(refs, outs, strict=False)):
+        pairs = _pairs_by_stamp(refs, outs) if by_stamp else zip(refs, outs, strict=False)
+        for i, (a, b) in enumerate(pairs):
             why = _differs(a.msg, b.msg, tol, type(a.msg).__name__)
             if why is None:
                 equal += 1
@@ -235,10 +239,21 @@ def diff(reference: Iterable[Sample], outputs: Iterable[Sample], *,
     return Diff(tuple(result))
 
 
-def _by_key(samples: Iterable[Sample]) -> dict[str, list[Sample]]:
+def _pairs_by_stamp(refs: list[Sample], outs: list[Sample]) -> Iterator[tuple[Sample, Sample]]:
+    waiting: dict[float, list[Sample]] = defaultdict(list)
+    for out in reversed(outs):
+        waiting[out.msg.stamp].append(out)
+    for ref in refs:
+        same = waiting.get(ref.msg.stamp)
+        if same:
+            yield ref, same.pop()
+
+
+def _by_key(records: Iterable[Record]) -> dict[str, list[Sample]]:
+    """Samples per key; an answered query counts as a sample of its reply."""
     by: dict[str, list[Sample]] = defaultdict(list)
-    for s in samples:
-        by[s.name].append(s)
+    for r in records:
+        by[r.name].append(Sample(r.name, r.log_ns, r.reply) if isinstance(r, Exchange) else r)
     return by
 
 
@@ -256,9 +271,12 @@ def _differs(a: Any, b: Any, tol: float, where: str) -> str | None:
         if a.shape != b.shape:
             return f"{where}: shape {a.shape} vs {b.shape}"
         if a.dtype.kind in "fc":
-            gap = float(np.max(np.abs(a - b))) if a.size else 0.0
-            equal = np.array_equal(np.isnan(a), np.isnan(b)) and (gap <= tol or np.isnan(gap))
-            return None if equal else f"{where}: max |diff| {gap:.6g} > {tol:g}"
+            finite = np.isfinite(a)
+            if not np.array_equal(finite, np.isfinite(b)) or \
+                    not np.array_equal(a[~finite], b[~finite], equal_nan=True):
+                return f"{where}: NaN or inf in other places"
+            gap = float(np.max(np.abs(a[finite] - b[finite]))) if finite.any() else 0.0
+            return None if gap <= tol else f"{where}: max |diff| {gap:.6g} > {tol:g}"
         return None if np.array_equal(a, b) else f"{where}: arrays differ"
     if isinstance(a, (list, tuple)):
         if len(a) != len(b):
@@ -288,7 +306,3 @@ def _same(a: m.Message, b: m.Message) -> bool:
     return _differs(dataclasses.replace(a, stamp=0.0), dataclasses.replace(b, stamp=0.0), 0.0,
                     "") is None
 
-
-def outputs_only(samples: Iterable[Sample], names: Iterable[str]) -> Iterator[Sample]:
-    wanted = set(names)
-    return (s for s in samples if s.name in wanted)

@@ -14,7 +14,7 @@ import logging
 import time
 
 from common import messages as m
-from common.runner import Input, Inputs, Out, Spec
+from common.runner import Input, Inputs, Out, Ports, Spec
 from common.timesanity import Every
 from services.local_planner.config import LocalPlannerConfig
 from services.local_planner.goals import GoalRunner
@@ -22,6 +22,10 @@ from services.local_planner.motion import RobotState
 from services.local_planner.virtual_boundary import AreaBoundary, VirtualBoundaryConfig, VirtualScan
 
 log = logging.getLogger("covnav.local_planner")
+
+
+def make_core(cfg: LocalPlannerConfig, _ports: Ports) -> LocalPlannerCore:
+    return LocalPlannerCore(cfg)
 
 
 class LocalPlannerCore:

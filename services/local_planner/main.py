@@ -17,12 +17,11 @@ import sys
 
 from common.runner import run_core
 from services.local_planner.config import LocalPlannerConfig
-from services.local_planner.core import LocalPlannerCore
+from services.local_planner.core import make_core
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_core("local_planner", LocalPlannerConfig, lambda cfg, _ports: LocalPlannerCore(cfg),
-                    argv, description=__doc__ or "")
+    return run_core("local_planner", LocalPlannerConfig, make_core, argv, description=__doc__ or "")
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ from services.local_planner.config import LocalPlannerConfig
 from services.local_planner.core import LocalPlannerCore
 
 FUZZ = settings(max_examples=25, derandomize=True, deadline=None,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+                suppress_health_check=list(HealthCheck))
 TYPES = m.all_message_types()
 
 PNGS = st.sampled_from([
@@ -227,7 +227,7 @@ def test_cores_survive_any_valid_input(name, make):
     draws = st.lists(st.tuples(st.sampled_from(inputs), st.data()), min_size=1, max_size=12)
 
     @settings(max_examples=40, derandomize=True, deadline=None,
-              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+              suppress_health_check=list(HealthCheck))
     @given(draws, st.data())
     def check(feed, data):
         loop = Loop(make())

@@ -108,7 +108,7 @@ def test_requests_are_answered_from_the_log_at_the_logged_time():
     assert len(plans) == 1 and plans[0].msg.label == "plan-from-log"
     assert plans[0].msg.stamp == 1.3  # the first tick after the reply's log time
     replies = [s for s in result.outputs if s.name == "obstacles"]
-    assert [r.msg.message for r in replies] == ["list"]
+    assert [r.reply.message for r in replies] == ["list"]
 
 
 def test_a_request_the_log_cannot_answer_is_named():
