@@ -5,11 +5,12 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from common import messages as m
-from common.bus import Node, RequestError
+from common.bus import RequestError
 from common.grid import GridSpec, OccupancyMap, decode_png
 
 log = logging.getLogger("covnav.map")
@@ -35,12 +36,20 @@ def decode_map(msg: m.MapMsg) -> KnownMap:
     return KnownMap(OccupancyMap(image, spec, msg.name), region)
 
 
-def fetch_map(node: Node, *, timeout_s: float = 30.0) -> KnownMap:
+class Requester(Protocol):
+    """What asks for the map: a ``common.bus.Node``, or a core's ``common.runner.Ports``."""
+
+    service: str
+
+    def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message: ...
+
+
+def fetch_map(requester: Requester, *, timeout_s: float = 30.0) -> KnownMap:
     """Ask covnav/map until it answers (wall-clock wait: this is start-up, before sim time flows)."""
     deadline = time.monotonic() + timeout_s
     while True:
         try:
-            reply = node.request("map", m.MapRequest(stamp=0.0), timeout_s=2.0)
+            reply = requester.request("map", m.MapRequest(stamp=0.0), timeout_s=2.0)
             assert isinstance(reply, m.MapMsg)
             known = decode_map(reply)
             log.info("map %s: %dx%d px at %.3f m/px", reply.name, known.spec.width,
@@ -48,5 +57,5 @@ def fetch_map(node: Node, *, timeout_s: float = 30.0) -> KnownMap:
             return known
         except (RequestError, ValueError) as exc:
             if time.monotonic() > deadline:
-                raise SystemExit(f"{node.service}: no usable map on covnav/map: {exc}") from None
+                raise SystemExit(f"{requester.service}: no usable map on covnav/map: {exc}") from None
             time.sleep(0.5)

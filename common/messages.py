@@ -462,18 +462,33 @@ class CoverageMap(Message):
     mission_id: str = ""
 
 
+class CoverageAction(StrEnum):
+    """What a ``CoverageCommand`` asks the tracker."""
+
+    RESET = "reset"  # a new mission, its region in region_png (empty: the map's area of interest)
+    STATUS = "status"  # the covered mask
+    UNCOVERED = "uncovered"  # the still uncovered free cells of the section in region_png
+
+
+class CoverageCode(StrEnum):
+    """The outcome of a ``CoverageCommand`` (``CoverageStatus.code``)."""
+
+    OK = "OK"
+    INVALID_REQUEST = "INVALID_REQUEST"
+
+
 @dataclass(frozen=True, kw_only=True)
 class CoverageCommand(Message):
     """Reset the tracker for a new mission (region = PNG mask on the map grid) or query its state."""
 
-    action: str = "status"  # reset | status | uncovered (the section in region_png)
+    action: CoverageAction = CoverageAction.STATUS
     mission_id: str = ""
     region_png: bytes = _png()
 
 
 @dataclass(frozen=True, kw_only=True)
 class CoverageStatus(Message):
-    code: str = "OK"
+    code: CoverageCode = CoverageCode.OK
     message: str = ""
     mission_id: str = ""
     covered_png: bytes = _png()

@@ -122,6 +122,7 @@ class Ports(Protocol):
     """Requests a core makes. Live: Zenoh queries; in a replay: the logged replies."""
 
     service: str
+    robot: str  # the robot id (per-robot file names, such as the tracker's saved state)
 
     def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
         """Blocking: for start-up (the map) and worker threads."""
@@ -298,6 +299,7 @@ class NodePorts:
     def __init__(self, node: Node) -> None:
         self.node = node
         self.service = node.service
+        self.robot = node.bus.robot
 
     def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
         return self.node.request(name, msg, timeout_s=timeout_s)

@@ -117,11 +117,11 @@ class ExecutiveLoop:
             return self._state_msg(f"region is {region.shape}, map is {self.ports.known.region.shape}")
         try:
             reset = self.node.request("coverage_cmd", m.CoverageCommand(
-                stamp=self.ports.now(), action="reset", mission_id=req.mission_id,
+                stamp=self.ports.now(), action=m.CoverageAction.RESET, mission_id=req.mission_id,
                 region_png=req.region_png), timeout_s=5.0)
         except RequestError as exc:
             return self._state_msg(f"coverage tracker: {exc}")
-        if not isinstance(reset, m.CoverageStatus) or reset.code != "OK":
+        if not isinstance(reset, m.CoverageStatus) or reset.code != m.CoverageCode.OK:
             return self._state_msg(f"coverage tracker refused the reset: {reset}")
         self.ports.mission = req
         self.ports.set_area(req.mission_id, region)

@@ -74,9 +74,10 @@ class BusPorts:
     def _plan(self, section: np.ndarray, start: m.PoseEstimate, robot_radius_m: float | None,
               algorithm: str | None) -> m.CoveragePlanReply:
         status = self.node.request("coverage_cmd", m.CoverageCommand(
-            stamp=self.now(), action="uncovered", region_png=encode_png(section)), timeout_s=5.0)
+            stamp=self.now(), action=m.CoverageAction.UNCOVERED, region_png=encode_png(section)),
+            timeout_s=5.0)
         assert isinstance(status, m.CoverageStatus)
-        if status.code != "OK":
+        if status.code != m.CoverageCode.OK:
             raise RequestError(f"coverage tracker: {status.code} {status.message}")
         target = decode_png(status.covered_png) > 127
         mission = self.mission
