@@ -226,7 +226,7 @@ def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> tup
     state = node.subscribe("executive_state", Latest[m.ExecutiveState]())
     mission_id = f"demo-{uuid.uuid4().hex[:8]}"
     reply = node.request("mission", m.MissionCommand(
-        stamp=0.0, command="start", mission_id=mission_id, algorithm=opts.algorithm,
+        stamp=0.0, command=m.MissionAction.START, mission_id=mission_id, algorithm=opts.algorithm,
         sections=opts.sections, region_png=region_png), timeout_s=10.0)
     assert isinstance(reply, m.ExecutiveState)
     if reply.mission_state != "running":
@@ -262,7 +262,8 @@ def _follow(node, stack, opts, wall_t0, mission_id, streams, evaluator, state, p
         if now - wall_t0 > opts.timeout_s:
             print(f"demo: timeout after {opts.timeout_s:.0f} s wall; canceling", file=sys.stderr)
             try:
-                return node.request("mission", m.MissionCommand(stamp=0.0, command="cancel")), True
+                return node.request("mission", m.MissionCommand(
+                    stamp=0.0, command=m.MissionAction.CANCEL)), True
             except RequestError:
                 return st, True
         if now - last_print > 5.0 and st is not None:

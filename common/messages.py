@@ -498,11 +498,21 @@ class CoverageStatus(Message):
 # --- executive -----------------------------------------------------------------------------------
 
 
+class MissionAction(StrEnum):
+    """What a ``MissionCommand`` asks the executive."""
+
+    START = "start"
+    PAUSE = "pause"
+    RESUME = "resume"
+    CANCEL = "cancel"
+    STATUS = "status"
+
+
 @dataclass(frozen=True, kw_only=True)
 class MissionCommand(Message):
     """start | pause | resume | cancel | status. Region PNG empty = the map's area of interest."""
 
-    command: str = "status"
+    command: MissionAction = MissionAction.STATUS
     mission_id: str = ""
     algorithm: str = "boustrophedon"
     sections: int = 1

@@ -20,8 +20,9 @@ request on a worker thread; in a replay, the reply the log holds.
 ``Loop`` is the pure driver both share: ``offer(name, msg)`` hands it one decoded input sample,
 ``tick()`` runs the core when the trigger has news and the rate says it is due, ``answer(name,
 request)`` serves one query. ``LiveLoop`` wires a ``Loop`` to a ``Node``: subscription callbacks
-only hand samples to it under one lock (and wake the loop), the loop thread answers queries,
-ticks and publishes. ``run_core`` is what a service's ``main`` calls.
+only hand samples to it under one lock (and wake the loop), the loop thread answers queries
+(outside that lock, so a handler may make a blocking request), ticks and publishes. ``run_core``
+is what a service's ``main`` calls.
 
 Staleness follows openpilot's SubMaster: an input is *fresh* while ``now_s - stamp`` is within
 its ``max_age_s`` (by default ``STALE_PERIODS`` periods of the registry rate; keys sent on event
@@ -43,6 +44,7 @@ from typing import Any, Protocol
 
 from common import messages as m
 from common.bus import Node
+from common.bus import RequestError as RequestError  # what Ports.request raises, for the cores
 from common.keys import key
 from common.service import run
 from common.timesanity import Every
@@ -125,7 +127,8 @@ class Ports(Protocol):
     robot: str  # the robot id (per-robot file names, such as the tracker's saved state)
 
     def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
-        """Blocking: for start-up (the map) and worker threads."""
+        """Blocking, raises ``RequestError``: for start-up (the map), worker threads and a
+        handler that must know an answer before it replies (the executive's start)."""
         ...
 
     def submit(self, fn: Callable[..., Any], *args: object) -> Future:
@@ -241,13 +244,17 @@ class Loop:
         self._note_lag(now_s)
         return outputs
 
+    def now_s(self) -> float:
+        """The trigger's latest stamp (0 before the first): the time a query is answered at."""
+        trigger = self._latest.get(self.spec.trigger)
+        return trigger.stamp if trigger is not None else 0.0
+
     def answer(self, name: str, request: m.Message, now_s: float | None = None) -> m.Message:
         """The core's reply to one query of a served key (``now_s``: the trigger's latest stamp)."""
         if name not in self.spec.serves:
             raise KeyError(f"{name} is not served by this core")
         if now_s is None:
-            trigger = self._latest.get(self.spec.trigger)
-            now_s = trigger.stamp if trigger is not None else 0.0
+            now_s = self.now_s()
         reply = self.core.handle(name, request, now_s)  # type: ignore[attr-defined]
         expected = key(name).reply
         assert expected is not None and isinstance(reply, expected), \
@@ -366,12 +373,15 @@ class LiveLoop:
                      stats.skipped_triggers, self.loop.spec.trigger, stats.overflows or "none")
 
     def _answer(self, name: str, request: m.Message) -> m.Message:
+        # on the loop thread, like the steps, but outside the lock: a handler that makes a request
+        # (the executive's start resets the tracker) must not hold up the subscription callbacks
         with self._cond:
-            try:
-                return self.loop.answer(name, request)
-            except Exception as exc:  # a core bug must cost one reply, not the service
-                self._fault(name, exc)
-                return self.loop.invalid(name, f"internal error: {type(exc).__name__}: {exc}")
+            now_s = self.loop.now_s()
+        try:
+            return self.loop.answer(name, request, now_s)
+        except Exception as exc:  # a core bug must cost one reply, not the service
+            self._fault(name, exc)
+            return self.loop.invalid(name, f"internal error: {type(exc).__name__}: {exc}")
 
     def _fault(self, where: str, exc: Exception) -> None:
         self.faults += 1
@@ -380,8 +390,7 @@ class LiveLoop:
                           where, self.faults, exc_info=exc)
 
     def _invalid(self, name: str, reason: str) -> m.Message:
-        with self._cond:
-            return self.loop.invalid(name, reason)
+        return self.loop.invalid(name, reason)
 
     def _restart_core(self) -> None:
         restart = getattr(self.loop.core, "on_time_restart", None)

@@ -15,8 +15,8 @@
                                     (``Goal.ahead``), which the local planner drives through
                                     and reports as it passes them
 
-Behaviours talk to the world only through ``Ports`` (a bus in the service, fakes in tests), send
-in ``initialise``, poll in ``update``, cancel in ``terminate`` and never block.
+Behaviours talk to the world only through ``Ports`` (``ports.TreePorts`` in the service, fakes in
+tests), send in ``initialise``, poll in ``update``, cancel in ``terminate`` and never block.
 """
 
 from __future__ import annotations

@@ -1,14 +1,16 @@
 """The runner's pure loop (``common.runner.Loop``): input staleness flags, pacing by sim time,
 queued and latest-value inputs, queries answered by the core, and outputs checked against the
-spec. The same loop on a real Zenoh session is ``test_runner_live.py``."""
+spec; and ``LiveLoop`` answering a query outside its input lock (on a fake node)."""
 
 from __future__ import annotations
+
+import threading
 
 import numpy as np
 import pytest
 
 from common import messages as m
-from common.runner import Input, Inputs, Loop, Out, Spec
+from common.runner import Input, Inputs, LiveLoop, Loop, Out, Spec
 
 
 def pose(stamp_s: float, *, valid: bool = True) -> m.PoseEstimate:
@@ -208,3 +210,36 @@ def test_forget_drops_held_samples_after_a_time_restart():
     loop.offer("pose", pose(0.0))
     loop.tick()
     assert core.seen[-1].latest("cloud2d") is None
+
+
+class FakeNode:
+    """Just enough of a Node for a LiveLoop: declarations are noted, nothing is sent."""
+
+    service = "test"
+    time_restarts = 0
+
+    def subscribe(self, name, sink, accept=None):
+        return sink
+
+    def publisher(self, name):
+        return None
+
+    def queryable(self, name):
+        return None
+
+
+def test_a_query_is_answered_outside_the_input_lock():
+    # a handler that waits on a request must not hold up the subscription callbacks (whose
+    # thread may be the one the reply comes in on)
+    class Asking(Recorder):
+        def handle(self, name, request, now_s):
+            sample = threading.Thread(target=live.offer, args=("pose", pose(now_s + 0.02)))
+            sample.start()
+            sample.join(timeout=2.0)
+            return m.Reply(stamp=now_s, message="offered" if not sample.is_alive() else "blocked")
+
+    live = LiveLoop(FakeNode(), Asking(spec(serves=("obstacles",))))  # type: ignore[arg-type]
+    live.offer("pose", pose(1.0))
+    reply = live._answer("obstacles", m.ObstacleRequest(stamp=0.0, action="list"))
+    assert isinstance(reply, m.Reply) and reply.message == "offered" and reply.stamp == 1.0
+    assert live.loop.now_s() == pytest.approx(1.02)

@@ -1,0 +1,162 @@
+"""The executive's core: the mission behaviour tree and its lifecycle, on the runner
+(``common.runner``).
+
+Inputs: the sim clock (the trigger: the tree ticks at ``tick_hz`` of its stamps), the newest pose
+(where a plan starts) and every goal status of the local planner (queued). Outputs: goals, the
+plan being executed, the mission state (at ``state_hz``, and when a mission ends) and the area of
+interest (at the state rate while a mission runs or is paused, so that a late joiner gets it).
+Serves the mission command:
+
+- start: refused while a mission runs or is paused, for a region that does not decode or fit the
+  map, for fewer than one section, or when the tracker does not take the reset; else the tracker
+  is reset, the area goes out and the tree (``tree.create_root``) starts;
+- pause: stops the tree (its current goal is canceled); resume ticks it again, which replans;
+- cancel: stops the tree for good; status: the state.
+
+What a query sends (the area of a start, the cancel goal of a pause) goes out with the next step.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import py_trees
+from py_trees.common import Status
+
+from common import messages as m
+from common.grid import decode_png
+from common.mapclient import KnownMap, fetch_map
+from common.runner import Input, Inputs, Out, Ports, RequestError, Spec
+from common.timesanity import Every
+from services.executive.config import ExecutiveConfig
+from services.executive.ports import TreePorts
+from services.executive.tree import Mission, create_root, outcome, snapshot
+
+log = logging.getLogger("covnav.executive")
+
+STATUS_QUEUE = 1024  # goal statuses between two steps
+RESET_TIMEOUT_S = 5.0  # wall seconds the tracker has to take a start's reset
+
+
+def make_core(cfg: ExecutiveConfig, ports: Ports) -> ExecutiveCore:
+    """The core on the map ``covnav/map`` gives (asked once, at start)."""
+    return ExecutiveCore(cfg, fetch_map(ports, timeout_s=cfg.map_timeout_s), ports)
+
+
+class Refused(Exception):
+    """A mission command the executive does not carry out (the reply says why)."""
+
+
+class ExecutiveCore:
+    def __init__(self, cfg: ExecutiveConfig, known: KnownMap, requests: Ports) -> None:
+        self.spec = Spec(
+            inputs=(Input("clock"), Input("pose", max_age_s=0),
+                    Input("goal_status", queue=STATUS_QUEUE)),
+            trigger="clock", rate_hz=cfg.tick_hz,
+            outputs=("goal", "plan", "executive_state", "area"), serves=("mission",))
+        self.cfg, self.requests = cfg, requests
+        self.ports = TreePorts(cfg, known, requests)
+        self.mission: Mission | None = None
+        self.root: py_trees.behaviour.Behaviour | None = None
+        self.state = m.MissionState.IDLE
+        self.state_due = Every(1.0 / cfg.state_hz)
+
+    def step(self, now_s: float, inputs: Inputs) -> list[Out]:
+        self.ports.refresh(now_s, inputs)
+        if self.state is m.MissionState.RUNNING:
+            self._tick()
+        if self.state_due.due(now_s):
+            self.ports.emit("executive_state", self._state_msg())
+            if self.state in (m.MissionState.RUNNING, m.MissionState.PAUSED):
+                self.ports.publish_area()  # late joiners (a swapped-in local planner) get it too
+        return self.ports.take_outputs()
+
+    def handle(self, name: str, request: m.MissionCommand, now_s: float) -> m.ExecutiveState:
+        self.ports.now_s = now_s
+        try:
+            if request.command == m.MissionAction.START:
+                self._start(request)
+            elif request.command != m.MissionAction.STATUS:
+                self._control(m.MissionAction(request.command))
+        except Refused as exc:
+            return self._state_msg(str(exc))
+        return self._state_msg()
+
+    def invalid(self, name: str, reason: str) -> m.ExecutiveState:
+        return self._state_msg(f"invalid mission command: {reason}")
+
+    def _tick(self) -> None:
+        assert self.root is not None and self.mission is not None
+        self.root.tick_once()
+        if self.root.status == Status.SUCCESS:
+            self._end(outcome(self.mission))
+        elif self.root.status == Status.FAILURE:
+            self._end(m.MissionState.FAILED)
+
+    def _end(self, state: m.MissionState) -> None:
+        self.state = state
+        mission = self.mission
+        assert mission is not None
+        log.info("mission %s %s: %d plans, %d/%d waypoints reached (failed by reason: %s), "
+                 "sections given up: %s", mission.mission_id, state.value, mission.plans,
+                 mission.waypoints_reached, mission.waypoints_total,
+                 {k.value: v for k, v in mission.waypoints_failed_by_reason.items()} or "none",
+                 [f"{g.section} {g.reason.value}" for g in mission.sections_given_up] or "none")
+        self.ports.emit("executive_state", self._state_msg())
+
+    def _control(self, action: m.MissionAction) -> None:
+        """Pause, resume or cancel the mission; Refused when there is none or its state forbids."""
+        if self.root is None:
+            raise Refused(f"no mission to {action.value}")
+        if action is m.MissionAction.PAUSE and self.state is m.MissionState.RUNNING:
+            self.root.stop(Status.INVALID)  # cancels the current goal; resume replans
+            self.state = m.MissionState.PAUSED
+        elif action is m.MissionAction.RESUME and self.state is m.MissionState.PAUSED:
+            self.state = m.MissionState.RUNNING
+        elif action is m.MissionAction.CANCEL:
+            self.root.stop(Status.INVALID)
+            self.state = m.MissionState.CANCELED
+        else:
+            raise Refused(f"cannot {action.value!r} while {self.state.value}")
+
+    def _start(self, req: m.MissionCommand) -> None:
+        if self.state in (m.MissionState.RUNNING, m.MissionState.PAUSED) \
+                and self.mission is not None:
+            raise Refused(f"mission {self.mission.mission_id} is {self.state.value}; cancel first")
+        try:
+            region = decode_png(req.region_png) > 127 if req.region_png else None
+        except ValueError as exc:
+            raise Refused(f"region: {exc}") from None
+        if req.sections < 1:
+            raise Refused(f"sections must be >= 1, got {req.sections}")
+        map_shape = self.ports.known.region.shape
+        if region is not None and region.shape != map_shape:
+            raise Refused(f"region is {region.shape}, map is {map_shape}")
+        try:
+            reset = self.requests.request("coverage_cmd", m.CoverageCommand(
+                stamp=self.ports.now(), action=m.CoverageAction.RESET, mission_id=req.mission_id,
+                region_png=req.region_png), timeout_s=RESET_TIMEOUT_S)
+        except RequestError as exc:
+            raise Refused(f"coverage tracker: {exc}") from None
+        if not isinstance(reset, m.CoverageStatus) or reset.code != m.CoverageCode.OK:
+            raise Refused(f"coverage tracker refused the reset: {reset}")
+        self.ports.mission = req
+        self.ports.set_area(req.mission_id, region)
+        self.mission = Mission(req.mission_id, req.algorithm, req.sections, region)
+        self.root = create_root(self.cfg, self.mission, self.ports)
+        self.state = m.MissionState.RUNNING
+        log.info("mission %s started: %s, %d sections", req.mission_id, req.algorithm, req.sections)
+
+    def _state_msg(self, message: str = "") -> m.ExecutiveState:
+        mission, now_s = self.mission, self.ports.now()
+        if mission is None:
+            return m.ExecutiveState(stamp=now_s, mission_state=self.state, message=message)
+        return m.ExecutiveState(
+            stamp=now_s, mission_id=mission.mission_id, mission_state=self.state,
+            message=message or mission.message, section=mission.section,
+            sections_total=len(mission.sections), plans=mission.plans,
+            waypoint_index=mission.waypoint, waypoints_total=mission.waypoints_total,
+            waypoints_reached=mission.waypoints_reached, waypoints_failed=mission.waypoints_failed,
+            waypoints_failed_by_reason=dict(sorted(mission.waypoints_failed_by_reason.items())),
+            sections_given_up=list(mission.sections_given_up),
+            tree=snapshot(self.root) if self.root is not None else [])
