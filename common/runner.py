@@ -84,11 +84,13 @@ class Spec:
     """What a core reads, writes and serves, and how it is paced.
 
     ``trigger``: the input whose new samples wake the loop; the newest one's stamp is ``now_s``.
+    None: the core serves only (no inputs, outputs or steps; queries are answered as they come,
+    at ``now_s`` 0), as the coverage planner does.
     ``rate_hz``: step at most this often in sim time (0: at every trigger sample taken).
     """
 
     inputs: tuple[Input, ...]
-    trigger: str
+    trigger: str | None
     outputs: tuple[str, ...] = ()
     serves: tuple[str, ...] = ()
     rate_hz: float = 0.0
@@ -97,7 +99,11 @@ class Spec:
         names = [i.name for i in self.inputs]
         if len(set(names)) != len(names):
             raise ValueError(f"an input is listed twice: {names}")
-        if self.trigger not in names:
+        if self.trigger is None:
+            if names or self.outputs or not self.serves or self.rate_hz:
+                raise ValueError("a core without a trigger serves only: queryables, no inputs, "
+                                 "outputs or rate")
+        elif self.trigger not in names:
             raise ValueError(f"trigger {self.trigger!r} is not an input ({names})")
         for name in (*names, *self.outputs, *self.serves):
             key(name)  # KeyError for a key the registry lacks
@@ -221,16 +227,17 @@ class Loop:
 
     @property
     def triggered(self) -> bool:
-        return bool(self._new[self.spec.trigger])
+        return self.spec.trigger is not None and bool(self._new[self.spec.trigger])
 
     def tick(self) -> list[Out] | None:
         """Step the core if the trigger has news and the rate says it is due; None otherwise
         (the trigger's news is taken either way)."""
-        if not self.triggered:
+        trigger = self.spec.trigger
+        if trigger is None or not self._new[trigger]:
             return None
-        now_s = self._new[self.spec.trigger][-1].stamp
+        now_s = self._new[trigger][-1].stamp
         if self._due is not None and not self._due.due(now_s):
-            self._new[self.spec.trigger].clear()
+            self._new[trigger].clear()
             return None
         new = {name: list(q) for name, q in self._new.items() if q}
         for q in self._new.values():
@@ -246,8 +253,8 @@ class Loop:
 
     def now_s(self) -> float:
         """The trigger's latest stamp (0 before the first): the time a query is answered at."""
-        trigger = self._latest.get(self.spec.trigger)
-        return trigger.stamp if trigger is not None else 0.0
+        latest = self._latest.get(self.spec.trigger) if self.spec.trigger is not None else None
+        return latest.stamp if latest is not None else 0.0
 
     def answer(self, name: str, request: m.Message, now_s: float | None = None) -> m.Message:
         """The core's reply to one query of a served key (``now_s``: the trigger's latest stamp)."""
@@ -338,6 +345,8 @@ class LiveLoop:
                 self._cond.notify_all()
 
     def step(self, timeout_s: float) -> bool:
+        if self.loop.spec.trigger is None:
+            return self._serve(timeout_s)
         for name, queryable in self._queryables.items():
             queryable.poll(partial(self._answer, name), partial(self._invalid, name))
         with self._cond:
@@ -362,6 +371,15 @@ class LiveLoop:
         for name, msg in outputs:
             self._publishers[name].put(msg)
         return True
+
+    def _serve(self, timeout_s: float) -> bool:
+        """A serve-only core's turn: answer queries, waiting up to ``timeout_s`` for the first;
+        productive when one was answered."""
+        answered = 0
+        for name, queryable in self._queryables.items():
+            answered += queryable.poll(partial(self._answer, name), partial(self._invalid, name),
+                                       0.0 if answered else timeout_s)
+        return answered > 0
 
     def close(self) -> None:
         close = getattr(self.loop.core, "close", None)

@@ -243,3 +243,45 @@ def test_a_query_is_answered_outside_the_input_lock():
     reply = live._answer("obstacles", m.ObstacleRequest(stamp=0.0, action="list"))
     assert isinstance(reply, m.Reply) and reply.message == "offered" and reply.stamp == 1.0
     assert live.loop.now_s() == pytest.approx(1.02)
+
+
+def test_a_core_without_a_trigger_serves_only():
+    Spec(inputs=(), trigger=None, serves=("coverage_plan",))
+    for bad in ({"inputs": (Input("pose"),)}, {"outputs": ("cmd_vel",)}, {"serves": ()},
+                {"rate_hz": 10.0}):
+        with pytest.raises(ValueError, match="serves only"):
+            Spec(**{"inputs": (), "trigger": None, "serves": ("coverage_plan",), **bad})
+
+
+def test_a_serve_only_loop_waits_on_its_queries_and_counts_answered_ones_as_steps():
+    class Queries:
+        def __init__(self, pending: int) -> None:
+            self.pending, self.timeouts = pending, []
+
+        def poll(self, handler, on_invalid, timeout_s=0.0):
+            self.timeouts.append(timeout_s)
+            answered, self.pending = self.pending, 0
+            for _ in range(answered):
+                handler(m.CoveragePlanRequest(stamp=2.0))
+            return answered
+
+    class Planner:
+        spec = Spec(inputs=(), trigger=None, serves=("coverage_plan",))
+
+        def step(self, now_s, inputs):
+            raise AssertionError("a serve-only core is never stepped")
+
+        def handle(self, name, request, now_s):
+            return m.CoveragePlanReply(stamp=request.stamp, poses=np.zeros((0, 3)))
+
+        def invalid(self, name, reason):
+            return m.CoveragePlanReply(stamp=0.0, code="INVALID_REQUEST", message=reason,
+                                       poses=np.zeros((0, 3)))
+
+    node = FakeNode()
+    queries = Queries(pending=0)
+    node.queryable = lambda name: queries  # type: ignore[method-assign]
+    live = LiveLoop(node, Planner())  # type: ignore[arg-type]
+    assert live.step(0.25) is False and queries.timeouts == [0.25]  # waited, nothing came
+    queries.pending = 2
+    assert live.step(0.25) is True

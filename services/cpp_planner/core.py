@@ -1,0 +1,37 @@
+"""The coverage planner's core on the runner (``common.runner``): it serves only.
+
+No inputs, no outputs, no steps (``Spec.trigger`` None): each coverage-plan query is answered
+by ``handler.handle`` as it comes, on the service loop, never in the Zenoh callback.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from common import messages as m
+from common.runner import Inputs, Out, Spec
+from services.cpp_planner.config import PlannerConfig
+from services.cpp_planner.handler import handle
+
+log = logging.getLogger("covnav.cpp_planner")
+
+
+class PlannerCore:
+    def __init__(self, cfg: PlannerConfig) -> None:
+        self.cfg = cfg
+        self.spec = Spec(inputs=(), trigger=None, serves=("coverage_plan",))
+
+    def step(self, now_s: float, inputs: Inputs) -> list[Out]:
+        return []  # never called: the core has no trigger
+
+    def handle(self, name: str, request: m.CoveragePlanRequest, now_s: float) -> m.CoveragePlanReply:
+        reply = handle(request, self.cfg)
+        log.info("%s: %s %s (%d poses, %.2f s)", request.algorithm, reply.code, reply.message,
+                 len(reply.poses), reply.stats.get("compute_time_s", 0.0))
+        return reply
+
+    def invalid(self, name: str, reason: str) -> m.CoveragePlanReply:
+        return m.CoveragePlanReply(stamp=0.0, code="INVALID_REQUEST", message=reason,
+                                   poses=np.zeros((0, 3)))
