@@ -4,6 +4,7 @@ Reads: covnav/** (every key of the registry; unknown keys are ignored), covnav/m
 Writes: the Rerun recording; nothing on the bus. Entity paths mirror the keys; time = sim stamps.
 Time sanity as in every service (``Node.judge``): clock samples that jump without a declared reset,
 and messages stamped ahead of the sim clock, are dropped and counted, not logged to the timeline.
+Not on ``common.runner``: a generic logger of every key, not a core with a fixed spec.
 """
 
 from __future__ import annotations

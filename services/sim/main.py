@@ -8,6 +8,8 @@ Serves: covnav/map (the world's a-priori map + area of interest), covnav/<robot>
         (add / remove / clear unmapped obstacles; pause / resume / step sim time)
 Also writes the map as PNG + YAML (map_server conventions) and the area-of-interest mask under
 --map-dir. See services/sim/README.md for the models, worlds, scenarios and their parameters.
+Not on ``common.runner``: the sim owns time (it stamps the clock the cores are paced by) and
+paces itself against the wall clock, so its loop (``services/sim/runner.py``) is its own.
 """
 
 from __future__ import annotations
