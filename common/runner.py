@@ -86,6 +86,9 @@ class Spec:
     ``trigger``: the input whose new samples wake the loop; the newest one's stamp is ``now_s``.
     None: the core serves only (no inputs, outputs or steps; queries are answered as they come,
     at ``now_s`` 0), as the coverage planner does.
+    ``wakes``: other inputs whose new samples step the core at once too, at the trigger's latest
+    stamp and whatever the rate (perception: paced by the clock, a lidar revolution processed as
+    it comes); none of them steps it before the trigger's first sample.
     ``rate_hz``: step at most this often in sim time (0: at every trigger sample taken).
     """
 
@@ -94,6 +97,7 @@ class Spec:
     outputs: tuple[str, ...] = ()
     serves: tuple[str, ...] = ()
     rate_hz: float = 0.0
+    wakes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         names = [i.name for i in self.inputs]
@@ -105,6 +109,8 @@ class Spec:
                                  "outputs or rate")
         elif self.trigger not in names:
             raise ValueError(f"trigger {self.trigger!r} is not an input ({names})")
+        if not set(self.wakes) <= set(names) - {self.trigger}:
+            raise ValueError(f"wakes {self.wakes} must be inputs other than the trigger ({names})")
         for name in (*names, *self.outputs, *self.serves):
             key(name)  # KeyError for a key the registry lacks
         for name in self.serves:
@@ -227,16 +233,24 @@ class Loop:
 
     @property
     def triggered(self) -> bool:
-        return self.spec.trigger is not None and bool(self._new[self.spec.trigger])
+        return self.spec.trigger is not None and (
+            bool(self._new[self.spec.trigger]) or self._woken())
+
+    def _woken(self) -> bool:
+        return self.spec.trigger in self._latest and any(self._new[w] for w in self.spec.wakes)
 
     def tick(self) -> list[Out] | None:
-        """Step the core if the trigger has news and the rate says it is due; None otherwise
-        (the trigger's news is taken either way)."""
+        """Step the core if the trigger has news and the rate says it is due, or a wake input
+        has news; None otherwise (the trigger's news is taken either way)."""
         trigger = self.spec.trigger
-        if trigger is None or not self._new[trigger]:
+        if trigger is None:
             return None
-        now_s = self._new[trigger][-1].stamp
-        if self._due is not None and not self._due.due(now_s):
+        woken = self._woken()
+        if not woken and not self._new[trigger]:
+            return None
+        now_s = self._latest[trigger].stamp
+        due = bool(self._new[trigger]) and (self._due is None or self._due.due(now_s))
+        if not (due or woken):
             self._new[trigger].clear()
             return None
         new = {name: list(q) for name, q in self._new.items() if q}
@@ -341,7 +355,7 @@ class LiveLoop:
     def offer(self, name: str, msg: m.Message) -> None:
         with self._cond:
             self.loop.offer(name, msg)
-            if name == self.loop.spec.trigger:
+            if name == self.loop.spec.trigger or name in self.loop.spec.wakes:
                 self._cond.notify_all()
 
     def step(self, timeout_s: float) -> bool:

@@ -285,3 +285,20 @@ def test_a_serve_only_loop_waits_on_its_queries_and_counts_answered_ones_as_step
     assert live.step(0.25) is False and queries.timeouts == [0.25]  # waited, nothing came
     queries.pending = 2
     assert live.step(0.25) is True
+
+
+def test_a_wake_input_steps_the_core_at_once_at_the_triggers_time():
+    core = Recorder(spec(rate_hz=10.0, wakes=("cloud2d",)))
+    loop = Loop(core)
+    loop.offer("cloud2d", cloud(0.9))
+    assert loop.tick() is None  # no time before the trigger's first sample
+    loop.offer("pose", pose(1.0))
+    assert loop.tick() is not None and len(core.seen) == 1  # the trigger, with the held cloud
+    loop.offer("pose", pose(1.02))
+    assert loop.tick() is None  # the trigger alone is paced by the rate
+    loop.offer("cloud2d", cloud(1.02))
+    out = loop.tick()  # a wake input steps whatever the rate, at the trigger's latest stamp
+    assert out is not None and out[0][1].stamp == 1.02
+    assert [c.stamp for c in core.seen[-1].new("cloud2d")] == [1.02]
+    with pytest.raises(ValueError, match="wakes"):
+        spec(wakes=("pose",))
