@@ -23,8 +23,8 @@ as base-frame points, ``ParticleFilter.update`` (it filters only after the robot
 then the pose ``map_from_odom ∘ odom`` so the output follows odometry between filter updates.
 Bad input (NaN / −inf ranges, a scan longer than a turn, odometry going back in time, no
 odometry near a scan, an initial pose outside the map) raises an ``AmclInputError`` before the
-filter changes; the loop logs it once and counts it (``node.drops``). Until the filter has a
-belief the pose is published with ``valid=False``. Time comes only from message stamps; when sim
+filter changes; the core reports it (``Inputs.reject``: logged once, counted). Until the filter has
+a belief the pose is published with ``valid=False``. Time comes only from message stamps; when sim
 time starts again (the sim restarted: ``Node.time_restarts``), the odometry history and the belief
 start again as at process start, from the inputs that follow.
 """
@@ -38,9 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from common import messages as m
-from common.bus import Fifo, Latest, Node
 from common.grid import OccupancyMap
-from common.mapclient import fetch_map
+from common.runner import Input, Inputs, Out, Spec
 from services.localizer.amcl import (
     AmclConfig,
     AmclInputError,
@@ -59,92 +58,89 @@ log = logging.getLogger("covnav.localizer")
 SOURCE = "amcl"
 FULL_TURN_RAD = 2.0 * math.pi
 UNKNOWN_COV = np.diag([1e6, 1e6, math.pi**2])  # reported while there is no belief
+ODOM_QUEUE = 512  # odometry samples between two steps
 
 
-def make_amcl_loop(node: Node, cfg: LocalizerConfig):
-    """Declare the amcl method's inputs and outputs; return the service's ``step``."""
-    known = fetch_map(node)
-    loc = AmclLocalizer(known.occupancy, cfg)
-    odom = node.subscribe("odom", Fifo[m.Odometry](512))
-    scans = node.subscribe("scan", Latest[m.LaserScan]())
-    hints = node.subscribe("initial_pose", Latest[m.InitialPose]())
-    commands = node.queryable("localizer_cmd")
-    pose_pub, correction_pub = node.publisher("pose"), node.publisher("map_from_odom")
-    _start(loc, cfg, node)
-    restarts = [node.time_restarts]
+class AmclCore:
+    """The amcl method on the runner (``common.runner``). Paced by the odometry (every sample
+    queued; the pose at the newest one) or, with ``--no-pose-at-odom-rate``, by the scans (the
+    odometry queued beside them); the newest scan is filtered at the next step either way."""
 
-    def handle(cmd: m.LocalizerCommand) -> m.Reply:
-        reply = loc.handle(cmd)
+    def __init__(self, occ_map: OccupancyMap, cfg: LocalizerConfig) -> None:
+        self.cfg = cfg
+        trigger = "odom" if cfg.pose_at_odom_rate else "scan"
+        self.spec = Spec(
+            inputs=(Input("odom", queue=ODOM_QUEUE, max_age_s=0), Input("scan", max_age_s=0),
+                    Input("initial_pose", max_age_s=0)),
+            trigger=trigger, outputs=("pose", "map_from_odom"), serves=("localizer_cmd",))
+        self.loc = AmclLocalizer(occ_map, cfg)
+        self.rejects: list[tuple[str, str]] = []  # refused outside a step, reported with the next
+        self._start()
+
+    def step(self, now_s: float, inputs: Inputs) -> list[Out]:
+        for where, reason in self.rejects:
+            inputs.reject(where, reason)
+        self.rejects.clear()
+        loc, out = self.loc, list[Out]()
+        fed = self._feed_odometry(inputs)
+        if not loc.has_belief and (reason := loc.start(inputs.latest("initial_pose"))):
+            inputs.reject("initial_pose", reason)
+        scans = inputs.new("scan")
+        if scans:
+            try:
+                result: Outputs | None = loc.on_scan(scans[-1])
+            except AmclInputError as exc:
+                inputs.reject("scan", str(exc))
+                result = None
+            if result is not None and result.correction is not None:
+                out.append(("map_from_odom", result.correction))
+            if result is not None and not self.cfg.pose_at_odom_rate:
+                return [*out, ("pose", result.pose)]
+        pose = loc.pose_at_latest_odom() if self.cfg.pose_at_odom_rate and fed else None
+        return [*out, ("pose", pose)] if pose is not None else out
+
+    def handle(self, name: str, cmd: m.LocalizerCommand, now_s: float) -> m.Reply:
+        reply = self.loc.handle(cmd)
         if not reply.ok:
-            node.drops.reject("localizer_cmd", reply.message)
+            self.rejects.append(("localizer_cmd", reply.message))
         return reply
 
-    def invalid(reason: str) -> m.Reply:
-        return m.Reply(stamp=loc.latest_stamp, code="INVALID_REQUEST", message=reason)
+    def invalid(self, name: str, reason: str) -> m.Reply:
+        return m.Reply(stamp=self.loc.latest_stamp, code="INVALID_REQUEST", message=reason)
 
-    def step(timeout_s: float) -> bool:
-        commands.poll(handle, invalid)
-        if node.time_restarts != restarts[0]:
-            restarts[0] = node.time_restarts
-            odom.drain()  # what is waiting may be of the old run
-            scans.take_new()
-            hints.clear()  # the old run's hint; the sim sends the new run's within a second
-            loc.restart()
-            log.warning("amcl: sim time started again: odometry history and belief restart")
-            _start(loc, cfg, node)
-        fed = _feed_odometry(loc, odom, node, timeout_s if cfg.pose_at_odom_rate else 0.0)
-        if not loc.has_belief and (reason := loc.start(hints.peek())):
-            node.drops.reject("initial_pose", reason)
-        scan = scans.take_new(0.0 if cfg.pose_at_odom_rate else timeout_s)
-        if scan is not None:
-            _feed_odometry(loc, odom, node, 0.0)
+    def on_time_restart(self) -> None:
+        """The odometry history and the belief start again as at process start."""
+        self.loc.restart()
+        log.warning("amcl: sim time started again: odometry history and belief restart")
+        self._start()
+
+    def _feed_odometry(self, inputs: Inputs) -> int:
+        """Hand the new odometry samples to the localizer; how many it accepted."""
+        accepted = 0
+        for msg in inputs.new("odom"):
             try:
-                out: Outputs | None = loc.on_scan(scan)
+                self.loc.add_odometry(msg)
+                accepted += 1
             except AmclInputError as exc:
-                node.drops.reject("scan", str(exc))
-                out = None
-            if out is not None and out.correction is not None:
-                correction_pub.put(out.correction)
-            if out is not None and not cfg.pose_at_odom_rate:
-                pose_pub.put(out.pose)
-                return True
-        pose = loc.pose_at_latest_odom() if cfg.pose_at_odom_rate and fed else None
-        if pose is not None:
-            pose_pub.put(pose)
-        return pose is not None
+                inputs.reject("odom", str(exc))
+        return accepted
 
-    return step
-
-
-def _start(loc: AmclLocalizer, cfg: LocalizerConfig, node: Node) -> None:
-    if cfg.start_global:
-        loc.global_localise()
-        log.info("amcl: global localisation at start")
-    elif cfg.initial_pose:
-        pose = np.array(cfg.initial_pose, dtype=float)
-        try:
-            loc.set_pose(pose, loc.initial_covariance)
-            log.info("amcl: initial pose (%.2f, %.2f, %.3f) from --initial-pose", *pose)
-        except InitialPoseError as exc:
-            node.drops.reject("initial_pose/config", f"{exc}; the hint or global localisation")
-    else:
-        log.info("amcl: waiting for the initial-pose hint (global localisation after %.1f s sim)",
-                 cfg.initial_pose_wait_s)
-
-
-def _feed_odometry(loc: AmclLocalizer, odom: Fifo[m.Odometry], node: Node,
-                   timeout_s: float) -> int:
-    """Hand every waiting odometry sample to the localizer (waiting up to ``timeout_s`` for
-    the first); returns how many were accepted."""
-    first = odom.get(timeout_s)
-    accepted = 0
-    for msg in ([first] if first is not None else []) + odom.drain():
-        try:
-            loc.add_odometry(msg)
-            accepted += 1
-        except AmclInputError as exc:
-            node.drops.reject("odom", str(exc))
-    return accepted
+    def _start(self) -> None:
+        cfg, loc = self.cfg, self.loc
+        if cfg.start_global:
+            loc.global_localise()
+            log.info("amcl: global localisation at start")
+        elif cfg.initial_pose:
+            pose = np.array(cfg.initial_pose, dtype=float)
+            try:
+                loc.set_pose(pose, loc.initial_covariance)
+                log.info("amcl: initial pose (%.2f, %.2f, %.3f) from --initial-pose", *pose)
+            except InitialPoseError as exc:
+                self.rejects.append(("initial_pose/config",
+                                     f"{exc}; the hint or global localisation"))
+        else:
+            log.info("amcl: waiting for the initial-pose hint (global localisation after %.1f s "
+                     "sim)", cfg.initial_pose_wait_s)
 
 
 @dataclass(frozen=True)

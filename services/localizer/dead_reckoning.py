@@ -21,59 +21,49 @@ import math
 import numpy as np
 
 from common import messages as m
-from common.bus import Fifo, Latest, Node
+from common.runner import Input, Inputs, Out, Spec
 from services.localizer.amcl import StampError
 from services.localizer.amcl.pose2d import compose, relative
 from services.localizer.config import LocalizerConfig
 from services.localizer.odom_history import REWIND_AFTER
 
 SOURCE = "odometry"
+ODOM_QUEUE = 512  # odometry samples between two steps
 log = logging.getLogger("covnav.localizer")
 
 
-def make_odometry_loop(node: Node, cfg: LocalizerConfig) -> OdometryLoop:
-    return OdometryLoop(node, cfg)
+class OdometryCore:
+    """The odometry method on the runner (``common.runner``): every odometry sample in (the
+    trigger, queued), a dead-reckoned pose out for each, once a start is known."""
 
-
-class OdometryLoop:
-    """The service's step: odometry in, dead-reckoned pose out, once a start is known."""
-
-    def __init__(self, node: Node, cfg: LocalizerConfig) -> None:
-        self.cfg, self.drops = cfg, node.drops
-        self.odom = node.subscribe("odom", Fifo[m.Odometry](512))
-        self.hints = node.subscribe("initial_pose", Latest[m.InitialPose]())
-        self.pose_pub = node.publisher("pose")
+    def __init__(self, cfg: LocalizerConfig) -> None:
+        self.cfg = cfg
+        self.spec = Spec(inputs=(Input("odom", queue=ODOM_QUEUE, max_age_s=0),
+                                 Input("initial_pose", max_age_s=0)),
+                         trigger="odom", outputs=("pose",))
         self.cov = np.diag([cfg.initial_std_xy_m**2, cfg.initial_std_xy_m**2,
                             cfg.initial_std_yaw_rad**2])
         self.reckoner = DeadReckoning(np.array(cfg.initial_pose)) if cfg.initial_pose else None
         self.first_stamp = math.nan
         self.warned = False
-        self.node = node
-        self.restarts = node.time_restarts
 
-    def step(self, timeout_s: float) -> bool:
-        if self.node.time_restarts != self.restarts:
-            self._restart()
-        msg = self.odom.get(timeout_s)
-        if msg is None:
-            return False
-        reckoner = self.reckoner or self._from_hint(msg.stamp)
-        if reckoner is None:
-            return False
-        try:
-            x, y, yaw = reckoner.pose_in_map(msg)
-        except StampError as exc:
-            self.drops.reject("odom", str(exc))
-            return False
-        self.pose_pub.put(m.PoseEstimate(stamp=msg.stamp, x_m=x, y_m=y, yaw_rad=yaw,
-                                         covariance=self.cov, source=SOURCE))
-        return True
+    def step(self, now_s: float, inputs: Inputs) -> list[Out]:
+        out: list[Out] = []
+        for msg in inputs.new("odom"):
+            reckoner = self.reckoner or self._from_hint(msg.stamp, inputs.latest("initial_pose"))
+            if reckoner is None:
+                continue
+            try:
+                x, y, yaw = reckoner.pose_in_map(msg)
+            except StampError as exc:
+                inputs.reject("odom", str(exc))
+                continue
+            out.append(("pose", m.PoseEstimate(stamp=msg.stamp, x_m=x, y_m=y, yaw_rad=yaw,
+                                               covariance=self.cov, source=SOURCE)))
+        return out
 
-    def _restart(self) -> None:
-        """Sim time started again: the waiting odometry and the hint are the old run's."""
-        self.restarts = self.node.time_restarts
-        self.odom.drain()
-        self.hints.clear()
+    def on_time_restart(self) -> None:
+        """Sim time started again (the runner dropped the old run's odometry and hint)."""
         if self.reckoner is not None and self.cfg.initial_pose:
             self.reckoner.restart()
         else:
@@ -81,8 +71,7 @@ class OdometryLoop:
         self.first_stamp, self.warned = math.nan, False
         log.warning("odometry: sim time started again: dead reckoning starts again")
 
-    def _from_hint(self, stamp: float) -> DeadReckoning | None:
-        hint = self.hints.peek()
+    def _from_hint(self, stamp: float, hint: m.InitialPose | None) -> DeadReckoning | None:
         if hint is not None:
             log.info("odometry: starting from the initial-pose hint (%.2f, %.2f, %.3f)",
                      hint.x_m, hint.y_m, hint.yaw_rad)
