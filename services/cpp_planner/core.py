@@ -11,11 +11,15 @@ import logging
 import numpy as np
 
 from common import messages as m
-from common.runner import Inputs, Out, Spec
+from common.runner import Inputs, Out, Ports, Spec
 from services.cpp_planner.config import PlannerConfig
 from services.cpp_planner.handler import handle
 
 log = logging.getLogger("covnav.cpp_planner")
+
+
+def make_core(cfg: PlannerConfig, _ports: Ports) -> PlannerCore:
+    return PlannerCore(cfg)
 
 
 class PlannerCore:

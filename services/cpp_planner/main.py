@@ -11,12 +11,11 @@ import sys
 
 from common.runner import run_core
 from services.cpp_planner.config import PlannerConfig
-from services.cpp_planner.core import PlannerCore
+from services.cpp_planner.core import make_core
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_core("cpp_planner", PlannerConfig, lambda cfg, _ports: PlannerCore(cfg), argv,
-                    description=__doc__ or "")
+    return run_core("cpp_planner", PlannerConfig, make_core, argv, description=__doc__ or "")
 
 
 if __name__ == "__main__":

@@ -15,11 +15,15 @@ import numpy as np
 
 from common import messages as m
 from common.keys import key
-from common.runner import Input, Inputs, Out, Spec
+from common.runner import Input, Inputs, Out, Ports, Spec
 from common.timesanity import Every
 from services.perception.config import PerceptionServiceConfig
 from services.perception.filters import SensorMount
 from services.perception.pipeline import PerceptionConfig, PerceptionInputError, process
+
+
+def make_core(cfg: PerceptionServiceConfig, _ports: Ports) -> PerceptionCore:
+    return PerceptionCore(cfg)
 
 
 class PerceptionCore:

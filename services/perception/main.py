@@ -14,12 +14,12 @@ import sys
 
 from common.runner import run_core
 from services.perception.config import PerceptionServiceConfig
-from services.perception.core import PerceptionCore
+from services.perception.core import make_core
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_core("perception", PerceptionServiceConfig,
-                    lambda cfg, _ports: PerceptionCore(cfg), argv, description=__doc__ or "")
+    return run_core("perception", PerceptionServiceConfig, make_core, argv,
+                    description=__doc__ or "")
 
 
 if __name__ == "__main__":
