@@ -262,7 +262,8 @@ def _follow(node, stack, opts, wall_t0, mission_id, streams, evaluator, state, p
         if now - wall_t0 > opts.timeout_s:
             print(f"demo: timeout after {opts.timeout_s:.0f} s wall; canceling", file=sys.stderr)
             try:
-                return node.request("mission", m.MissionCommand(stamp=0.0, command="cancel")), True
+                return node.request("mission", m.MissionCommand(
+                    stamp=0.0, command=m.MissionAction.CANCEL)), True
             except RequestError:
                 return st, True
         if now - last_print > 5.0 and st is not None:

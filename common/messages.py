@@ -500,9 +500,18 @@ class CoverageMap(Message):
 
 
 class CoverageAction(StrEnum):
-    RESET = "reset"  # a new mission with its region
+    """What a ``CoverageCommand`` asks the tracker."""
+
+    RESET = "reset"  # a new mission, its region in region_png (empty: the map's area of interest)
     STATUS = "status"  # the covered mask
     UNCOVERED = "uncovered"  # the still uncovered free cells of the section in region_png
+
+
+class CoverageCode(StrEnum):
+    """The outcome of a ``CoverageCommand`` (``CoverageStatus.code``)."""
+
+    OK = "OK"
+    INVALID_REQUEST = "INVALID_REQUEST"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -516,7 +525,7 @@ class CoverageCommand(Message):
 
 @dataclass(frozen=True, kw_only=True)
 class CoverageStatus(Message):
-    code: str = "OK"
+    code: CoverageCode = CoverageCode.OK
     message: str = ""
     mission_id: str = ""
     covered_png: bytes = _png()
@@ -527,6 +536,8 @@ class CoverageStatus(Message):
 
 
 class MissionAction(StrEnum):
+    """What a ``MissionCommand`` asks the executive."""
+
     START = "start"
     PAUSE = "pause"
     RESUME = "resume"

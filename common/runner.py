@@ -20,8 +20,9 @@ request on a worker thread; in a replay, the reply the log holds.
 ``Loop`` is the pure driver both share: ``offer(name, msg)`` hands it one decoded input sample,
 ``tick()`` runs the core when the trigger has news and the rate says it is due, ``answer(name,
 request)`` serves one query. ``LiveLoop`` wires a ``Loop`` to a ``Node``: subscription callbacks
-only hand samples to it under one lock (and wake the loop), the loop thread answers queries,
-ticks and publishes. ``run_core`` is what a service's ``main`` calls.
+only hand samples to it under one lock (and wake the loop), the loop thread answers queries
+(outside that lock, so a handler may make a blocking request), ticks and publishes. ``run_core``
+is what a service's ``main`` calls.
 
 Staleness follows openpilot's SubMaster: an input is *fresh* while ``now_s - stamp`` is within
 its ``max_age_s`` (by default ``STALE_PERIODS`` periods of the registry rate; keys sent on event
@@ -44,6 +45,7 @@ from typing import Any, Protocol
 
 from common import messages as m
 from common.bus import Node
+from common.bus import RequestError as RequestError  # what Ports.request raises, for the cores
 from common.keys import key
 from common.service import run
 from common.timesanity import Every
@@ -84,21 +86,33 @@ class Spec:
     """What a core reads, writes and serves, and how it is paced.
 
     ``trigger``: the input whose new samples wake the loop; the newest one's stamp is ``now_s``.
+    None: the core serves only (no inputs, outputs or steps; queries are answered as they come,
+    at ``now_s`` 0), as the coverage planner does.
+    ``wakes``: other inputs whose new samples step the core at once too, at the trigger's latest
+    stamp and whatever the rate (perception: paced by the clock, a lidar revolution processed as
+    it comes); none of them steps it before the trigger's first sample.
     ``rate_hz``: step at most this often in sim time (0: at every trigger sample taken).
     """
 
     inputs: tuple[Input, ...]
-    trigger: str
+    trigger: str | None
     outputs: tuple[str, ...] = ()
     serves: tuple[str, ...] = ()
     rate_hz: float = 0.0
+    wakes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         names = [i.name for i in self.inputs]
         if len(set(names)) != len(names):
             raise ValueError(f"an input is listed twice: {names}")
-        if self.trigger not in names:
+        if self.trigger is None:
+            if names or self.outputs or not self.serves or self.rate_hz:
+                raise ValueError("a core without a trigger serves only: queryables, no inputs, "
+                                 "outputs or rate")
+        elif self.trigger not in names:
             raise ValueError(f"trigger {self.trigger!r} is not an input ({names})")
+        if not set(self.wakes) <= set(names) - {self.trigger}:
+            raise ValueError(f"wakes {self.wakes} must be inputs other than the trigger ({names})")
         for name in (*names, *self.outputs, *self.serves):
             key(name)  # KeyError for a key the registry lacks
         for name in self.serves:
@@ -124,9 +138,11 @@ class Ports(Protocol):
     """Requests a core makes. Live: Zenoh queries; in a replay: the logged replies."""
 
     service: str
+    robot: str  # the robot id (per-robot file names, such as the tracker's saved state)
 
     def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
-        """Blocking: for start-up (the map) and worker threads."""
+        """Blocking, raises ``RequestError``: for start-up (the map), worker threads and a
+        handler that must know an answer before it replies (the executive's start)."""
         ...
 
     def submit(self, fn: Callable[..., Any], *args: object) -> Future:
@@ -221,16 +237,25 @@ class Loop:
 
     @property
     def triggered(self) -> bool:
-        return bool(self._new[self.spec.trigger])
+        return self.spec.trigger is not None and (
+            bool(self._new[self.spec.trigger]) or self._woken())
+
+    def _woken(self) -> bool:
+        return self.spec.trigger in self._latest and any(self._new[w] for w in self.spec.wakes)
 
     def tick(self) -> list[Out] | None:
-        """Step the core if the trigger has news and the rate says it is due; None otherwise
-        (the trigger's news is taken either way)."""
-        if not self.triggered:
+        """Step the core if the trigger has news and the rate says it is due, or a wake input
+        has news; None otherwise (the trigger's news is taken either way)."""
+        trigger = self.spec.trigger
+        if trigger is None:
             return None
-        now_s = self._new[self.spec.trigger][-1].stamp
-        if self._due is not None and not self._due.due(now_s):
-            self._new[self.spec.trigger].clear()
+        woken = self._woken()
+        if not woken and not self._new[trigger]:
+            return None
+        now_s = self._latest[trigger].stamp
+        due = bool(self._new[trigger]) and (self._due is None or self._due.due(now_s))
+        if not (due or woken):
+            self._new[trigger].clear()
             return None
         new = {name: list(q) for name, q in self._new.items() if q}
         for q in self._new.values():
@@ -244,13 +269,17 @@ class Loop:
         self._note_lag(now_s)
         return outputs
 
+    def now_s(self) -> float:
+        """The trigger's latest stamp (0 before the first): the time a query is answered at."""
+        latest = self._latest.get(self.spec.trigger) if self.spec.trigger is not None else None
+        return latest.stamp if latest is not None else 0.0
+
     def answer(self, name: str, request: m.Message, now_s: float | None = None) -> m.Message:
         """The core's reply to one query of a served key (``now_s``: the trigger's latest stamp)."""
         if name not in self.spec.serves:
             raise KeyError(f"{name} is not served by this core")
         if now_s is None:
-            trigger = self._latest.get(self.spec.trigger)
-            now_s = trigger.stamp if trigger is not None else 0.0
+            now_s = self.now_s()
         reply = self.core.handle(name, request, now_s)  # type: ignore[attr-defined]
         expected = key(name).reply
         assert expected is not None and isinstance(reply, expected), \
@@ -308,6 +337,7 @@ class NodePorts:
     def __init__(self, node: Node) -> None:
         self.node = node
         self.service = node.service
+        self.robot = node.bus.robot
 
     def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
         return self.node.request(name, msg, timeout_s=timeout_s)
@@ -335,10 +365,12 @@ class LiveLoop:
     def offer(self, name: str, msg: m.Message) -> None:
         with self._cond:
             self.loop.offer(name, msg)
-            if name == self.loop.spec.trigger:
+            if name == self.loop.spec.trigger or name in self.loop.spec.wakes:
                 self._cond.notify_all()
 
     def step(self, timeout_s: float) -> bool:
+        if self.loop.spec.trigger is None:
+            return self._serve(timeout_s)
         for name, queryable in self._queryables.items():
             queryable.poll(partial(self._answer, name), partial(self._invalid, name))
         with self._cond:
@@ -364,6 +396,15 @@ class LiveLoop:
             self._publishers[name].put(msg)
         return True
 
+    def _serve(self, timeout_s: float) -> bool:
+        """A serve-only core's turn: answer queries, waiting up to ``timeout_s`` for the first;
+        productive when one was answered."""
+        answered = 0
+        for name, queryable in self._queryables.items():
+            answered += queryable.poll(partial(self._answer, name), partial(self._invalid, name),
+                                       0.0 if answered else timeout_s)
+        return answered > 0
+
     def close(self) -> None:
         close = getattr(self.loop.core, "close", None)
         if close is not None:
@@ -374,12 +415,15 @@ class LiveLoop:
                  stats.overflows or "none")
 
     def _answer(self, name: str, request: m.Message) -> m.Message:
+        # on the loop thread, like the steps, but outside the lock: a handler that makes a request
+        # (the executive's start resets the tracker) must not hold up the subscription callbacks
         with self._cond:
-            try:
-                return self.loop.answer(name, request)
-            except Exception as exc:  # a core bug must cost one reply, not the service
-                self._fault(name, exc)
-                return self.loop.invalid(name, f"internal error: {type(exc).__name__}: {exc}")
+            now_s = self.loop.now_s()
+        try:
+            return self.loop.answer(name, request, now_s)
+        except Exception as exc:  # a core bug must cost one reply, not the service
+            self._fault(name, exc)
+            return self.loop.invalid(name, f"internal error: {type(exc).__name__}: {exc}")
 
     def _fault(self, where: str, exc: Exception) -> None:
         self.faults += 1
@@ -388,8 +432,7 @@ class LiveLoop:
                           where, self.faults, exc_info=exc)
 
     def _invalid(self, name: str, reason: str) -> m.Message:
-        with self._cond:
-            return self.loop.invalid(name, reason)
+        return self.loop.invalid(name, reason)
 
     def _restart_core(self) -> None:
         restart = getattr(self.loop.core, "on_time_restart", None)

@@ -10,6 +10,7 @@ sample, stamped by wall receive time and sim time. Time sanity as in every servi
 (``Node.judge``), on the samples the view takes: clock samples that jump without a declared
 reset, and messages stamped ahead of the sim clock, are dropped from the view and counted (the
 raw log still holds them: it records what was on the bus).
+Not on ``common.runner``: a generic logger of every key, not a core with a fixed spec.
 """
 
 from __future__ import annotations

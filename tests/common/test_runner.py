@@ -1,14 +1,16 @@
 """The runner's pure loop (``common.runner.Loop``): input staleness flags, pacing by sim time,
 queued and latest-value inputs, queries answered by the core, and outputs checked against the
-spec. The same loop on a real Zenoh session is ``test_runner_live.py``."""
+spec; and ``LiveLoop`` answering a query outside its input lock (on a fake node)."""
 
 from __future__ import annotations
+
+import threading
 
 import numpy as np
 import pytest
 
 from common import messages as m
-from common.runner import Input, Inputs, Loop, Out, Spec
+from common.runner import Input, Inputs, LiveLoop, Loop, Out, Spec
 
 
 def pose(stamp_s: float, *, valid: bool = True) -> m.PoseEstimate:
@@ -219,3 +221,95 @@ def test_a_paced_core_is_late_only_when_it_misses_a_period():
         loop.offer("pose", pose(stamp))
         loop.tick()
     assert loop.stats.late_steps == 1
+
+
+class FakeNode:
+    """Just enough of a Node for a LiveLoop: declarations are noted, nothing is sent."""
+
+    service = "test"
+    time_restarts = 0
+
+    def subscribe(self, name, sink, accept=None):
+        return sink
+
+    def publisher(self, name):
+        return None
+
+    def queryable(self, name):
+        return None
+
+
+def test_a_query_is_answered_outside_the_input_lock():
+    # a handler that waits on a request must not hold up the subscription callbacks (whose
+    # thread may be the one the reply comes in on)
+    class Asking(Recorder):
+        def handle(self, name, request, now_s):
+            sample = threading.Thread(target=live.offer, args=("pose", pose(now_s + 0.02)))
+            sample.start()
+            sample.join(timeout=2.0)
+            return m.Reply(stamp=now_s, message="offered" if not sample.is_alive() else "blocked")
+
+    live = LiveLoop(FakeNode(), Asking(spec(serves=("obstacles",))))  # type: ignore[arg-type]
+    live.offer("pose", pose(1.0))
+    reply = live._answer("obstacles", m.ObstacleRequest(stamp=0.0, action="list"))
+    assert isinstance(reply, m.Reply) and reply.message == "offered" and reply.stamp == 1.0
+    assert live.loop.now_s() == pytest.approx(1.02)
+
+
+def test_a_core_without_a_trigger_serves_only():
+    Spec(inputs=(), trigger=None, serves=("coverage_plan",))
+    for bad in ({"inputs": (Input("pose"),)}, {"outputs": ("cmd_vel",)}, {"serves": ()},
+                {"rate_hz": 10.0}):
+        with pytest.raises(ValueError, match="serves only"):
+            Spec(**{"inputs": (), "trigger": None, "serves": ("coverage_plan",), **bad})
+
+
+def test_a_serve_only_loop_waits_on_its_queries_and_counts_answered_ones_as_steps():
+    class Queries:
+        def __init__(self, pending: int) -> None:
+            self.pending, self.timeouts = pending, []
+
+        def poll(self, handler, on_invalid, timeout_s=0.0):
+            self.timeouts.append(timeout_s)
+            answered, self.pending = self.pending, 0
+            for _ in range(answered):
+                handler(m.CoveragePlanRequest(stamp=2.0))
+            return answered
+
+    class Planner:
+        spec = Spec(inputs=(), trigger=None, serves=("coverage_plan",))
+
+        def step(self, now_s, inputs):
+            raise AssertionError("a serve-only core is never stepped")
+
+        def handle(self, name, request, now_s):
+            return m.CoveragePlanReply(stamp=request.stamp, poses=np.zeros((0, 3)))
+
+        def invalid(self, name, reason):
+            return m.CoveragePlanReply(stamp=0.0, code="INVALID_REQUEST", message=reason,
+                                       poses=np.zeros((0, 3)))
+
+    node = FakeNode()
+    queries = Queries(pending=0)
+    node.queryable = lambda name: queries  # type: ignore[method-assign]
+    live = LiveLoop(node, Planner())  # type: ignore[arg-type]
+    assert live.step(0.25) is False and queries.timeouts == [0.25]  # waited, nothing came
+    queries.pending = 2
+    assert live.step(0.25) is True
+
+
+def test_a_wake_input_steps_the_core_at_once_at_the_triggers_time():
+    core = Recorder(spec(rate_hz=10.0, wakes=("cloud2d",)))
+    loop = Loop(core)
+    loop.offer("cloud2d", cloud(0.9))
+    assert loop.tick() is None  # no time before the trigger's first sample
+    loop.offer("pose", pose(1.0))
+    assert loop.tick() is not None and len(core.seen) == 1  # the trigger, with the held cloud
+    loop.offer("pose", pose(1.02))
+    assert loop.tick() is None  # the trigger alone is paced by the rate
+    loop.offer("cloud2d", cloud(1.02))
+    out = loop.tick()  # a wake input steps whatever the rate, at the trigger's latest stamp
+    assert out is not None and out[0][1].stamp == 1.02
+    assert [c.stamp for c in core.seen[-1].new("cloud2d")] == [1.02]
+    with pytest.raises(ValueError, match="wakes"):
+        spec(wakes=("pose",))
