@@ -16,9 +16,19 @@ from common.service import parse_config
 
 # service -> (config module, config class, core module); the core module has make_core(cfg, ports)
 SERVICES: dict[str, tuple[str, str, str]] = {
+    "perception": ("services.perception.config", "PerceptionServiceConfig",
+                   "services.perception.core"),
+    "localizer": ("services.localizer.config", "LocalizerConfig", "services.localizer.core"),
+    "cpp_planner": ("services.cpp_planner.config", "PlannerConfig", "services.cpp_planner.core"),
     "local_planner": ("services.local_planner.config", "LocalPlannerConfig",
                       "services.local_planner.core"),
+    "coverage_tracker": ("services.coverage_tracker.config", "TrackerConfig",
+                         "services.coverage_tracker.core"),
+    "executive": ("services.executive.config", "ExecutiveConfig", "services.executive.core"),
 }
+# Options a core built outside its process always gets (before the caller's): no side effects
+# on the files of a running stack.
+OFFLINE_OPTIONS: dict[str, tuple[str, ...]] = {"coverage_tracker": ("--state-path", "")}
 
 
 def build(name: str, ports: Ports, argv: Sequence[str] = ()) -> Core:
@@ -28,6 +38,6 @@ def build(name: str, ports: Ports, argv: Sequence[str] = ()) -> Core:
     config_module, config_class, core_module = SERVICES[name]
     config_cls = getattr(importlib.import_module(config_module), config_class)
     cfg: Any
-    cfg, _bus, _args = parse_config(name, config_cls, "", list(argv))
+    cfg, _bus, _args = parse_config(name, config_cls, "", [*OFFLINE_OPTIONS.get(name, ()), *argv])
     core: Core = importlib.import_module(core_module).make_core(cfg, ports)
     return core

@@ -176,10 +176,9 @@ def replay_service(log: str | Path, service: str,
     """Replay ``log`` into ``service``'s core: the result, the outputs the log holds for the
     same keys, and those keys (published outputs and served queries)."""
     records = list(process_records(log))
-    probe = cores.build(service, _NoPorts(service), options or [])
-    keys = [*probe.spec.outputs, *probe.spec.serves]
     result = replay(lambda ports: cores.build(service, ports, options or []), records,
                     service=service)
+    keys = list(result.output_keys)
     return result, outputs_of(records, keys), keys
 
 
@@ -207,19 +206,6 @@ def write_outputs(path: str | Path, records: typing.Iterable[Record], *, robot: 
                 writer.write(k, k.expr(robot), m.encode(record.msg), wall_ns=record.log_ns)
     finally:
         writer.close()
-
-
-class _NoPorts:
-    """Ports for a core built only to read its spec."""
-
-    def __init__(self, service: str) -> None:
-        self.service = service
-
-    def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
-        raise RuntimeError(f"{self.service}: no requests while reading the spec")
-
-    def submit(self, fn: typing.Callable[..., typing.Any], *args: object) -> typing.Any:
-        raise RuntimeError(f"{self.service}: no requests while reading the spec")
 
 
 def _existing_file(text: str) -> str:

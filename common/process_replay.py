@@ -40,6 +40,8 @@ log = logging.getLogger("covnav.replay")
 # Absolute tolerance per output key for replays of a live log (exact replays use 0). The
 # localizer's particle filter is seeded but resamples on the order samples arrive.
 TOLERANCES: dict[str, float] = {"pose": 0.02, "map_from_odom": 0.02}
+# Fields that hold wall-clock measurements, never compared.
+WALL_CLOCK_FIELDS = frozenset({"CoveragePlanReply.stats['compute_time_s']"})
 
 
 @dataclass(frozen=True)
@@ -71,13 +73,15 @@ class ReplayResult:
     inputs_fed: int = 0
     rejects: list[tuple[str, str]] = field(default_factory=list)
     unanswered_requests: list[str] = field(default_factory=list)
+    output_keys: tuple[str, ...] = ()  # what the core publishes and serves (its spec)
 
 
 class LogPorts:
     """``Ports`` answered from a log's exchanges (see the module docstring)."""
 
-    def __init__(self, service: str, exchanges: Iterable[Exchange]) -> None:
+    def __init__(self, service: str, exchanges: Iterable[Exchange], *, robot: str = "r1") -> None:
         self.service = service
+        self.robot = robot
         self._by_key: dict[str, list[Exchange]] = defaultdict(list)
         for ex in exchanges:
             self._by_key[ex.name].append(ex)
@@ -148,7 +152,7 @@ def replay(make_core: Callable[[Ports], Core], records: Iterable[Record], *,
     loop = Loop(core)
     spec = core.spec
     inputs = {i.name for i in spec.inputs}
-    result = ReplayResult()
+    result = ReplayResult(output_keys=(*spec.outputs, *spec.serves))
     for record in records:
         ports.advance(record.log_ns)
         if isinstance(record, Exchange):
@@ -259,6 +263,11 @@ def _by_key(records: Iterable[Record]) -> dict[str, list[Sample]]:
 
 def _differs(a: Any, b: Any, tol: float, where: str) -> str | None:
     """None when ``a`` and ``b`` agree (numbers within ``tol``), else where and how they differ."""
+    if where in WALL_CLOCK_FIELDS:
+        return None
+    if _real(a) and _real(b):  # a core's numpy scalar and its decoded float are the same number
+        a, b = float(a), float(b)
+        return None if abs(a - b) <= tol or (a != a and b != b) else f"{where}: {a!r} vs {b!r}"
     if type(a) is not type(b):
         return f"{where}: {type(a).__name__} vs {type(b).__name__}"
     if dataclasses.is_dataclass(a) and not isinstance(a, type):
@@ -299,6 +308,10 @@ def _differs(a: Any, b: Any, tol: float, where: str) -> str | None:
     if isinstance(a, Enum):
         return None if a is b else f"{where}: {a.value} vs {b.value}"
     return None if a == b else f"{where}: {a!r} vs {b!r}"
+
+
+def _real(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
 
 def _same(a: m.Message, b: m.Message) -> bool:

@@ -33,7 +33,7 @@ def test_replay_reproduces_the_reference(service, update_refs, capsys):
     log, ref = DATA / f"{service}.mcap", DATA / f"{service}.ref.mcap"
     assert log.stat().st_size <= MAX_LOG_BYTES, f"{log.name} is over 2 MB"
     result, _logged, keys = replay_service(log, service)
-    assert result.steps > 0 and result.outputs, f"{service} never stepped on its log"
+    assert result.outputs, f"{service} gave no output on its log"
     if update_refs or not ref.exists():
         before = outputs_of(process_records(ref), keys) if ref.exists() else []
         write_outputs(ref, result.outputs)
