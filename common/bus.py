@@ -162,6 +162,10 @@ class Fifo(Generic[T]):
             self._items.clear()
             return items
 
+    def __len__(self) -> int:
+        with self._cond:
+            return len(self._items)
+
 
 @dataclass
 class DropCounter:
@@ -214,6 +218,7 @@ class Node:
         self._clock_watched = False
         self.session = zenoh.open(zenoh_config(bus))
         self._declared: list = []
+        self.queryables: dict[str, Queryable] = {}  # by key name, as declared
         self._query_log: Publisher | None = None
         self._requests = ThreadPoolExecutor(max_workers=2, thread_name_prefix=f"{service}-req")
         if announce:
@@ -326,7 +331,8 @@ class Node:
         self._declared.append(q)
         if self._query_log is None:
             self._query_log = self.publisher("query_log")
-        return Queryable(k, pending, self.drops, self._record_query)
+        queryable = self.queryables[name] = Queryable(k, pending, self.drops, self._record_query)
+        return queryable
 
     def _record_query(self, k: Key, request: bytes, reply_stamp_s: float, reply: bytes) -> None:
         """Publish one QueryRecord (``query_log``) for an answered query; counted, never raised."""
@@ -422,6 +428,11 @@ class Queryable:
         self._pending = pending
         self._drops = drops
         self._record = record
+
+    @property
+    def waiting(self) -> int:
+        """Queries received and not yet taken by ``poll``."""
+        return len(self._pending)
 
     def poll(self, handler: Callable[[Any], m.Message],
              on_invalid: Callable[[str], m.Message], timeout_s: float = 0.0) -> int:

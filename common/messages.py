@@ -342,18 +342,33 @@ class CoveragePlanRequest(Message):
     )
 
 
+class PlanCode(StrEnum):
+    """The outcome of a coverage-plan request (``CoveragePlanReply.code``)."""
+
+    OK = "OK"
+    INVALID_REQUEST = "INVALID_REQUEST"  # the request does not make sense
+    TOO_LARGE = "TOO_LARGE"  # more cells than the planner's budget allows, refused before work
+    UNKNOWN_ALGORITHM = "UNKNOWN_ALGORITHM"
+    NO_COVERABLE_AREA = "NO_COVERABLE_AREA"
+    START_UNREACHABLE = "START_UNREACHABLE"
+    UNREACHABLE = "UNREACHABLE"  # the requester heard no reply (set by the requester)
+    TIMEOUT = "TIMEOUT"  # out of CPU time budget
+    PREEMPTED = "PREEMPTED"  # a newer request came while this one was planned
+    PLANNING_FAILED = "PLANNING_FAILED"  # the planner itself failed
+
+
 @dataclass(frozen=True, kw_only=True)
 class CoveragePlanReply(Message):
     """Ordered poses (x, y, yaw) in the map frame, or an error code with a message."""
 
-    code: str = "OK"
+    code: PlanCode = PlanCode.OK
     message: str = ""
     poses: np.ndarray = _array("float64", ndim=2, cols=3)
     stats: dict[str, float] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
-        return self.code == "OK"
+        return self.code == PlanCode.OK
 
 
 @dataclass(frozen=True, kw_only=True)

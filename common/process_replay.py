@@ -96,6 +96,11 @@ class LogPorts:
     def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
         return self._find(name, msg).reply
 
+    def waiting(self, name: str) -> int:
+        """No query waits behind another in a replay: the log holds when each reply went out,
+        not when the next request came (a plan preempted live is planned whole here)."""
+        return 0
+
     def submit(self, fn: Callable[..., Any], *args: object) -> Future:
         """Run ``fn`` now (its requests read the log) but hand its result over only when the
         replay reaches the log time of the last reply it used."""

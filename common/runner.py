@@ -149,6 +149,11 @@ class Ports(Protocol):
         """Run ``fn`` (typically a chain of ``request`` calls) off the loop thread."""
         ...
 
+    def waiting(self, name: str) -> int:
+        """Queries of the served key ``name`` waiting behind the one being answered (a handler
+        may drop long work for a newer request)."""
+        ...
+
 
 class Inputs:
     """What one step sees: the newest sample of every input, the samples new since the last
@@ -344,6 +349,10 @@ class NodePorts:
 
     def submit(self, fn: Callable[..., Any], *args: object) -> Future:
         return self.node.submit(fn, *args)
+
+    def waiting(self, name: str) -> int:
+        queryable = self.node.queryables.get(name)
+        return queryable.waiting if queryable is not None else 0
 
 
 class LiveLoop:

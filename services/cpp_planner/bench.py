@@ -40,10 +40,8 @@ import json
 import math
 import os
 import shlex
-import signal
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -53,13 +51,13 @@ from pathlib import Path
 import numpy as np
 
 from services.cpp_planner import figures, maps
+from services.cpp_planner.budget import CpuBudget
 from services.cpp_planner.map_correction import MapCorrectionParams, correct_free_space
 from services.cpp_planner.metrics import PlanMetrics, plan_metrics, swept_disc_mask
 from services.cpp_planner.problem import (
     Algorithm,
     CoverageProblem,
     PlanningError,
-    PlanningTimeout,
     UnknownAlgorithm,
     erode_disk,
 )
@@ -389,7 +387,7 @@ def _plan_and_measure(plan: Algorithm, problem: CoverageProblem, *, timeout_s: f
                       figure_path: Path | None) -> dict:
     """Status, message and metrics of one plan; failures become their error code."""
     try:
-        with _Deadline(timeout_s):
+        with CpuBudget(timeout_s):
             t0, cpu0 = time.perf_counter(), time.process_time()
             poses = np.asarray(plan(problem), dtype=float).reshape(-1, 3)
             time_s, cpu_time_s = time.perf_counter() - t0, time.process_time() - cpu0
@@ -406,35 +404,6 @@ def _plan_and_measure(plan: Algorithm, problem: CoverageProblem, *, timeout_s: f
         figures.save_plan_figure(figure_path, problem.free, poses, target=problem.target,
                                  covered=covered, title=title)
     return {"status": "OK", "message": "", **result.as_dict(), "cpu_time_s": cpu_time_s}
-
-
-class _Deadline:
-    """Raise PlanningTimeout after ``seconds`` of this process' CPU time (SIGPROF, main thread).
-
-    CPU time, not wall time, so that other load on a shared machine does not turn slow plans into
-    timeouts. A no-op outside the main thread or without ``setitimer``.
-    """
-
-    def __init__(self, seconds: float) -> None:
-        self.seconds = seconds
-        self.active = hasattr(signal, "setitimer") and _in_main_thread()
-
-    def __enter__(self) -> None:
-        if self.active:
-            self.previous = signal.signal(signal.SIGPROF, self._expire)
-            signal.setitimer(signal.ITIMER_PROF, self.seconds)
-
-    def __exit__(self, *exc_info) -> None:
-        if self.active:
-            signal.setitimer(signal.ITIMER_PROF, 0)
-            signal.signal(signal.SIGPROF, self.previous)
-
-    def _expire(self, signum, frame) -> None:
-        raise PlanningTimeout(f"no plan within {self.seconds:g} s of CPU time")
-
-
-def _in_main_thread() -> bool:
-    return threading.current_thread() is threading.main_thread()
 
 
 class _Progress:

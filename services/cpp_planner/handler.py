@@ -1,8 +1,11 @@
 """Request → coverage problem → algorithm → reply: the planner service's pure core.
 
-Maps every failure to one typed reply code: INVALID_REQUEST, UNKNOWN_ALGORITHM, NO_COVERABLE_AREA,
-START_UNREACHABLE, TIMEOUT, PLANNING_FAILED. The start is snapped to the nearest admissible
-cell when it lies in an obstacle or too close to one, and the reply says so.
+Maps every failure to one typed reply code (``common.messages.PlanCode``): INVALID_REQUEST,
+TOO_LARGE, UNKNOWN_ALGORITHM, NO_COVERABLE_AREA, START_UNREACHABLE, TIMEOUT, PREEMPTED,
+PLANNING_FAILED. A request over ``max_cells`` is refused from its PNG header, before anything is
+decoded; a plan gets ``cpu_budget_s`` of CPU time and is dropped (PREEMPTED) as soon as a newer
+request waits (``services/cpp_planner/budget.py``). The start is snapped to the nearest
+admissible cell when it lies in an obstacle or too close to one, and the reply says so.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +22,7 @@ from common import messages as m
 from common.config import option
 from common.grid import GridSpec, decode_png
 from services.cpp_planner import algorithms
+from services.cpp_planner.budget import CpuBudget
 from services.cpp_planner.problem import (
     CoverageProblem,
     InvalidRequest,
@@ -41,30 +46,55 @@ class HandlerConfig:
                               "turns when the request gives a footprint (the executive's wall_reach)")
     wall_clearance_m: float = option(0.05, "gap the footprint keeps from a wall at the end of an "
                                      "excursion [m]")
+    max_cells: int = option(16_000_000, "refuse (TOO_LARGE) a request whose map has more cells, "
+                            "before decoding it (16 M: 200 x 200 m at 5 cm)")
+    cpu_budget_s: float = option(10.0, "CPU time a plan may take before it is dropped with "
+                                 "TIMEOUT (0: no limit) [s]")
 
 
-def handle(req: m.CoveragePlanRequest, cfg: HandlerConfig) -> m.CoveragePlanReply:
-    """Plan for one request; never raises."""
+def handle(req: m.CoveragePlanRequest, cfg: HandlerConfig, *,
+           preempt: Callable[[], bool] | None = None) -> m.CoveragePlanReply:
+    """Plan for one request within the CPU budget (``preempt``: says a newer request waits);
+    never raises."""
     t0 = time.perf_counter()
     try:
-        problem, spec, note = build_problem(req, cfg)
-        plan = algorithms.get(req.algorithm)
-        poses_px = plan(problem)
-        finishing = req.algorithm in algorithms.FINISHING_PASSES
-        if cfg.wall_reach and not finishing and req.footprint_length_m > 0 \
-                and req.footprint_width_m > 0:
-            poses_px = add_wall_reach(poses_px, problem.free, _reach_config(req, cfg))
+        _check_size(req, cfg.max_cells)
+        with CpuBudget(cfg.cpu_budget_s, preempt=preempt):
+            problem, spec, note = build_problem(req, cfg)
+            plan = algorithms.get(req.algorithm)
+            poses_px = plan(problem)
+            finishing = req.algorithm in algorithms.FINISHING_PASSES
+            if cfg.wall_reach and not finishing and req.footprint_length_m > 0 \
+                    and req.footprint_width_m > 0:
+                poses_px = add_wall_reach(poses_px, problem.free, _reach_config(req, cfg))
     except PlanningError as exc:
-        return m.CoveragePlanReply(stamp=req.stamp, code=exc.code, message=str(exc),
+        return m.CoveragePlanReply(stamp=req.stamp, code=m.PlanCode(exc.code), message=str(exc),
                                    poses=np.zeros((0, 3)))
     except Exception as exc:  # a planner bug must not take the service down
         log.exception("planner %s crashed", req.algorithm)
-        return m.CoveragePlanReply(stamp=req.stamp, code="PLANNING_FAILED",
+        return m.CoveragePlanReply(stamp=req.stamp, code=m.PlanCode.PLANNING_FAILED,
                                    message=f"{type(exc).__name__}: {exc}", poses=np.zeros((0, 3)))
     x, y = spec.cell_to_world(poses_px[:, 0], poses_px[:, 1])
     poses = np.stack([x, y, poses_px[:, 2]], axis=1).astype(np.float64)
     stats = {"compute_time_s": time.perf_counter() - t0, "n_poses": float(len(poses))}
-    return m.CoveragePlanReply(stamp=req.stamp, code="OK", message=note, poses=poses, stats=stats)
+    return m.CoveragePlanReply(stamp=req.stamp, code=m.PlanCode.OK, message=note, poses=poses,
+                               stats=stats)
+
+
+class TooLarge(PlanningError):
+    code = "TOO_LARGE"
+
+
+def _check_size(req: m.CoveragePlanRequest, max_cells: int) -> None:
+    """Refuse a map of more than ``max_cells`` cells from its PNG header (width and height are
+    bytes 16..24 of every PNG), so that no budget is spent decoding it."""
+    for name in ("free_png", "target_png"):
+        data = getattr(req, name)
+        if len(data) >= 24:
+            width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+            if width * height > max_cells:
+                raise TooLarge(f"{name} is {width} x {height} px = {width * height:,} cells, more "
+                               f"than the planner's {max_cells:,}")
 
 
 def build_problem(req: m.CoveragePlanRequest, cfg: HandlerConfig):

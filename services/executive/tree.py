@@ -234,14 +234,14 @@ class ComputePlan(py_trees.behaviour.Behaviour):
         try:
             reply = future.result()
         except Exception as exc:  # RequestError or a transport failure: counted as a planner failure
-            reply = m.CoveragePlanReply(stamp=0.0, code="UNREACHABLE", message=str(exc),
+            reply = m.CoveragePlanReply(stamp=0.0, code=m.PlanCode.UNREACHABLE, message=str(exc),
                                         poses=np.zeros((0, 3)))
         mission.plan = np.zeros((0, 3))
         mission.plan_kind = ""
         mission.waypoint = 0
         if self.kind == WALL_LANES:
             return self._take_wall_lanes(reply)
-        if reply.code == "NO_COVERABLE_AREA":
+        if reply.code == m.PlanCode.NO_COVERABLE_AREA:
             mission.next_section(f"section {mission.section} covered")
             return Status.SUCCESS
         if not reply.ok or len(reply.poses) == 0:
