@@ -39,7 +39,9 @@ log = logging.getLogger("covnav.replay")
 
 # Absolute tolerance per output key for replays of a live log (exact replays use 0). The
 # localizer's particle filter is seeded but resamples on the order samples arrive.
-TOLERANCES: dict[str, float] = {"pose": 0.02, "map_from_odom": 0.02}
+TOLERANCES: dict[str, float] = {"pose": 0.02, "map_from_odom": 0.02,
+                                # the log keeps lidar as range images, within 1 mm
+                                "scan": 0.002, "cloud2d": 0.002}
 # Fields that hold wall-clock measurements, never compared.
 WALL_CLOCK_FIELDS = frozenset({"CoveragePlanReply.stats['compute_time_s']"})
 

@@ -9,10 +9,10 @@ import time
 
 import numpy as np
 import pytest
+from e2e_harness import running
 
 from common import messages as m
 from common.grid import encode_png
-from e2e_harness import running
 
 pytestmark = pytest.mark.e2e
 
