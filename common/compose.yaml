@@ -19,6 +19,7 @@ x-covnav: &covnav
   init: true
   stop_signal: SIGTERM
   stop_grace_period: 5s
+  restart: on-failure  # covnav up honours it too (back-off 1 s doubling to 30 s)
 
 services:
   sim:

@@ -19,7 +19,6 @@ import logging
 import os
 import signal
 import sys
-import threading
 import typing
 from collections.abc import Callable
 from typing import Any, TypeVar
@@ -122,6 +121,25 @@ def _parse_value(text: str, hint: Any, where: str) -> Any:
                                          f"as {name}") from None
 
 
+class StopFlag:
+    """Set by SIGTERM / SIGINT. The handler only assigns an attribute: it takes no lock, so a
+    second signal arriving while the first is handled cannot deadlock it (a handler calling
+    ``threading.Event.set`` can: the second call waits for the lock the first one holds)."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def __call__(self, signum: int, frame: object) -> None:
+        self.requested = True
+
+    @classmethod
+    def install(cls) -> StopFlag:
+        flag = cls()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, flag)
+        return flag
+
+
 def setup_logging(level: str, service: str) -> None:
     logging.basicConfig(level=level.upper(), stream=sys.stderr,
                         format=f"%(asctime)s %(levelname)-7s {service}: %(message)s",
@@ -152,16 +170,14 @@ def run(service: str, config_cls: Any, make_loop: Callable[[Node, Any], Any],
     setup_logging(args.log_level, service)
     log.info("config %s", cfg)
     log.info("time sanity %s", args.time)
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = StopFlag.install()
     with Node(service, bus, announce=False, time=args.time) as node:
         loop = make_loop(node, cfg)
         node.announce()
         step = getattr(loop, "step", loop)
         steps = 0
         try:
-            while not stop.is_set():
+            while not stop.requested:
                 if step(0.1):
                     steps += 1
                     if args.max_steps and steps >= args.max_steps:

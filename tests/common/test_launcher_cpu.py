@@ -5,6 +5,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from common.launcher import process_cpu_s
 
 
@@ -24,3 +26,19 @@ def test_process_cpu_s_counts_a_busy_child_and_refuses_a_missing_pid():
         child.wait()
     assert process_cpu_s(child.pid) is None  # reaped: no /proc entry
     assert process_cpu_s(os.getpid()) is not None
+
+
+def test_restart_policies_follow_compose():
+    from common.launcher import ComposeError, ServiceSpec, parse_restart
+
+    def spec(policy: str) -> ServiceSpec:
+        return ServiceSpec("svc", ("covnav", "run", "svc"), restart=parse_restart("svc", policy))
+
+    assert not spec("no").restarts_after(-9, 0)
+    assert spec("on-failure").restarts_after(-9, 0) and not spec("on-failure").restarts_after(0, 0)
+    assert spec("on-failure:2").restarts_after(1, 1) and not spec("on-failure:2").restarts_after(1, 2)
+    assert spec("always").restarts_after(0, 10) and spec("unless-stopped").restarts_after(0, 0)
+    assert parse_restart("svc", None) == "no" and parse_restart("svc", False) == "no"
+    for bad in ("sometimes", "always:3", "on-failure:x"):
+        with pytest.raises(ComposeError, match="restart"):
+            parse_restart("svc", bad)

@@ -40,8 +40,20 @@ def _descendants(pid: int) -> set[int]:
     return children
 
 
+def _restarted(up_pid: int, victim: int) -> list[int]:
+    """The cpp_planner processes under ``up`` other than ``victim``."""
+    return [p for p in _descendants(up_pid) if p != victim and _cmdline_has(p, b"cpp_planner")]
+
+
+def _cmdline_has(pid: int, text: bytes) -> bool:
+    try:
+        return text in Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return False
+
+
 @pytest.mark.e2e
-def test_up_reports_a_dead_service_and_ctrl_c_leaves_nothing(tmp_path):
+def test_up_restarts_a_dead_service_and_ctrl_c_leaves_nothing(tmp_path):
     env = {**os.environ, "COVNAV_ZENOH_GROUP": private_group(), "COVNAV_SIM_SPEED": "1",
            "COVNAV_SIM_MAP_DIR": str(tmp_path / "maps")}
     log = (tmp_path / "up.log").open("w")
@@ -57,8 +69,14 @@ def test_up_reports_a_dead_service_and_ctrl_c_leaves_nothing(tmp_path):
         time.sleep(3.0)
         victim = next(p for p in services if b"cpp_planner" in Path(f"/proc/{p}/cmdline").read_bytes())
         os.kill(victim, signal.SIGKILL)
-        time.sleep(2.0)
+        deadline = time.monotonic() + 30  # restart: on-failure brings it back after 1 s
+        while time.monotonic() < deadline and not _restarted(up.pid, victim):
+            time.sleep(0.3)
         assert up.poll() is None, "up must keep the other services running"
+        restarted = _restarted(up.pid, victim)
+        services |= set(restarted)
+        # a second signal while the first is handled must not deadlock anything (issue 18)
+        up.send_signal(signal.SIGINT)
         up.send_signal(signal.SIGINT)
         code = up.wait(timeout=30)
     finally:
@@ -66,6 +84,8 @@ def test_up_reports_a_dead_service_and_ctrl_c_leaves_nothing(tmp_path):
             up.kill()
     text = (tmp_path / "up.log").read_text()
     assert "cpp_planner" in text and "exited unexpectedly" in text
+    assert restarted, "the restart policy did not bring cpp_planner back"
+    assert "restart 1 in 1 s (restart: on-failure)" in text
     assert code != 0  # a service died
     time.sleep(0.5)
     alive = [p for p in services if Path(f"/proc/{p}").exists()
