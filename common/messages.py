@@ -396,6 +396,8 @@ class GoalFailure(StrEnum):
     INVALID_INPUT = "invalid_input"  # the planner could not use its inputs
     PREEMPTED = "preempted"  # replaced by a newer goal
     CANCELED = "canceled"  # canceled on request
+    IN_OBSTACLE = "in_obstacle"  # the goal lies where the costmap sees an unmapped obstacle
+    UNREACHABLE = "unreachable"  # unmapped obstacles cut every path to the goal
     ABORTED = "aborted"  # aborted for a reason the planner did not classify
 
 
@@ -407,6 +409,32 @@ class PlanStatus(StrEnum):
     START_BLOCKED = "start_blocked"  # the start cell itself is an obstacle (Nav2's START_OCCUPIED)
     UNREACHABLE = "unreachable"  # no path joins the start to the goal
     OFF_MAP = "off_map"  # the start or the goal lies outside the map
+
+
+@dataclass(frozen=True, kw_only=True)
+class NavPath(Message):
+    """The navigation service's answer for one goal (``goal_id``): a path round what the map
+    lacks (``status`` OK; ``path_xy_m`` from the robot to the goal, map frame), or why the goal
+    cannot be driven to (BLOCKED: it lies in an unmapped obstacle; UNREACHABLE: unmapped
+    obstacles cut it off). ``revision`` counts the plans of that goal (a replan is higher)."""
+
+    goal_id: str = ""
+    status: PlanStatus = PlanStatus.OK
+    path_xy_m: np.ndarray = _array("float64", ndim=2, cols=2)
+    revision: int = 0
+    detail: str = ""  # for people
+
+
+@dataclass(frozen=True, kw_only=True)
+class CostGrid(Message):
+    """The navigation costmap, for viewers: uint8 costs as a PNG on the map's grid (Nav2 values:
+    0 free, 1..252 inflated, 253 inscribed, 254 lethal, 255 unknown)."""
+
+    costs_png: bytes = _png(required=True)
+    resolution_m: float = 0.05
+    origin_x_m: float = 0.0
+    origin_y_m: float = 0.0
+    finite_fields: ClassVar[tuple[str, ...]] = ("resolution_m", "origin_x_m", "origin_y_m")
 
 
 @dataclass(frozen=True, kw_only=True)

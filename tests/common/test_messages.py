@@ -199,6 +199,7 @@ def test_the_png_fields_are_the_ones_we_expect():
     assert names == {("AreaOfInterest", "region_png"), ("CoverageMap", "covered_png"),
                      ("CoverageCommand", "region_png"), ("CoveragePlanRequest", "free_png"),
                      ("CoveragePlanRequest", "target_png"), ("CoverageStatus", "covered_png"),
+                     ("CostGrid", "costs_png"),
                      ("MapMsg", "image_png"), ("MapMsg", "region_png"),
                      ("MissionCommand", "region_png")}
     bytes_fields = {(c.__name__, f.name) for c in m.all_message_types()
