@@ -2,7 +2,8 @@
 
 Inputs: the pose (the trigger: its stamps are the core's time, stepped at ``control_hz``), the
 obstacle cloud (stale past ``max_input_age_s``), the odometry (the measured velocity), goals (every
-one, queued) and the mission's area of interest (the virtual boundary).
+one, queued), the mission's area of interest (the virtual boundary) and the navigation service's
+paths (every one, queued; none when that service does not run).
 Outputs: the velocity command, goal statuses (at once on a change, an ACTIVE heartbeat at
 ``status_hz``) and the virtual boundary scan for the viewer (``virtual_scan_hz``).
 With the pose invalid or the cloud stale, it holds still (a zero command) and says so once.
@@ -29,7 +30,8 @@ class LocalPlannerCore:
         self.cfg = cfg
         self.spec = Spec(
             inputs=(Input("pose"), Input("cloud2d", max_age_s=cfg.max_input_age_s),
-                    Input("odom", max_age_s=0), Input("goal", queue=64), Input("area")),
+                    Input("odom", max_age_s=0), Input("goal", queue=64), Input("area"),
+                    Input("nav_path", queue=16)),
             trigger="pose", rate_hz=cfg.control_hz,
             outputs=("cmd_vel", "goal_status", "virtual_scan"))
         self.boundary = AreaBoundary(
@@ -53,6 +55,8 @@ class LocalPlannerCore:
             status = self._offer(goal, now_s, state, inputs)
             if status is not None:
                 out.append(("goal_status", status))
+        for path in inputs.new("nav_path"):
+            self.goals.take_path(path)
         cloud: m.Cloud2D | None = inputs.latest("cloud2d")
         if not pose.valid or cloud is None or not inputs.ok("cloud2d"):
             if self.goals.active and not self.stale_warned:

@@ -19,6 +19,13 @@ and aims at the goal (and the previous waypoint) moved out of the no-turn band a
 Between goals the command is zero (the executive sends the next goal a tick later); a route
 never has a gap between its waypoints.
 
+A path from the navigation service (``take_path``: a ``NavPath`` for the active goal, sent when
+the straight line is blocked by something the map lacks) turns the goal into a route whose
+first vertices are the path's points (``Vertex.via``: passed without a status, the goal's
+timeout running on), followed by the goal and, in continuous execution, the waypoints after it;
+a later revision replaces the path. A BLOCKED answer ends the goal at once as ``IN_OBSTACLE``,
+an UNREACHABLE one as ``UNREACHABLE``.
+
 Pure: no bus. Times are sim seconds from the input stamps.
 """
 
@@ -53,6 +60,7 @@ from services.local_planner.route import (
     Route,
     RouteConfig,
     Target,
+    Vertex,
     target_speed_mps,
 )
 from services.local_planner.safety import SafetyConfig, limit_command
@@ -61,6 +69,7 @@ from services.local_planner.turn_room import TurnRoomConfig, with_turn_room
 PlannerFn = Callable[[RobotState, GoalPose, np.ndarray, "tuple[float, float] | None"], Command]
 RouteFn = Callable[[RobotState, Target, np.ndarray], Command]
 FINISHED_MEMORY = 64
+VIA_TOLERANCE_M = 0.30  # a path point counts as passed this close (or across its normal line)
 
 
 def make_planner(name: str, *, collision_margin_m: float | None = None) -> PlannerFn:
@@ -130,6 +139,7 @@ class ActiveGoal:
     timeout_s: float
     route: Route | None = None  # continuous execution: the goal and the waypoints ahead of it
     after_stop: bool = False  # promoted at a stop: come to a standstill before driving on
+    path_revision: int = 0  # of the navigation path the route follows (0: none)
 
 
 class GoalRunner:
@@ -152,6 +162,45 @@ class GoalRunner:
         self.safety = SafetyConfig()
         self.active: ActiveGoal | None = None
         self.finished: OrderedDict[str, m.GoalStatus] = OrderedDict()
+        self.paths: OrderedDict[str, m.NavPath] = OrderedDict()  # newest per goal id
+
+    def take_path(self, path: m.NavPath) -> None:
+        """Keep the navigation service's newest path of a goal; it is applied in ``step`` once
+        that goal is the active one (it may arrive before the goal does)."""
+        held = self.paths.get(path.goal_id)
+        if held is None or path.revision > held.revision:
+            self.paths[path.goal_id] = path
+            self.paths.move_to_end(path.goal_id)
+        while len(self.paths) > FINISHED_MEMORY:
+            self.paths.popitem(last=False)
+
+    def _apply_path(self, stamp_s: float, state: RobotState) -> m.GoalStatus | None:
+        """Follow the active goal's newest path, if one came that is not followed yet; the
+        goal's end when the path says it cannot be driven to."""
+        goal = self.active
+        path = self.paths.get(goal.goal_id) if goal is not None else None
+        if goal is None or path is None or path.revision <= goal.path_revision \
+                or goal.pose.reverse or goal.pose.straight:
+            return None
+        goal.path_revision = path.revision
+        if path.status is m.PlanStatus.BLOCKED:
+            return self._finish(stamp_s, m.GoalState.ABORTED, f"goal in an obstacle: {path.detail}",
+                                failure=m.GoalFailure.IN_OBSTACLE)
+        if path.status is m.PlanStatus.UNREACHABLE:
+            return self._finish(stamp_s, m.GoalState.ABORTED, f"unreachable: {path.detail}",
+                                failure=m.GoalFailure.UNREACHABLE)
+        if path.status is not m.PlanStatus.OK or len(path.path_xy_m) < 2:
+            return None
+        vias = [Vertex(goal.goal_id, float(x), float(y), VIA_TOLERANCE_M, stop=False, via=True)
+                for x, y in path.path_xy_m[1:-1]]
+        if goal.route is not None:
+            rest = goal.route.waypoints_left()
+        else:
+            rest = [Vertex(goal.goal_id, goal.pose.x_m, goal.pose.y_m, goal.pose.xy_tolerance_m,
+                           stop=not goal.pose.pass_through)]
+        goal.route = Route(state.x_m, state.y_m, vias + rest, self.route_cfg)
+        goal.prev = None
+        return None
 
     def offer(self, goal: m.Goal, stamp_s: float, state: RobotState | None) -> m.GoalStatus | None:
         """Take a goal message; returns the status to publish now (if any)."""
@@ -212,6 +261,8 @@ class GoalRunner:
     ) -> tuple[Command, m.GoalStatus | None]:
         """Command for this cycle and a terminal status when the goal ends."""
         stop = self._brake(state, obstacles)
+        if (ended := self._apply_path(stamp_s, state)) is not None:
+            return stop, ended
         goal = self.active
         if goal is None:
             return stop, None
@@ -262,6 +313,11 @@ class GoalRunner:
         if route.passed(state, at=aim):
             vertex = route.current
             assert vertex is not None
+            if vertex.via:  # a point of the navigation path: on to the next, no status
+                route.advance()
+                goal.prev = (vertex.x_m, vertex.y_m)
+                return self._drive_route(stamp_s, state, obstacles, goal, route,
+                                         self._route_aim(state, route, obstacles))
             vx, vy = aim or (vertex.x_m, vertex.y_m)
             within = math.hypot(state.x_m - vx, state.y_m - vy) <= vertex.tolerance_m
             status = self._finish(stamp_s, m.GoalState.SUCCEEDED,

@@ -3,7 +3,8 @@ streamed ahead of it: continuous execution), avoiding what the map does not show
 
 Reads:  covnav/<robot>/localizer/pose (PoseEstimate), covnav/<robot>/perception/cloud2d (Cloud2D),
         covnav/<robot>/sim/odom (Odometry: measured velocity), covnav/<robot>/local_planner/goal,
-        covnav/<robot>/executive/area (AreaOfInterest: the virtual boundary)
+        covnav/<robot>/executive/area (AreaOfInterest: the virtual boundary),
+        covnav/<robot>/navigation/path (NavPath: a path round what the map lacks, optional)
 Writes: covnav/<robot>/cmd_vel (CmdVel, 20 Hz sim), covnav/<robot>/local_planner/status,
         covnav/<robot>/local_planner/virtual_scan (LaserScan, for the viewer)
 Paced by the pose stream; stops (zero command) when the pose or the cloud is stale or invalid.

@@ -69,6 +69,7 @@ class Vertex:
     y_m: float
     tolerance_m: float
     stop: bool
+    via: bool = False  # a point of the navigation service's path: passed without a status
 
 
 @dataclass(frozen=True)
@@ -117,12 +118,20 @@ class Route:
         return {v.goal_id for v in self.vertices}
 
     def extend(self, goal: m.Goal) -> None:
-        """Take a longer window for the current vertex (``goal`` is its goal, re-sent)."""
+        """Take a longer window for the current waypoint (``goal`` is its goal, re-sent); the
+        path points before it (``via``) stay."""
         fresh = [Vertex(a.goal_id, a.x_m, a.y_m, a.tolerance_m, a.stop) for a in goal.ahead]
-        keep = self.vertices[:self.next]
+        end = self.next
+        while end < len(self.vertices) and self.vertices[end - 1].via:
+            end += 1
+        keep = self.vertices[:end]
         self.vertices = keep + fresh
-        self.points = np.concatenate([self.points[:self.next + 1],
+        self.points = np.concatenate([self.points[:end + 1],
                                       np.array([(v.x_m, v.y_m) for v in fresh]).reshape(-1, 2)])
+
+    def waypoints_left(self) -> list[Vertex]:
+        """The vertices from the next one on that are waypoints (not path points)."""
+        return [v for v in self.vertices[self.next - 1:] if not v.via]
 
     def advance(self) -> None:
         self.next += 1
