@@ -19,8 +19,8 @@ import sys
 
 from common import argtypes
 
-SERVICES = ("sim", "perception", "localizer", "cpp_planner", "local_planner", "coverage_tracker",
-            "executive", "recorder")
+SERVICES = ("sim", "perception", "localizer", "cpp_planner", "navigation", "local_planner",
+            "coverage_tracker", "executive", "recorder")
 BENCHES = {
     "cpp": "services.cpp_planner.bench",
     "perception": "services.perception.bench",
@@ -70,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
 def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
     """The covnav parser and its ``up`` and ``demo`` subcommands' parsers (for checks that
     need more than one option, after parsing)."""
+    from common.demo import NAVIGATIONS
     from services.cpp_planner import algorithms
     from services.executive.config import EXECUTIONS, ExecutiveConfig
     from services.localizer.config import METHODS
@@ -114,6 +115,10 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
                       help="waypoints: one goal at a time, each waited for (the thesis); "
                       "continuous: the plan streamed ahead and driven through "
                       f"(default: the executive's, {ExecutiveConfig().execution})")
+    demo.add_argument("--navigation", choices=NAVIGATIONS, default="none",
+                      help="costmap: run the navigation service (compose profile 'navigation'): "
+                      "a live costmap, paths round what the map lacks, goals in an obstacle "
+                      "failed at once; none: the local planner alone (default)")
     demo.add_argument("--record", metavar="FILE.rrd", type=argtypes.writable_file,
                       help="record every stream to this file (missing directories are created)")
     demo.add_argument("--json", action="store_true", help="last stdout line: one JSON summary")
@@ -136,7 +141,7 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
 def _check_up(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """Service names must be in the compose file (parser.error exits 2)."""
     from common.launcher import COMPOSE_FILE, load_compose
-    known = [spec.name for spec in load_compose(args.file)]
+    known = [spec.name for spec in load_compose(args.file, every_profile=True)]
     unknown = [name for name in args.services if name not in known]
     if unknown:
         parser.error(f"argument services: not in {args.file or COMPOSE_FILE}: {', '.join(unknown)} "
@@ -245,7 +250,8 @@ def _demo(args: argparse.Namespace) -> int:
                        record=args.record, timeout_s=args.timeout, compose=args.file,
                        seed=args.seed, quiet=not args.verbose,
                        virtual_boundary=args.virtual_boundary, region=args.region,
-                       scenario=args.scenario, execution=args.execution or "")
+                       scenario=args.scenario, execution=args.execution or "",
+                       navigation=args.navigation)
     try:
         summary = run_demo(opts)
     except (RuntimeError, ValueError) as exc:

@@ -48,11 +48,20 @@ services:
     command: ["covnav", "run", "cpp_planner"]
     x-covnav-io:
       serves: [coverage_plan]
+  navigation:
+    <<: *covnav
+    # opt-in (`covnav demo --navigation costmap`, `docker compose --profile navigation up`):
+    # a costmap of the map and the lidar, paths round what the map lacks
+    profiles: [navigation]
+    command: ["covnav", "run", "navigation"]
+    x-covnav-io:
+      in: [cloud2d, pose, goal, goal_status, map, clock]
+      out: [nav_path, costmap]
   local_planner:
     <<: *covnav
     command: ["covnav", "run", "local_planner"]
     x-covnav-io:
-      in: [pose, cloud2d, odom, goal, area, clock]
+      in: [pose, cloud2d, odom, goal, area, nav_path, clock]
       out: [cmd_vel, goal_status, virtual_scan]
   coverage_tracker:
     <<: *covnav

@@ -36,6 +36,7 @@ from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
 from services.executive.config import ExecutiveConfig
 from services.local_planner.limits import max_speed_mps
 
+NAVIGATIONS = ("none", "costmap")  # --navigation: costmap runs compose's 'navigation' profile
 SERVICES_UP_TIMEOUT_S = 60.0
 COVERAGE_SAMPLE_S = 2.0  # sim seconds between (time, coverage) samples of the coverage curve
 TRAJECTORY_SAMPLE_S = 0.1  # sim seconds between kept ground-truth positions (for figures)
@@ -59,6 +60,7 @@ class DemoOptions:
     region: tuple[tuple[float, float], ...] = ()  # area-of-interest polygon; () = the world's
     group: str = ""  # Zenoh multicast group of the stack; "" = a private one
     scenario: str | None = None  # obstacle events: a bundled scenario's name or a yaml path
+    navigation: str = "none"  # none | costmap (NAVIGATIONS)
     env: dict[str, str] = field(default_factory=dict)  # more COVNAV_* overrides for the services
 
 
@@ -186,7 +188,10 @@ def run_mission(opts: DemoOptions) -> MissionResult:
     """``run_demo``, keeping the Evaluator: the covered mask, the area, the trajectory."""
     if opts.scenario:
         check_scenario(opts.scenario, opts.world)
-    specs = load_compose(opts.compose)
+    if opts.navigation not in NAVIGATIONS:
+        raise ValueError(f"navigation {opts.navigation!r} is not one of {NAVIGATIONS}")
+    profiles = ("navigation",) if opts.navigation == "costmap" else ()
+    specs = load_compose(opts.compose, profiles=profiles)
     if not opts.record:
         specs = [s for s in specs if s.name != "recorder"]
     if opts.record:
@@ -309,6 +314,7 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
         "sections": opts.sections,
         "virtual_boundary": opts.virtual_boundary,
         "execution": opts.execution or ExecutiveConfig().execution,
+        "navigation": opts.navigation,
         "mission_state": final.mission_state.value if final else "unknown",
         "timed_out": timed_out,
         "sections_given_up": [

@@ -41,9 +41,11 @@ class ComposeError(ValueError):
     pass
 
 
-def load_compose(path: str | Path | None = None) -> list[ServiceSpec]:
+def load_compose(path: str | Path | None = None, *, profiles: tuple[str, ...] = (),
+                 every_profile: bool = False) -> list[ServiceSpec]:
     """The services of a compose file (default ``COMPOSE_FILE``) whose command is
-    ``covnav run ...``, in file order."""
+    ``covnav run ...``, in file order. A service with ``profiles`` is left out unless one of
+    them is among ``profiles`` (docker compose's ``--profile``) or ``every_profile``."""
     path = Path(path) if path is not None else COMPOSE_FILE
     try:
         doc = yaml.safe_load(path.read_text())
@@ -58,6 +60,9 @@ def load_compose(path: str | Path | None = None) -> list[ServiceSpec]:
             command = command.split()
         if not command or command[:2] != ["covnav", "run"]:
             continue  # e.g. a zenoh router image: not ours to run
+        wanted = body.get("profiles") or []
+        if wanted and not every_profile and not set(wanted) & set(profiles):
+            continue
         env = body.get("environment") or {}
         if isinstance(env, list):
             env = dict(item.split("=", 1) for item in env)
@@ -169,7 +174,7 @@ def _signal_group(proc: subprocess.Popen, sig: int) -> None:
 
 def up(compose_path: str | Path | None, *, only: list[str] | None, env: dict[str, str]) -> int:
     """Run the stack until Ctrl-C / SIGTERM; non-zero when a service died unexpectedly."""
-    specs = load_compose(compose_path)
+    specs = load_compose(compose_path, every_profile=bool(only))  # named: started, as compose does
     if only:
         unknown = set(only) - {s.name for s in specs}
         if unknown:

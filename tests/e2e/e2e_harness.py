@@ -20,7 +20,7 @@ def running(services: list[str], log_path: Path, env: dict[str, str] | None = No
             ) -> Iterator[tuple[Stack, Node]]:
     """Start ``services`` from compose.yaml; yield the stack and a Node on the same group."""
     group = private_group()
-    specs = [s for s in load_compose(REPO / "compose.yaml") if s.name in services]
+    specs = [s for s in load_compose(REPO / "compose.yaml", every_profile=True) if s.name in services]
     stack = Stack(specs, env={"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_SPEED": "max",
                               "COVNAV_SIM_MAP_DIR": str(log_path.parent / "maps"), **(env or {})},
                   log_stream=log_path.open("w"))

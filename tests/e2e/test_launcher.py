@@ -21,12 +21,17 @@ REPO = Path(__file__).resolve().parents[2]
 
 def test_compose_file_is_valid_and_runs_every_service():
     doc = yaml.safe_load((REPO / "compose.yaml").read_text())
-    specs = load_compose(REPO / "compose.yaml")
+    specs = load_compose(REPO / "compose.yaml", every_profile=True)
     assert {s.name for s in specs} == set(SERVICES)
+    by_default = {s.name for s in load_compose(REPO / "compose.yaml")}
+    assert by_default == set(SERVICES) - {"navigation"}, "navigation is opt-in (its profile)"
+    assert "navigation" in {s.name for s in load_compose(REPO / "compose.yaml",
+                                                         profiles=("navigation",))}
     for name, body in doc["services"].items():
         assert body["command"][:3] == ["covnav", "run", name]
         assert body["image"] and body["network_mode"] == "host"
         assert set(body["x-covnav-io"]) <= {"in", "out", "serves"}
+        assert set(body.get("profiles", [])) <= {"navigation"}
     assert (REPO / "Dockerfile").is_file()
 
 
