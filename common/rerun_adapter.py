@@ -42,6 +42,7 @@ class RerunLogger:
             m.Cloud2D: self._cloud, m.CoverageProgress: self._progress, m.CoverageMap: self._covered,
             m.Path: self._path, m.Goal: self._goal, m.GoalStatus: self._status,
             m.ExecutiveState: self._executive, m.Clock: self._clock, m.TrueWorld: self._true_world,
+            m.NavPath: self._nav_path, m.CostGrid: self._costs,
         }
 
     def log(self, path: str, msg: m.Message) -> None:
@@ -103,6 +104,15 @@ class RerunLogger:
         xy = msg.poses[:, :2]
         rr.log(f"world/{path}", rr.LineStrips2D([xy], colors=(200, 200, 200)),
                rr.Points2D(xy, radii=0.04, colors=_order_colors(len(xy))))
+
+    def _nav_path(self, path: str, msg: m.NavPath) -> None:
+        rr.log(f"world/{path}", rr.LineStrips2D([msg.path_xy_m], colors=(0, 200, 255)))
+        rr.log(path, rr.TextLog(f"{msg.goal_id} {msg.status.value} r{msg.revision} {msg.detail}"))
+
+    def _costs(self, path: str, msg: m.CostGrid) -> None:
+        """The costs on the map's pixels (0 free, black, to 254 lethal, white)."""
+        rr.log("map/costmap", rr.EncodedImage(contents=msg.costs_png, media_type="image/png",
+                                              opacity=0.4))
 
     def _goal(self, path: str, msg: m.Goal) -> None:
         rr.log(f"world/{path}", rr.Points2D([[msg.x_m, msg.y_m]], radii=0.08, colors=(255, 0, 255)))
