@@ -361,7 +361,7 @@ def print_summary(summary: dict, *, as_json: bool) -> None:
     wall = summary.get("wall_time_s", 0.0) or 1e-9
     lines = [
         f"covnav demo: {summary['world']} / {summary['algorithm']} / {summary['local_planner']} / "
-        f"{summary['localizer']}: mission {summary['mission_state']}",
+        f"{summary['localizer']}{_navigation_text(summary)}: mission {summary['mission_state']}",
         f"  coverage {summary['coverage']:.4f} of {summary['region_m2']} m² (ground truth), "
         f"{summary['coverage_reachable']:.4f} of the reachable band; tracker says "
         f"{summary['coverage_tracker']}",
@@ -405,6 +405,11 @@ def exit_code(summary: dict) -> int:
     ok = summary["mission_state"] == m.MissionState.SUCCEEDED.value and not summary["timed_out"] \
         and not summary["services_died"]
     return 0 if ok else 1
+
+
+def _navigation_text(summary: dict) -> str:
+    navigation = summary.get("navigation", "none")
+    return "" if navigation == "none" else f" / navigation {navigation}"
 
 
 def _by_reason(summary: dict) -> str:
