@@ -85,6 +85,7 @@ class NavigationCore:
         self.publish_due = Every(1.0 / cfg.costmap_hz)
         self.active: Tracked | None = None
         self.window: list[str] = []  # the latest goal's id and its ahead ids, in order
+        self.window_at = 0  # index in the window of the waypoint the planner is at
         self.where: dict[str, tuple[float, float]] = {}  # waypoint id -> position
         self.finished: dict[str, None] = {}  # ids that ended (insertion-ordered, bounded)
 
@@ -116,7 +117,7 @@ class NavigationCore:
         """Sim time started again: the marks and the goals belong to the old run."""
         if self.costmap is not None:
             self.costmap.clear_obstacles()
-        self.active, self.window = None, []
+        self.active, self.window, self.window_at = None, [], 0
         self.where.clear()
         self.finished.clear()
         self.map_retry.restart()
@@ -129,31 +130,34 @@ class NavigationCore:
             if self.active is not None and goal.goal_id in (self.active.goal_id, *self.window):
                 self.active = None
             return
-        if goal.goal_id in self.finished or (self.active and self.active.goal_id == goal.goal_id):
+        if goal.goal_id in self.finished:
             return
-        self.window = [goal.goal_id, *(a.goal_id for a in goal.ahead)]
         self.where[goal.goal_id] = (goal.x_m, goal.y_m)
         for ahead in goal.ahead:
             self.where[ahead.goal_id] = (ahead.x_m, ahead.y_m)
         while len(self.where) > FINISHED_MEMORY:
             self.where.pop(next(iter(self.where)))
+        self.window = [goal.goal_id, *(a.goal_id for a in goal.ahead)]
+        self.window_at = 0
+        if self.active is not None and self.active.goal_id == goal.goal_id:
+            return  # re-sent (with a longer window, in continuous execution)
         plannable = not (goal.reverse or goal.straight)  # wall lanes: tracked as lines, as sent
         self.active = Tracked(goal.goal_id, goal.x_m, goal.y_m) if plannable else None
 
     def _on_status(self, status: m.GoalStatus) -> None:
+        at = self.window.index(status.goal_id) if status.goal_id in self.window else -1
         if status.state in TERMINAL:
             self.finished[status.goal_id] = None
             while len(self.finished) > FINISHED_MEMORY:
                 self.finished.pop(next(iter(self.finished)))
             if self.active is not None and self.active.goal_id == status.goal_id:
                 self.active = None
+            self.window_at = max(self.window_at, at)
             return
         # continuous execution: the planner moved on to a later waypoint of the window
-        current = self.active.goal_id if self.active is not None else None
-        if status.goal_id == current or status.goal_id in self.finished:
-            return
-        later = self.window[self.window.index(current) + 1:] if current in self.window else []
-        if status.goal_id in later and status.goal_id in self.where:
+        if at > self.window_at and status.goal_id not in self.finished \
+                and status.goal_id in self.where:
+            self.window_at = at
             self.active = Tracked(status.goal_id, *self.where[status.goal_id])
 
     # --- costmap -------------------------------------------------------------------------------
@@ -228,8 +232,9 @@ class NavigationCore:
         result = plan(self.costmap, robot_xy, target)
         if result.status is m.PlanStatus.OK:
             goal.path_xy_m = result.path_xy_m
-            log.info("goal %s: path round an unmapped obstacle, %d vertices, %.2f m",
-                     goal.goal_id, len(result.path_xy_m), result.length_m)
+            log.info("goal %s: path round an unmapped obstacle, %d vertices, %.2f m (%s)",
+                     goal.goal_id, len(result.path_xy_m), result.length_m,
+                     self._nearest_mark(robot_xy))
             return self._send(goal, now_s, m.PlanStatus.OK, result.path_xy_m)
         if result.status is m.PlanStatus.UNREACHABLE and \
                 plan(self.static, robot_xy, target).status is m.PlanStatus.OK:
@@ -254,6 +259,16 @@ class NavigationCore:
         assert self.costmap is not None and self.static is not None
         return first_blocked_segment(path_xy_m, self.costmap) is not None and \
             first_blocked_segment(path_xy_m, self.static) is None
+
+    def _nearest_mark(self, xy_m: tuple[float, float]) -> str:
+        """For people: how many unmapped cells are marked, and the one nearest ``xy_m``."""
+        assert self.costmap is not None and self.near_wall is not None
+        rows, cols = np.nonzero(self.costmap.obstacles() & ~self.near_wall)
+        if rows.size == 0:
+            return "no unmapped mark"
+        xs, ys = self.costmap.spec.cell_to_world(rows, cols)
+        k = int(np.argmin(np.hypot(xs - xy_m[0], ys - xy_m[1])))
+        return f"{rows.size} unmapped cells marked, the nearest at ({xs[k]:.2f}, {ys[k]:.2f})"
 
     def _in_unmapped_obstacle(self, xy_m: tuple[float, float]) -> bool:
         """Whether a marked cell away from the mapped walls lies within goal_clearance_m."""

@@ -155,3 +155,21 @@ def test_a_wall_lane_goal_is_not_planned(indoor):
     lane = m.Goal(stamp=0.0, goal_id="lane", x_m=FAR[0], y_m=FAR[1], prev_x_m=START[0],
                   prev_y_m=START[1], straight=True)
     assert fx.tick(_box_world(indoor), START, goal=lane) == []
+
+
+def test_continuous_execution_the_waypoint_the_planner_moved_on_to_is_planned(indoor):
+    """With a window of waypoints ahead, the planner reports the next one ACTIVE as it passes
+    the goal; that one becomes the goal navigation plans for (not the earlier, stale ones)."""
+    fx = Fixture(indoor)
+    fx.tick(indoor.occupied, START)
+    goal = m.Goal(stamp=0.0, goal_id="w0", x_m=1.5, y_m=2.5, prev_x_m=START[0], prev_y_m=START[1],
+                  pass_through=True, ahead=[m.AheadWaypoint(goal_id="w1", x_m=FAR[0], y_m=FAR[1])])
+    assert fx.tick(indoor.occupied, START, goal=goal) == []
+    done = m.GoalStatus(stamp=fx.t, goal_id="w0", state=m.GoalState.SUCCEEDED.value)
+    assert fx.tick(indoor.occupied, (1.5, 2.5), status=done) == []
+    moved_on = m.GoalStatus(stamp=fx.t, goal_id="w1", state=m.GoalState.ACTIVE.value)
+    paths = fx.tick(_box_world(indoor), (1.5, 2.5), status=moved_on)
+    assert [(p.goal_id, p.status) for p in paths] == [("w1", m.PlanStatus.OK)]
+    stale = m.GoalStatus(stamp=fx.t, goal_id="w0", state=m.GoalState.ACTIVE.value)
+    assert fx.tick(_box_world(indoor), (1.5, 2.5), status=stale) == []
+    assert fx.loop.core.active.goal_id == "w1"
