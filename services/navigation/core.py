@@ -289,11 +289,13 @@ class NavigationCore:
 
 
 def _remaining(path_xy_m: np.ndarray, robot_xy: tuple[float, float]) -> np.ndarray:
-    """The path from the robot on: the robot, then the vertices after the segment it is nearest."""
+    """The path from the robot on: the robot's projection onto the segment it is nearest, then
+    the vertices after it (the stretch the robot strays over, avoiding, is the local planner's:
+    only what now blocks the path itself makes a replan)."""
     a, b = path_xy_m[:-1], path_xy_m[1:]
     d = b - a
     p = np.asarray(robot_xy, dtype=float)
     t = np.clip(((p - a) * d).sum(axis=1) / np.maximum((d * d).sum(axis=1), 1e-12), 0.0, 1.0)
-    gap = np.hypot(*(a + t[:, None] * d - p).T)
-    nearest = int(np.argmin(gap))
-    return np.vstack([p, path_xy_m[nearest + 1:]])
+    foot = a + t[:, None] * d
+    nearest = int(np.argmin(np.hypot(*(foot - p).T)))
+    return np.vstack([foot[nearest], path_xy_m[nearest + 1:]])
