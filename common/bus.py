@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import threading
 import time
@@ -161,19 +162,38 @@ class Fifo(Generic[T]):
             self._items.clear()
             return items
 
+    def __len__(self) -> int:
+        with self._cond:
+            return len(self._items)
+
 
 @dataclass
 class DropCounter:
-    """Counts rejected payloads per key; logs the first of each reason, then every 100th."""
+    """Counts rejected payloads per key; logs the first at once, then at most one line per key
+    per ``LOG_EVERY_S`` with how many came since (a monotonic clock: this paces lines for people,
+    it is no robot time)."""
 
     service: str
     counts: dict[str, int] = field(default_factory=dict)
+    _logged: dict[str, tuple[float, int]] = field(default_factory=dict)  # where -> (when, count)
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    LOG_EVERY_S = 1.0
 
     def reject(self, where: str, reason: str) -> None:
-        n = self.counts.get(where, 0) + 1
-        self.counts[where] = n
-        if n == 1 or n % 100 == 0:
-            log.warning("%s: dropped payload on %s (%d so far): %s", self.service, where, n, reason)
+        now = time.monotonic()
+        with self._lock:
+            n = self.counts.get(where, 0) + 1
+            self.counts[where] = n
+            last_s, last_n = self._logged.get(where, (-math.inf, 0))
+            if now - last_s < self.LOG_EVERY_S:
+                return
+            self._logged[where] = (now, n)
+        if n == 1:
+            log.warning("%s: dropped payload on %s: %s", self.service, where, reason)
+        else:
+            log.warning("%s: dropped %d more payloads on %s (%d so far), the last: %s",
+                        self.service, n - last_n, where, n, reason)
 
     @property
     def total(self) -> int:
@@ -198,6 +218,8 @@ class Node:
         self._clock_watched = False
         self.session = zenoh.open(zenoh_config(bus))
         self._declared: list = []
+        self.queryables: dict[str, Queryable] = {}  # by key name, as declared
+        self._query_log: Publisher | None = None
         self._requests = ThreadPoolExecutor(max_workers=2, thread_name_prefix=f"{service}-req")
         if announce:
             self.announce()
@@ -238,6 +260,10 @@ class Node:
                 return sink
 
         def on_sample(sample: zenoh.Sample) -> None:
+            if len(sample.payload) > k.max_bytes:
+                self.drops.reject(k.name, f"payload of {len(sample.payload)} bytes, more than "
+                                  f"the key's {k.max_bytes}")
+                return
             try:
                 msg = m.decode(sample.payload.to_bytes(), k.message)
             except m.MessageError as exc:
@@ -303,7 +329,21 @@ class Node:
         pending: Fifo[zenoh.Query] = Fifo(64)
         q = self.session.declare_queryable(k.expr(self.bus.robot), pending.put)
         self._declared.append(q)
-        return Queryable(k, pending, self.drops)
+        if self._query_log is None:
+            self._query_log = self.publisher("query_log")
+        queryable = self.queryables[name] = Queryable(k, pending, self.drops, self._record_query)
+        return queryable
+
+    def _record_query(self, k: Key, request: bytes, reply_stamp_s: float, reply: bytes) -> None:
+        """Publish one QueryRecord (``query_log``) for an answered query; counted, never raised."""
+        now_s = self.sim_time.now_s if self.sim_time is not None else None
+        record = m.QueryRecord(stamp=reply_stamp_s if now_s is None else now_s,
+                               service=self.service, key=k.name, request=request, reply=reply)
+        try:
+            assert self._query_log is not None
+            self._query_log.put(record)
+        except zenoh.ZError as exc:
+            self.drops.reject("query_log", f"not published: {exc}")
 
     def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
         """Send a query and return the first decoded reply; raises RequestError.
@@ -322,6 +362,9 @@ class Node:
             for reply in replies:
                 if reply.ok is None:
                     continue
+                if len(reply.ok.payload) > k.max_bytes:
+                    raise RequestError(f"{name}: reply of {len(reply.ok.payload)} bytes, more "
+                                       f"than the key's {k.max_bytes}")
                 try:
                     return m.decode(reply.ok.payload.to_bytes(), k.reply)
                 except m.MessageError as exc:
@@ -376,12 +419,20 @@ class Publisher:
 
 
 class Queryable:
-    """Queries wait in a FIFO (the callback only hands them off); the loop answers them."""
+    """Queries wait in a FIFO (the callback only hands them off); the loop answers them, and
+    ``record`` is told of each answer (the Node publishes it as a QueryRecord)."""
 
-    def __init__(self, k: Key, pending: Fifo[zenoh.Query], drops: DropCounter) -> None:
+    def __init__(self, k: Key, pending: Fifo[zenoh.Query], drops: DropCounter,
+                 record: Callable[[Key, bytes, float, bytes], None]) -> None:
         self.key = k
         self._pending = pending
         self._drops = drops
+        self._record = record
+
+    @property
+    def waiting(self) -> int:
+        """Queries received and not yet taken by ``poll``."""
+        return len(self._pending)
 
     def poll(self, handler: Callable[[Any], m.Message],
              on_invalid: Callable[[str], m.Message], timeout_s: float = 0.0) -> int:
@@ -392,18 +443,26 @@ class Queryable:
         answered = 0
         query = self._pending.get(timeout_s)
         while query is not None:
-            reply = self._answer(query, handler, on_invalid)
-            query.reply(query.key_expr, m.encode(reply))
+            request, reply = self._answer(query, handler, on_invalid)
+            payload = m.encode(reply)
+            query.reply(query.key_expr, payload)
             query.drop()
+            self._record(self.key, request, reply.stamp, payload)
             answered += 1
             query = self._pending.get()
         return answered
 
-    def _answer(self, query: zenoh.Query, handler, on_invalid) -> m.Message:
+    def _answer(self, query: zenoh.Query, handler, on_invalid) -> tuple[bytes, m.Message]:
+        """The request's payload (b"" when refused unread for its size) and the reply."""
+        size = len(query.payload) if query.payload is not None else 0
+        if size > self.key.max_bytes:
+            reason = f"request of {size} bytes, more than the key's {self.key.max_bytes}"
+            self._drops.reject(self.key.name, reason)
+            return b"", on_invalid(reason)
         payload = query.payload.to_bytes() if query.payload is not None else b""
         try:
             request = m.decode(payload, self.key.message)
         except m.MessageError as exc:
             self._drops.reject(self.key.name, str(exc))
-            return on_invalid(str(exc))
-        return handler(request)
+            return payload, on_invalid(str(exc))
+        return payload, handler(request)

@@ -68,6 +68,10 @@ class Tracked:
     ended: bool = False  # BLOCKED / UNREACHABLE sent: nothing more to say
 
 
+def make_core(cfg: NavigationConfig, ports: Ports) -> NavigationCore:
+    return NavigationCore(cfg, ports)
+
+
 class NavigationCore:
     def __init__(self, cfg: NavigationConfig, ports: Ports) -> None:
         self.cfg = cfg

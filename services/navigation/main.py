@@ -13,12 +13,11 @@ import sys
 
 from common.runner import run_core
 from services.navigation.config import NavigationConfig
-from services.navigation.core import NavigationCore
+from services.navigation.core import make_core
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_core("navigation", NavigationConfig, NavigationCore, argv,
-                    description=__doc__ or "")
+    return run_core("navigation", NavigationConfig, make_core, argv, description=__doc__ or "")
 
 
 if __name__ == "__main__":
