@@ -23,7 +23,8 @@ RESULTS = Path("docs/results_recording.md")
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="covnav bench recording", description=__doc__)
-    parser.add_argument("--world", default="indoor_square", type=argtypes.world)
+    parser.add_argument("--world", default="indoor_square", type=argtypes.world,
+                        help="world of the recorded mission")
     parser.add_argument("--record", default="out/bench_recording/mission.rrd",
                         type=argtypes.writable_file, help="the .rrd (the .mcap goes beside it)")
     parser.add_argument("--timeout", type=argtypes.positive_float, default=900.0,
