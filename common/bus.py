@@ -166,6 +166,11 @@ class Fifo(Generic[T]):
         with self._cond:
             return len(self._items)
 
+    def snapshot(self) -> list[T]:
+        """The items waiting, oldest first, left in place."""
+        with self._cond:
+            return list(self._items)
+
 
 @dataclass
 class DropCounter:
@@ -326,12 +331,12 @@ class Node:
 
     def queryable(self, name: str) -> Queryable:
         k = key(name)
-        pending: Fifo[zenoh.Query] = Fifo(64)
-        q = self.session.declare_queryable(k.expr(self.bus.robot), pending.put)
-        self._declared.append(q)
+        pending: Fifo[Arrived] = Fifo(64)
         if self._query_log is None:
             self._query_log = self.publisher("query_log")
         queryable = self.queryables[name] = Queryable(k, pending, self.drops, self._record_query)
+        self._declared.append(self.session.declare_queryable(k.expr(self.bus.robot),
+                                                             queryable.arrive))
         return queryable
 
     def _record_query(self, k: Key, request: bytes, reply_stamp_s: float, reply: bytes) -> None:
@@ -378,6 +383,26 @@ class Node:
         result or its exception, so a loop can poll instead of blocking."""
         return self._requests.submit(fn, *args)
 
+    def watch_alive(self, on_change: Callable[[frozenset[str]], None]) -> None:
+        """Call ``on_change`` with the set of live services (liveliness tokens) at every change,
+        starting with the tokens already up."""
+        prefix = ALIVE_TEMPLATE.format(robot=self.bus.robot, service="")
+        alive: set[str] = set()
+        lock = threading.Lock()
+
+        def on_token(sample: zenoh.Sample) -> None:
+            name = str(sample.key_expr)[len(prefix):]
+            with lock:
+                if sample.kind == zenoh.SampleKind.DELETE:
+                    alive.discard(name)
+                else:
+                    alive.add(name)
+                snapshot = frozenset(alive)
+            on_change(snapshot)
+
+        self._declared.append(self.session.liveliness().declare_subscriber(
+            prefix + "*", on_token, history=True))
+
     def alive_services(self) -> set[str]:
         """Names of the services whose liveliness tokens are visible now."""
         prefix = ALIVE_TEMPLATE.format(robot=self.bus.robot, service="")
@@ -418,51 +443,69 @@ class Publisher:
         self._pub.put(m.encode(msg))
 
 
-class Queryable:
-    """Queries wait in a FIFO (the callback only hands them off); the loop answers them, and
-    ``record`` is told of each answer (the Node publishes it as a QueryRecord)."""
+@dataclass(frozen=True)
+class Arrived:
+    """A query as its callback received it: decoded there (as subscriptions decode samples), so
+    that the loop knows which waiting queries are real requests. ``request`` None: refused,
+    ``error`` says why; ``payload`` is b"" when it was refused unread for its size."""
 
-    def __init__(self, k: Key, pending: Fifo[zenoh.Query], drops: DropCounter,
+    query: zenoh.Query
+    payload: bytes
+    request: m.Message | None
+    error: str = ""
+
+
+class Queryable:
+    """Queries wait in a FIFO (the callback decodes and hands them off); the loop answers them,
+    and ``record`` is told of each answer (the Node publishes it as a QueryRecord)."""
+
+    def __init__(self, k: Key, pending: Fifo[Arrived], drops: DropCounter,
                  record: Callable[[Key, bytes, float, bytes], None]) -> None:
         self.key = k
         self._pending = pending
         self._drops = drops
         self._record = record
 
+    def arrive(self, query: zenoh.Query) -> None:
+        """The Zenoh callback: decode, then queue."""
+        size = len(query.payload) if query.payload is not None else 0
+        if size > self.key.max_bytes:
+            reason = f"request of {size} bytes, more than the key's {self.key.max_bytes}"
+            self._pending.put(Arrived(query, b"", None, reason))
+            return
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        try:
+            self._pending.put(Arrived(query, payload, m.decode(payload, self.key.message)))
+        except m.MessageError as exc:
+            self._pending.put(Arrived(query, payload, None, str(exc)))
+
     @property
     def waiting(self) -> int:
-        """Queries received and not yet taken by ``poll``."""
-        return len(self._pending)
+        """Valid requests received and not yet taken by ``poll`` (refused ones do not count)."""
+        return sum(a.request is not None for a in self._pending.snapshot())
+
+    def waiting_requests(self) -> list[m.Message]:
+        """The valid requests waiting, oldest first."""
+        return [a.request for a in self._pending.snapshot() if a.request is not None]
 
     def poll(self, handler: Callable[[Any], m.Message],
              on_invalid: Callable[[str], m.Message], timeout_s: float = 0.0) -> int:
         """Answer waiting queries (waiting up to ``timeout_s`` for the first); returns the count.
 
-        ``handler`` gets each decoded request; undecodable ones are answered ``on_invalid(reason)``.
+        ``handler`` gets each decoded request; refused ones are answered ``on_invalid(reason)``.
         """
         answered = 0
-        query = self._pending.get(timeout_s)
-        while query is not None:
-            request, reply = self._answer(query, handler, on_invalid)
+        arrived = self._pending.get(timeout_s)
+        while arrived is not None:
+            if arrived.request is None:
+                self._drops.reject(self.key.name, arrived.error)
+                reply = on_invalid(arrived.error)
+            else:
+                reply = handler(arrived.request)
             payload = m.encode(reply)
-            query.reply(query.key_expr, payload)
-            query.drop()
-            self._record(self.key, request, reply.stamp, payload)
+            arrived.query.reply(arrived.query.key_expr, payload)
+            arrived.query.drop()
+            self._record(self.key, arrived.payload, reply.stamp, payload)
             answered += 1
-            query = self._pending.get()
+            arrived = self._pending.get()
         return answered
-
-    def _answer(self, query: zenoh.Query, handler, on_invalid) -> tuple[bytes, m.Message]:
-        """The request's payload (b"" when refused unread for its size) and the reply."""
-        size = len(query.payload) if query.payload is not None else 0
-        if size > self.key.max_bytes:
-            reason = f"request of {size} bytes, more than the key's {self.key.max_bytes}"
-            self._drops.reject(self.key.name, reason)
-            return b"", on_invalid(reason)
-        payload = query.payload.to_bytes() if query.payload is not None else b""
-        try:
-            request = m.decode(payload, self.key.message)
-        except m.MessageError as exc:
-            self._drops.reject(self.key.name, str(exc))
-            return payload, on_invalid(str(exc))
-        return payload, handler(request)

@@ -32,6 +32,7 @@ BENCHES = {
     "tracker": "services.coverage_tracker.bench",
     "costmap": "services.navigation.bench",
     "recording": "common.recording_bench",
+    "barrage": "common.barrage",
 }
 DEFAULT_WORLD = "indoor_square"
 COMPOSE_HELP = "compose file (default: the compose.yaml installed with covnav, common/compose.yaml)"

@@ -25,6 +25,7 @@ SERVICES: dict[str, tuple[str, str, str]] = {
     "coverage_tracker": ("services.coverage_tracker.config", "TrackerConfig",
                          "services.coverage_tracker.core"),
     "executive": ("services.executive.config", "ExecutiveConfig", "services.executive.core"),
+    "navigation": ("services.navigation.config", "NavigationConfig", "services.navigation.core"),
 }
 # Options a core built outside its process always gets (before the caller's): no side effects
 # on the files of a running stack.

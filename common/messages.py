@@ -673,6 +673,7 @@ class ExecutiveState(Message):
     waypoints_failed_by_reason: dict[GoalFailure, int] = field(default_factory=dict)
     sections_given_up: list[GivenUpSection] = field(default_factory=list)
     tree: list[list[Any]] = field(default_factory=list)  # [name, status, depth] per behaviour
+    services_down: list[str] = field(default_factory=list)  # seen alive, now without a token
 
 
 # --- logging -------------------------------------------------------------------------------------

@@ -98,10 +98,10 @@ class LogPorts:
     def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
         return self._find(name, msg).reply
 
-    def waiting(self, name: str) -> int:
+    def waiting(self, name: str) -> list[m.Message]:
         """No query waits behind another in a replay: the log holds when each reply went out,
         not when the next request came (a plan preempted live is planned whole here)."""
-        return 0
+        return []
 
     def submit(self, fn: Callable[..., Any], *args: object) -> Future:
         """Run ``fn`` now (its requests read the log) but hand its result over only when the

@@ -100,6 +100,7 @@ class Spec:
     serves: tuple[str, ...] = ()
     rate_hz: float = 0.0
     wakes: tuple[str, ...] = ()
+    watch_alive: bool = False  # Inputs.alive: the services whose liveliness tokens are up
 
     def __post_init__(self) -> None:
         names = [i.name for i in self.inputs]
@@ -149,9 +150,9 @@ class Ports(Protocol):
         """Run ``fn`` (typically a chain of ``request`` calls) off the loop thread."""
         ...
 
-    def waiting(self, name: str) -> int:
-        """Queries of the served key ``name`` waiting behind the one being answered (a handler
-        may drop long work for a newer request)."""
+    def waiting(self, name: str) -> list[m.Message]:
+        """The valid requests of the served key ``name`` waiting behind the one being answered,
+        oldest first (a handler may drop long work for a newer request)."""
         ...
 
 
@@ -166,6 +167,7 @@ class Inputs:
         self._latest = latest
         self._new = new
         self.rejects: list[tuple[str, str]] = []
+        self.alive: frozenset[str] | None = None  # with Spec.watch_alive: the live services
 
     def reject(self, where: str, reason: str) -> None:
         """Count an input the core refused (the runner logs and counts it like a bad payload)."""
@@ -228,6 +230,7 @@ class Loop:
         self._lag_warned = 0
         self._last_step_s: float | None = None
         self.rejects: list[tuple[str, str]] = []  # (where, reason) the core refused; the owner drains
+        self.alive: frozenset[str] | None = None  # set by the owner (Spec.watch_alive)
 
     def offer(self, name: str, msg: m.Message) -> None:
         """One decoded, accepted sample of input ``name``."""
@@ -266,6 +269,7 @@ class Loop:
         for q in self._new.values():
             q.clear()
         inputs = Inputs(now_s, self.spec, dict(self._latest), new)
+        inputs.alive = self.alive
         outputs = list(self.core.step(now_s, inputs))
         self.rejects.extend(inputs.rejects)
         self.stats.steps += 1
@@ -350,9 +354,9 @@ class NodePorts:
     def submit(self, fn: Callable[..., Any], *args: object) -> Future:
         return self.node.submit(fn, *args)
 
-    def waiting(self, name: str) -> int:
+    def waiting(self, name: str) -> list[m.Message]:
         queryable = self.node.queryables.get(name)
-        return queryable.waiting if queryable is not None else 0
+        return queryable.waiting_requests() if queryable is not None else []
 
 
 class LiveLoop:
@@ -370,6 +374,12 @@ class LiveLoop:
             node.subscribe(item.name, _Sink(self, item.name), accept=item.accept)
         self._publishers = {name: node.publisher(name) for name in spec.outputs}
         self._queryables = {name: node.queryable(name) for name in spec.serves}
+        if spec.watch_alive:
+            node.watch_alive(self._on_alive)
+
+    def _on_alive(self, services: frozenset[str]) -> None:
+        with self._cond:
+            self.loop.alive = services
 
     def offer(self, name: str, msg: m.Message) -> None:
         with self._cond:

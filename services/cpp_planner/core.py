@@ -2,7 +2,8 @@
 
 No inputs, no outputs, no steps (``Spec.trigger`` None): each coverage-plan query is answered
 by ``handler.handle`` as it comes, on the service loop, never in the Zenoh callback, within the
-handler's CPU budget; a plan is dropped (PREEMPTED) as soon as a newer query waits behind it.
+handler's CPU budget; a plan is dropped (PREEMPTED) as soon as a newer request it would take
+waits behind it.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 from common import messages as m
 from common.runner import Inputs, Out, Ports, Spec
 from services.cpp_planner.config import PlannerConfig
-from services.cpp_planner.handler import handle
+from services.cpp_planner.handler import admissible, handle
 
 log = logging.getLogger("covnav.cpp_planner")
 
@@ -39,7 +40,12 @@ class PlannerCore:
         return reply
 
     def _newer_waiting(self) -> bool:
-        return self.ports is not None and self.ports.waiting("coverage_plan") > 0
+        """A newer request the planner would take waits (one it would refuse at once, e.g.
+        TOO_LARGE, does not preempt)."""
+        if self.ports is None:
+            return False
+        return any(admissible(req, self.cfg) for req in self.ports.waiting("coverage_plan")
+                   if isinstance(req, m.CoveragePlanRequest))
 
     def invalid(self, name: str, reason: str) -> m.CoveragePlanReply:
         return m.CoveragePlanReply(stamp=0.0, code=m.PlanCode.INVALID_REQUEST, message=reason,

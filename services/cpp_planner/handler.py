@@ -81,6 +81,15 @@ def handle(req: m.CoveragePlanRequest, cfg: HandlerConfig, *,
                                stats=stats)
 
 
+def admissible(req: m.CoveragePlanRequest, cfg: HandlerConfig) -> bool:
+    """Whether the planner would take ``req`` on (not refuse it from its header at once)."""
+    try:
+        _check_size(req, cfg.max_cells)
+    except TooLarge:
+        return False
+    return True
+
+
 class TooLarge(PlanningError):
     code = "TOO_LARGE"
 

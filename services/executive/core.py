@@ -53,16 +53,20 @@ class ExecutiveCore:
             inputs=(Input("clock"), Input("pose", max_age_s=0),
                     Input("goal_status", queue=STATUS_QUEUE)),
             trigger="clock", rate_hz=cfg.tick_hz,
-            outputs=("goal", "plan", "executive_state", "area"), serves=("mission",))
+            outputs=("goal", "plan", "executive_state", "area"), serves=("mission",),
+            watch_alive=True)
         self.cfg, self.requests = cfg, requests
         self.ports = TreePorts(cfg, known, requests)
         self.mission: Mission | None = None
         self.root: py_trees.behaviour.Behaviour | None = None
         self.state = m.MissionState.IDLE
         self.state_due = Every(1.0 / cfg.state_hz)
+        self.seen_alive: set[str] = set()  # every service whose liveliness token was up
+        self.services_down: list[str] = []  # of those, the ones whose token is gone now
 
     def step(self, now_s: float, inputs: Inputs) -> list[Out]:
         self.ports.refresh(now_s, inputs)
+        self._note_alive(inputs.alive)
         if self.state is m.MissionState.RUNNING:
             self._tick()
         if self.state_due.due(now_s):
@@ -70,6 +74,21 @@ class ExecutiveCore:
             if self.state in (m.MissionState.RUNNING, m.MissionState.PAUSED):
                 self.ports.publish_area()  # late joiners (a swapped-in local planner) get it too
         return self.ports.take_outputs()
+
+    def _note_alive(self, alive: frozenset[str] | None) -> None:
+        """Services seen alive whose token is gone are down (a restart policy brings them back;
+        the mission state says so meanwhile)."""
+        if alive is None:
+            return
+        self.seen_alive |= alive
+        down = sorted(self.seen_alive - alive)
+        if down != self.services_down:
+            gone, back = set(down) - set(self.services_down), set(self.services_down) - set(down)
+            if gone:
+                log.warning("service(s) down: %s", ", ".join(sorted(gone)))
+            if back:
+                log.info("service(s) back: %s", ", ".join(sorted(back)))
+            self.services_down = down
 
     def handle(self, name: str, request: m.MissionCommand, now_s: float) -> m.ExecutiveState:
         self.ports.now_s = now_s
@@ -150,7 +169,8 @@ class ExecutiveCore:
     def _state_msg(self, message: str = "") -> m.ExecutiveState:
         mission, now_s = self.mission, self.ports.now()
         if mission is None:
-            return m.ExecutiveState(stamp=now_s, mission_state=self.state, message=message)
+            return m.ExecutiveState(stamp=now_s, mission_state=self.state, message=message,
+                                    services_down=list(self.services_down))
         return m.ExecutiveState(
             stamp=now_s, mission_id=mission.mission_id, mission_state=self.state,
             message=message or mission.message, section=mission.section,
@@ -159,4 +179,5 @@ class ExecutiveCore:
             waypoints_reached=mission.waypoints_reached, waypoints_failed=mission.waypoints_failed,
             waypoints_failed_by_reason=dict(sorted(mission.waypoints_failed_by_reason.items())),
             sections_given_up=list(mission.sections_given_up),
-            tree=snapshot(self.root) if self.root is not None else [])
+            tree=snapshot(self.root) if self.root is not None else [],
+            services_down=list(self.services_down))

@@ -72,6 +72,7 @@ class Mission:
     section: int = 0
     plans_in_section: int = 0
     failures_in_section: int = 0
+    preempted_plans: int = 0  # plan requests the planner dropped for a newer one (asked again)
     plan: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     plan_kind: str = ""  # "" (the mission's algorithm) or WALL_LANES
     plan_offset: int = 0  # waypoints of the mission's earlier plans (goal ids count on from it)
@@ -243,6 +244,10 @@ class ComputePlan(py_trees.behaviour.Behaviour):
             return self._take_wall_lanes(reply)
         if reply.code == m.PlanCode.NO_COVERABLE_AREA:
             mission.next_section(f"section {mission.section} covered")
+            return Status.SUCCESS
+        if reply.code == m.PlanCode.PREEMPTED:  # someone else's newer request: ask again
+            mission.message = f"planner: {reply.code} {reply.message}"
+            mission.preempted_plans += 1
             return Status.SUCCESS
         if not reply.ok or len(reply.poses) == 0:
             mission.failures_in_section += 1

@@ -63,21 +63,27 @@ def test_a_plan_over_its_cpu_budget_times_out():
 
 
 class Waiting:
-    """Ports whose served queue holds a newer request after ``after`` checks."""
+    """Ports whose served queue holds ``newer`` after ``after`` checks."""
 
     service, robot = "cpp_planner", "r1"
 
-    def __init__(self, after: int) -> None:
-        self.after = after
+    def __init__(self, after: int, newer: m.CoveragePlanRequest) -> None:
+        self.after, self.newer = after, newer
 
-    def waiting(self, name: str) -> int:
+    def waiting(self, name: str) -> list[m.Message]:
         self.after -= 1
-        return int(self.after < 0)
+        return [self.newer] if self.after < 0 else []
 
 
 def test_a_newer_request_preempts_the_plan_in_progress():
-    loop = Loop(PlannerCore(PlannerConfig(), Waiting(after=3)))
+    loop = Loop(PlannerCore(PlannerConfig(), Waiting(after=3, newer=room_request())))
     reply = loop.answer("coverage_plan", big_request(600))
     assert reply.code == m.PlanCode.PREEMPTED
-    idle = Loop(PlannerCore(PlannerConfig(), Waiting(after=10**9)))
+    idle = Loop(PlannerCore(PlannerConfig(), Waiting(after=10**9, newer=room_request())))
     assert idle.answer("coverage_plan", room_request()).ok
+
+
+def test_a_waiting_request_the_planner_would_refuse_does_not_preempt():
+    huge = m.CoveragePlanRequest(stamp=1.0, free_png=encode_png(np.zeros((10_000, 10_000), bool)))
+    loop = Loop(PlannerCore(PlannerConfig(), Waiting(after=0, newer=huge)))
+    assert loop.answer("coverage_plan", room_request()).ok

@@ -248,3 +248,22 @@ def test_goal_statuses_that_arrive_while_paused_are_not_lost():
                                                  state=m.GoalState.CANCELED.value, reverses=False))
     robot.tick(3)
     assert robot.loop.core.ports.goal_status(goal.goal_id).state == "canceled"  # type: ignore[attr-defined]
+
+
+def test_a_service_seen_alive_then_gone_is_reported_down_until_it_is_back():
+    robot = Robot([plan(3)])
+    for alive, down in ((frozenset({"sim", "local_planner", "executive"}), []),
+                        (frozenset({"sim", "executive"}), ["local_planner"]),
+                        (frozenset({"sim", "local_planner", "executive"}), [])):
+        robot.loop.alive = alive
+        robot.tick()
+        assert robot.command("status").services_down == down
+
+
+def test_a_preempted_plan_is_asked_again_not_counted_as_a_planner_failure():
+    preempted = m.CoveragePlanReply(stamp=0.0, code=m.PlanCode.PREEMPTED, poses=np.zeros((0, 3)))
+    robot = Robot([preempted] * 5 + [plan(3), NO_PLAN])  # more than planner_retries (2) in a row
+    robot.command("start", mission_id="m1")
+    final = robot.run_until_finished()
+    assert final.mission_state is m.MissionState.SUCCEEDED and final.waypoints_reached == 3
+    assert not final.sections_given_up
