@@ -5,8 +5,8 @@ For every message type:
 - any byte string decodes to a valid message or raises ``MessageError`` — nothing else;
 - a valid encoding with one field replaced by an arbitrary msgpack value, an unknown field added
   or a field removed does the same, and what decodes re-encodes to an equal message.
-Then the pure cores that have a runner ``Spec`` are fed messages that pass validation (including
-PNG fields that only carry the signature) on every input, and must not raise.
+Then every core on the runner (``common.cores``) is fed messages that pass validation
+(including PNG fields that only carry the signature) on every input, and must not raise.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
+from concurrent.futures import Future
 from enum import Enum
 from typing import Any
 
@@ -23,12 +24,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from common import cores
 from common import messages as m
 from common.grid import encode_png
 from common.keys import key
 from common.runner import Loop
-from services.local_planner.config import LocalPlannerConfig
-from services.local_planner.core import LocalPlannerCore
 
 FUZZ = settings(max_examples=25, derandomize=True, deadline=None,
                 suppress_health_check=list(HealthCheck))
@@ -215,8 +215,45 @@ def test_validator_refusals_named_in_the_hostile_inputs_issue():
 
 # --- the cores ------------------------------------------------------------------------------------
 
+class FakePorts:
+    """Requests answered at once: a 4 x 3 m room for the map, OK from the tracker, a 3-pose plan."""
+
+    service, robot = "fuzz", "r1"
+
+    def __init__(self) -> None:
+        image = np.full((60, 80), 254, np.uint8)
+        image[[0, -1], :] = image[:, [0, -1]] = 0
+        self.map = m.MapMsg(stamp=0.0, name="room", image_png=encode_png(image),
+                            region_png=encode_png(image > 0), resolution_m=0.05)
+
+    def request(self, name: str, msg: m.Message, *, timeout_s: float = 10.0) -> m.Message:
+        if name == "map":
+            return self.map
+        if name == "coverage_plan":
+            return m.CoveragePlanReply(stamp=msg.stamp, poses=np.array(
+                [[1.0, 1.0, 0.0], [2.0, 1.0, 0.0], [3.0, 1.0, 0.0]]))
+        if name == "coverage_cmd":
+            return m.CoverageStatus(stamp=msg.stamp, covered_png=self.map.region_png)
+        raise AssertionError(name)
+
+    def submit(self, fn, *args) -> Future:
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args))
+        except Exception as exc:  # as a worker thread hands it over
+            future.set_exception(exc)
+        return future
+
+    def waiting(self, name: str) -> list[m.Message]:
+        return []
+
+
 def core_cases() -> list[tuple[str, Any]]:
-    return [("local_planner", lambda: LocalPlannerCore(LocalPlannerConfig()))]
+    """Every core on the runner that steps (the planner only serves: its handler is fuzzed by
+    the mutated-encoding cases of CoveragePlanRequest and its own tests)."""
+    names = [n for n in cores.SERVICES if n != "cpp_planner"]
+    return [(n, lambda n=n: cores.build(n, FakePorts(), ["--seed", "0"] if n == "localizer"
+                                        else [])) for n in names]
 
 
 @pytest.mark.parametrize("name,make", core_cases(), ids=[c[0] for c in core_cases()])
