@@ -11,6 +11,12 @@ interface — a demo never talks to the network. ``COVNAV_ZENOH_GROUP`` picks th
 the demo and the tests give each stack its own, so stacks sharing a host never discover each other.
 ``--mode client --connect tcp/router:7447`` (or
 ``COVNAV_ZENOH_MODE`` / ``COVNAV_ZENOH_CONNECT`` / ``COVNAV_ZENOH_LISTEN``) joins a router instead.
+
+``COVNAV_ZENOH_CONFIG`` (``--zenoh-config``) names a zenoh config file (json5) that the options
+above are written over: it carries what they do not, such as the TLS certificate a service joins
+an access-controlled router with (``deploy/zenoh/``, README "Networked deployment"). A missing or
+malformed file, or one that sets ``mode``, ``connect/endpoints`` or ``listen/endpoints`` (the bus
+options own those), is a ``BusConfigError``.
 """
 
 from __future__ import annotations
@@ -61,6 +67,11 @@ class BusConfig:
     # Peers only discover peers of the same multicast group: give each stack its own
     # (COVNAV_ZENOH_GROUP, e.g. 224.0.0.224:17446) and stacks on one host never mix.
     multicast_group: str = "224.0.0.224:7446"
+    config_file: str = ""  # a zenoh config (json5) the options above are written over; "" = none
+
+
+class BusConfigError(ValueError):
+    """Bus options zenoh cannot use (e.g. a missing or malformed COVNAV_ZENOH_CONFIG file)."""
 
 
 def bus_from_env(**overrides: str) -> BusConfig:
@@ -71,17 +82,19 @@ def bus_from_env(**overrides: str) -> BusConfig:
         "connect": os.environ.get("COVNAV_ZENOH_CONNECT", ""),
         "listen": os.environ.get("COVNAV_ZENOH_LISTEN", ",".join(BusConfig.listen)),
         "group": os.environ.get("COVNAV_ZENOH_GROUP", BusConfig.multicast_group),
+        "config": os.environ.get("COVNAV_ZENOH_CONFIG", BusConfig.config_file),
     }
     values.update(overrides)
     return BusConfig(robot=values["robot"], mode=values["mode"],
                      connect=tuple(e for e in values["connect"].split(",") if e),
                      listen=tuple(e for e in values["listen"].split(",") if e),
                      multicast_interface="lo" if values["mode"] == "peer" else "",
-                     multicast_group=values["group"])
+                     multicast_group=values["group"], config_file=values["config"])
 
 
 def zenoh_config(bus: BusConfig) -> zenoh.Config:
-    conf = zenoh.Config()
+    """The session config: ``bus.config_file`` (if any) with the bus options written over it."""
+    conf = load_config_file(bus.config_file) if bus.config_file else zenoh.Config()
     conf.insert_json5("mode", json.dumps(bus.mode))
     if bus.connect:
         conf.insert_json5("connect/endpoints", json.dumps(list(bus.connect)))
@@ -93,6 +106,26 @@ def zenoh_config(bus: BusConfig) -> zenoh.Config:
         conf.insert_json5("scouting/multicast/address", json.dumps(bus.multicast_group))
     else:
         conf.insert_json5("scouting/multicast/enabled", "false")
+    return conf
+
+
+BUS_OWNED = ("mode", "connect/endpoints", "listen/endpoints")  # set only by the bus options
+
+
+def load_config_file(path: str) -> zenoh.Config:
+    """The zenoh config in ``path``; BusConfigError if it is missing, malformed, or sets one of
+    ``BUS_OWNED`` (which the bus options would silently write over)."""
+    if not os.path.isfile(path):
+        raise BusConfigError(f"zenoh config file {path}: no such file (COVNAV_ZENOH_CONFIG)")
+    try:
+        conf = zenoh.Config.from_file(path)
+    except zenoh.ZError as exc:
+        raise BusConfigError(f"zenoh config file {path}: {exc}") from exc
+    defaults = zenoh.Config()
+    owned = [k for k in BUS_OWNED if conf.get_json(k) != defaults.get_json(k)]
+    if owned:
+        raise BusConfigError(f"zenoh config file {path} sets {', '.join(owned)}: set them with "
+                             "COVNAV_ZENOH_MODE/CONNECT/LISTEN (or --mode/--connect/--listen)")
     return conf
 
 

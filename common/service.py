@@ -7,8 +7,10 @@ arrives or ``--max-steps`` productive steps have run, then closes the session.
 
 Env overrides: ``COVNAV_<SERVICE>_<FIELD>`` (e.g. ``COVNAV_SIM_SPEED=max``), the bus options
 ``COVNAV_ROBOT``, ``COVNAV_ZENOH_MODE``, ``COVNAV_ZENOH_CONNECT``, ``COVNAV_ZENOH_LISTEN``
-(comma-separated endpoints), and the time sanity every service's Node applies to stamps,
-``COVNAV_TIME_<FIELD>`` (``common.timesanity.TimeSanityConfig``).
+(comma-separated endpoints), ``COVNAV_ZENOH_CONFIG`` (a zenoh config file, ``{service}`` replaced
+by the service's name, so one value serves every service of ``covnav up``), and the time sanity
+every service's Node applies to stamps, ``COVNAV_TIME_<FIELD>``
+(``common.timesanity.TimeSanityConfig``).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from common import argtypes
-from common.bus import BusConfig, Node, bus_from_env
+from common.bus import BusConfig, BusConfigError, Node, bus_from_env, zenoh_config
 from common.timesanity import TimeSanityConfig
 
 C = TypeVar("C")
@@ -42,7 +44,8 @@ def config_parser(service: str, config_cls: type, description: str) -> argparse.
     _add_options(parser, f"{service} options", f"COVNAV_{service.upper()}_", config_cls, env_errors)
     _add_options(parser, "time sanity", "COVNAV_TIME_", TimeSanityConfig, env_errors)
     env_bus = bus_from_env()
-    bus = parser.add_argument_group("bus (env COVNAV_ROBOT, COVNAV_ZENOH_MODE/CONNECT/LISTEN/GROUP)")
+    bus = parser.add_argument_group(
+        "bus (env COVNAV_ROBOT, COVNAV_ZENOH_MODE/CONNECT/LISTEN/GROUP/CONFIG)")
     bus.add_argument("--robot", default=env_bus.robot, help="robot id")
     bus.add_argument("--mode", default=env_bus.mode, choices=["peer", "client", "router"],
                      help="zenoh mode")
@@ -52,6 +55,10 @@ def config_parser(service: str, config_cls: type, description: str) -> argparse.
                      help="comma-separated endpoints to listen on")
     bus.add_argument("--group", default=env_bus.multicast_group,
                      help="multicast scouting group (peers only meet peers of the same group)")
+    bus.add_argument("--zenoh-config", default=env_bus.config_file, metavar="FILE.json5",
+                     help="zenoh config file the bus options are written over, e.g. this "
+                     "service's TLS certificate for an access-controlled router (deploy/zenoh/); "
+                     "{service} is replaced by the service's name")
     run = parser.add_argument_group("run")
     run.add_argument("--max-steps", type=argtypes.nonnegative_int, default=0,
                      help="stop after N loop steps (0 = run)")
@@ -158,7 +165,12 @@ def parse_config(service: str, config_cls: Any, description: str,
     except ValueError as exc:
         parser.error(str(exc))
     bus = bus_from_env(robot=args.robot, mode=args.mode, connect=args.connect,
-                       listen=args.listen, group=args.group)
+                       listen=args.listen, group=args.group,
+                       config=args.zenoh_config.replace("{service}", service))
+    try:
+        zenoh_config(bus)
+    except BusConfigError as exc:
+        parser.error(str(exc))
     return cfg, bus, args
 
 
