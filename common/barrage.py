@@ -21,6 +21,7 @@ import dataclasses
 import io
 import json
 import math
+import os
 import re
 import sys
 import threading
@@ -118,6 +119,23 @@ def drop_lines_per_second(log_text: str) -> Counter:
     return counts
 
 
+def write_results(path: Path, outcome: dict, argv: list[str], world: str,
+                  load: tuple[tuple[float, ...], tuple[float, ...]]) -> None:
+    targets = {"mission_state": "succeeded", "coverage_true": f">= {TARGET_COVERAGE}",
+               "collisions": "0", "services_died": "none",
+               "max_drop_lines_per_key_per_second": "<= 1"}
+    rows = "\n".join(f"| {name} | {value} | {targets.get(name, '')} |"
+                     for name, value in outcome.items())
+    fmt = ", ".join
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(
+        f"# Missions under a garbage barrage\n\n"
+        f"Written by `covnav bench barrage {' '.join(argv)}` ({world}; one mission while a hostile "
+        f"session floods every key; see `common/barrage.py`). Load average before "
+        f"{fmt(f'{v:.1f}' for v in load[0])}, after {fmt(f'{v:.1f}' for v in load[1])} "
+        f"(2 cores).\n\n| figure | value | target |\n| --- | --- | --- |\n{rows}\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="covnav bench barrage", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -130,7 +148,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=argtypes.nonnegative_int, default=0,
                         help="seed of the sim and of the random payloads")
     parser.add_argument("--json", action="store_true", help="print the outcome as JSON")
+    parser.add_argument("--results", default="docs/results_barrage.md",
+                        help="results markdown ('' = none)")
     args = parser.parse_args(argv)
+    load_before = os.getloadavg()
     group = private_group()
     opts = DemoOptions(world=args.world, timeout_s=args.timeout, seed=args.seed, group=group,
                        quiet=False)
@@ -162,6 +183,9 @@ def main(argv: list[str] | None = None) -> int:
           and (outcome["coverage_true"] or 0.0) >= TARGET_COVERAGE and outcome["collisions"] == 0
           and worst <= 1)
     outcome["targets_met"] = ok
+    if args.results:
+        write_results(Path(args.results), outcome, argv if argv is not None else sys.argv[1:],
+                      args.world, (load_before, os.getloadavg()))
     if args.json:
         print(json.dumps(outcome))
     else:

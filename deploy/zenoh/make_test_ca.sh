@@ -22,7 +22,7 @@ command -v openssl >/dev/null || { echo "$0: openssl is not installed" >&2; exit
 
 # One identity per service that joins the bus, plus the people who command the robot.
 identities=(sim perception localizer cpp_planner local_planner coverage_tracker executive
-            recorder operator)
+            navigation recorder operator)
 days=30
 
 mkdir -p "$dir"
