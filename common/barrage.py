@@ -127,10 +127,11 @@ def write_results(path: Path, outcome: dict, argv: list[str], world: str,
     rows = "\n".join(f"| {name} | {value} | {targets.get(name, '')} |"
                      for name, value in outcome.items())
     fmt = ", ".join
+    command = " ".join(["covnav bench barrage", *argv])
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(
         f"# Missions under a garbage barrage\n\n"
-        f"Written by `{' '.join(["covnav bench barrage", *argv])}` ({world}; one mission while a hostile "
+        f"Written by `{command}` ({world}; one mission while a hostile "
         f"session floods every key; see `common/barrage.py`). Load average before "
         f"{fmt(f'{v:.1f}' for v in load[0])}, after {fmt(f'{v:.1f}' for v in load[1])} "
         f"(2 cores).\n\n| figure | value | target |\n| --- | --- | --- |\n{rows}\n")
