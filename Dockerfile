@@ -9,6 +9,7 @@ RUN pip install --no-cache-dir --require-hashes -r requirements.txt
 COPY pyproject.toml README.md ./
 COPY common ./common
 COPY services ./services
+COPY bench ./bench
 # the build backend from its own lock too (build isolation would take the newest setuptools)
 RUN pip install --no-cache-dir --require-hashes -r requirements-build.txt \
     && pip install --no-cache-dir --no-deps --no-build-isolation . && rm -rf /src

@@ -30,7 +30,7 @@ test: lint $(STAMP)
 	$(BIN)/pytest -q --durations=15
 
 lint: $(STAMP)
-	$(BIN)/ruff check common services tests
+	$(BIN)/ruff check bench common services tests
 	$(BIN)/mypy
 
 # The same lint against the newest releases the ranges of pyproject.toml admit, in a venv of
@@ -41,7 +41,7 @@ lint-latest:
 	$(LATEST)/bin/python -m pip install --quiet --upgrade pip
 	$(LATEST)/bin/python -m pip install --quiet '.[dev]'
 	$(LATEST)/bin/pip list --format=freeze
-	$(LATEST)/bin/ruff check common services tests
+	$(LATEST)/bin/ruff check bench common services tests
 	$(LATEST)/bin/mypy
 
 unit: $(STAMP)

@@ -24,15 +24,15 @@ from common import argtypes
 SERVICES = ("sim", "perception", "localizer", "cpp_planner", "navigation", "local_planner",
             "coverage_tracker", "executive", "recorder")
 BENCHES = {
-    "cpp": "services.cpp_planner.bench",
-    "perception": "services.perception.bench",
-    "localizer": "services.localizer.bench",
-    "local_planner": "services.local_planner.bench",
-    "sim": "services.sim.bench",
-    "tracker": "services.coverage_tracker.bench",
-    "costmap": "services.navigation.bench",
-    "recording": "common.recording_bench",
-    "barrage": "common.barrage",
+    "cpp": "bench.cpp_planner",
+    "perception": "bench.perception",
+    "localizer": "bench.localizer",
+    "local_planner": "bench.local_planner",
+    "sim": "bench.sim",
+    "tracker": "bench.tracker",
+    "costmap": "bench.costmap",
+    "recording": "bench.recording",
+    "barrage": "bench.barrage",
 }
 DEFAULT_WORLD = "indoor_square"
 COMPOSE_HELP = "compose file (default: the compose.yaml installed with covnav, common/compose.yaml)"

@@ -20,7 +20,7 @@ import zenoh
 
 REAL_ZENOH_OPEN = zenoh.open
 REAL_POPEN = subprocess.Popen
-COVNAV_PACKAGES = ("services", "common")
+COVNAV_PACKAGES = ("services", "common", "bench")
 
 
 class TierError(RuntimeError):

@@ -29,10 +29,10 @@ import numpy as np
 
 from common import argtypes
 from services.cpp_planner import algorithms, figures, maps
-from services.cpp_planner.bench import resolve_algorithms, start_cell
 from services.cpp_planner.map_correction import MapCorrectionParams, correct_free_space
 from services.cpp_planner.metrics import plan_metrics, swept_disc_mask
 from services.cpp_planner.problem import CoverageProblem, PlanningError, UnknownAlgorithm
+from services.cpp_planner.selection import resolve_algorithms, start_cell
 
 REGION_ABOVE = 127
 

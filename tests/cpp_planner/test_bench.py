@@ -1,7 +1,7 @@
 """Map loaders on real files, the benchmark end to end, and the golden-metrics regression.
 
 The HouseExpo files are the few in ``tests/data/houseexpo`` (MIT; see its README); the building map
-is generated (``building_map.py``).
+is generated (``bench/fixtures/building_map.py``).
 
 Regenerate the golden file with ``COVNAV_UPDATE_GOLDEN=1 pytest tests/cpp_planner/test_bench.py``.
 """
@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench import cpp_planner as bench
+from bench.fixtures.building_map import BuildingSpec, building_free, save_building
 from common.grid import GridSpec, OccupancyMap, save_map_yaml
-from services.cpp_planner import bench, maps
-from services.cpp_planner.building_map import BuildingSpec, building_free, save_building
+from services.cpp_planner import maps
 from services.cpp_planner.problem import NoCoverableArea
 
 REPO = Path(__file__).resolve().parents[2]
@@ -153,7 +154,7 @@ def test_bench_map_records_failures_and_goes_on(tmp_path):
 def test_bench_command_end_to_end(tmp_path):
     available = list(bench.resolve_algorithms("all")[0])[:2]  # the golden test runs them all
     out = tmp_path / "bench"
-    cmd = [sys.executable, "-m", "services.cpp_planner.bench", "--algorithms", ",".join(available),
+    cmd = [sys.executable, "-m", "bench.cpp_planner", "--algorithms", ",".join(available),
            "--maps", str(SMALL_ORIGINAL),
            str(SMALL_TRACED), "--jobs", "1", "--resolution", "0.05", "--json", "--out", str(out),
            "--figures", "1", "--timeout-s", "20", "--results", str(tmp_path / "results.md")]
@@ -252,7 +253,7 @@ def test_scale_run_says_when_the_default_ipa_folder_is_missing(tmp_path, capsys)
     given = bench.scale_defaults(bench.BenchConfig(maps=("x",), is_scale=True),
                                  repo_root=tmp_path / "clone")
     assert given.maps == ("x",) and given.resolution_m == 0.05
-    from services.cpp_planner import time_plans
+    from bench import cpp_planner_timing as time_plans
 
     assert time_plans.main(["--maps", str(tmp_path / "no_such_map")]) == 2
     assert "neither a map file" in capsys.readouterr().err

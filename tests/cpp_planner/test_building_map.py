@@ -1,4 +1,4 @@
-"""The generated building (``building_map.py``): deterministic, building scale, doors that join
+"""The generated building (``bench/fixtures/building_map.py``): deterministic, building scale, doors that join
 every room, one room the benchmark robot cannot enter, and a map file the loaders read back."""
 
 from __future__ import annotations
@@ -6,10 +6,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from bench.fixtures.building_map import BuildingSpec, building_free, building_map, main
 from services.cpp_planner import geometry as g
-from services.cpp_planner.bench import start_cell
-from services.cpp_planner.building_map import BuildingSpec, building_free, building_map, main
 from services.cpp_planner.problem import CoverageProblem
+from services.cpp_planner.selection import start_cell
 
 RES_M = 0.05
 

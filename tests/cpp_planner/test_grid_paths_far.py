@@ -1,8 +1,8 @@
 """The two-level path lengths of building-size tables (``GridPaths._distances_two_level``)
 against the one-level ones, on a building map: the same reachability, never shorter than the
 straight line, the near pairs as the one-level rule has them, the far ones within a few percent.
-The map is a generated 24 m × 16 m building (``building_map.py``; 359 m² free, 3,400 grid points,
-5,200 coarse cells), which takes the two-level table by size, as ipa's lab_intel does.
+The map is a generated 24 m × 16 m building (``bench/fixtures/building_map.py``; 359 m² free,
+3,400 grid points, 5,200 coarse cells), which takes the two-level table by size, as ipa's lab_intel does.
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
+from bench.cpp_planner_timing import problem_for
 from services.cpp_planner import geometry as g
 from services.cpp_planner.algorithms import grid_tsp
-from services.cpp_planner.time_plans import problem_for
 
 BUILDING = "building_24x16"
 
@@ -82,15 +82,15 @@ def test_two_level_lengths_are_infinite_between_pieces():
 def test_building_map_tour_through_the_far_graph_is_a_valid_plan(algorithm):
     """The building takes the two-level table by size: the plan is still in centre_free, every
     link free, ≥ 99 % swept, from the start."""
-    from services.cpp_planner.bench import _import_plan
     from services.cpp_planner.geometry import start_pixel
     from services.cpp_planner.metrics import plan_metrics
+    from services.cpp_planner.selection import import_plan
 
     problem = problem_for(BUILDING)
     setup = g.GridSetup.of(problem)
     points = grid_tsp._coverage_points(problem, setup, grid_tsp.GridTspParams())
     assert setup.paths._uses_far_graph(len(points) ** 2)
-    poses = np.asarray(_import_plan(algorithm)(problem), float)
+    poses = np.asarray(import_plan(algorithm)(problem), float)
     metrics = plan_metrics(problem, poses, time_s=0.0)
     assert metrics.n_poses_outside == 0 and metrics.n_links_blocked == 0
     assert np.allclose(poses[0, :2], start_pixel(problem), atol=setup.reach_px)

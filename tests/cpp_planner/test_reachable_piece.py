@@ -4,8 +4,8 @@ Regressions of the benchmark crashes: grid points placed in pieces of ``centre_f
 start cannot reach (``ValueError: … not connected`` from ``geometry.connect``), pieces that touch
 only at a corner (8-connected labels, but no path without cutting the corner), and furniture maps
 (ipa's ``lab_ipa_furnitures``, where every planner crashed; here a part of the generated building
-of ``building_map.py`` with the same features: chair legs of 1–2 px, pillars, shelves, rooms cut
-off by the map's edge), plus ipa's map correction (``map_correction.py``).
+of ``bench/fixtures/building_map.py`` with the same features: chair legs of 1–2 px, pillars,
+shelves, rooms cut off by the map's edge), plus ipa's map correction (``map_correction.py``).
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 from planner_maps import swept_coverage
 
+from bench.fixtures.building_map import BuildingSpec, building_free
 from services.cpp_planner import geometry as g
-from services.cpp_planner.bench import ALGORITHM_NAMES, start_cell
-from services.cpp_planner.building_map import BuildingSpec, building_free
 from services.cpp_planner.map_correction import correct_free_space
 from services.cpp_planner.problem import MAP_CORRECTION_PARAM, CoverageProblem, coverable_target
+from services.cpp_planner.selection import ALGORITHM_NAMES, start_cell
 
 RES_M = 0.05
 RADII = {"robot_radius_m": 0.3, "coverage_radius_m": 0.3}  # the benchmark's

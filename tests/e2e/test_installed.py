@@ -37,7 +37,7 @@ from services.sim.world import load_world
 pytestmark = pytest.mark.e2e
 
 REPO = Path(__file__).resolve().parents[2]
-SOURCES = ("pyproject.toml", "README.md", "common", "services")  # what the Dockerfile copies
+SOURCES = ("pyproject.toml", "README.md", "bench", "common", "services")  # what the Dockerfile copies
 NOT_PACKAGE_DATA = ("README.md",)  # docs beside the code, not read at run time
 STEP_TIMEOUT_S = 60.0
 
@@ -112,7 +112,7 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Installed:
 
 def test_the_wheel_holds_every_data_file_of_the_packages(installed: Installed) -> None:
     src = installed.wheel.parents[1] / "src"
-    data = {p.relative_to(src).as_posix() for name in ("common", "services")
+    data = {p.relative_to(src).as_posix() for name in ("bench", "common", "services")
             for p in (src / name).rglob("*")
             if p.is_file() and p.suffix not in (".py", ".pyc") and p.name not in NOT_PACKAGE_DATA}
     with zipfile.ZipFile(installed.wheel) as whl:

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
+from bench.fixtures import localizer as syn
 from common import messages as m
-from services.localizer import synthetic as syn
 
 N_BEAMS = 720
 ANGLE_MIN_RAD = -math.pi

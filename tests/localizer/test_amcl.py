@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from bench.fixtures import localizer as syn
 from common.grid import FREE_PX, OCCUPIED_PX, GridSpec, OccupancyMap
-from services.localizer import synthetic as syn
 from services.localizer.amcl import (
     AmclConfig,
     InitialPoseError,

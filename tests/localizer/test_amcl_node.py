@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from localizer_msgs import INCREMENT_RAD, N_BEAMS, odom_msg, scan_msg
 
+from bench.fixtures import localizer as syn
 from common import messages as m
 from common.loc_eval import LocalizationErrors
-from services.localizer import synthetic as syn
 from services.localizer.amcl import ScanInputError, StampError
 from services.localizer.amcl_node import AmclLocalizer, scan_points
 from services.localizer.config import LocalizerConfig

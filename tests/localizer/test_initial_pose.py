@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from localizer_msgs import odom_msg, scan_msg
 
+from bench.fixtures import localizer as syn
 from common import messages as m
-from services.localizer import synthetic as syn
 from services.localizer.amcl_node import AmclLocalizer
 from services.localizer.config import LocalizerConfig
 from services.localizer.dead_reckoning import DeadReckoning

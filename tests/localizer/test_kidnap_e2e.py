@@ -32,9 +32,9 @@ import time
 import numpy as np
 import pytest
 
+from bench import localizer_mission as mb
 from common import messages as m
 from common.bus import Fifo, Latest, Node
-from services.localizer import mission_bench as mb
 
 RECOVER_WITHIN_SIM_S = 20.0  # target 10 s; see the module docstring for the measured times
 HOLD_SIM_S = 2.0

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from localizer_msgs import odom_msg, scan_msg
 
+from bench.fixtures import localizer as syn
 from common import messages as m
 from common.runner import Loop
-from services.localizer import synthetic as syn
 from services.localizer.amcl_node import AmclCore
 from services.localizer.config import LocalizerConfig
 from services.localizer.core import GroundTruthCore

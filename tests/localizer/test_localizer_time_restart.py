@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from localizer_msgs import odom_msg, scan_msg
 
-from services.localizer import synthetic as syn
+from bench.fixtures import localizer as syn
 from services.localizer.amcl import StampError
 from services.localizer.amcl_node import AmclLocalizer
 from services.localizer.config import LocalizerConfig

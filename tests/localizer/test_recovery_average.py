@@ -29,7 +29,7 @@ def test_refine_options_are_validated():
 def test_small_likelihood_dips_inject_nothing_above_injection_min_p():
     """p_random = 1 - w_fast / w_slow = 0.05 (a tracking dip): injected with min_p 0, not with
     min_p 0.1 (where a symmetric room's mirror poses would otherwise be injected)."""
-    from services.localizer import synthetic as syn
+    from bench.fixtures import localizer as syn
     from services.localizer.amcl import ParticleFilter
 
     far = {}

@@ -17,7 +17,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from services.localizer import synthetic as syn
+from bench.fixtures import localizer as syn
 from services.localizer.amcl import AmclConfig, ParticleFilter
 from services.localizer.amcl.pose2d import wrap_rad
 from services.localizer.config import LocalizerConfig

@@ -24,10 +24,10 @@ import numpy as np
 import pytest
 from localizer_msgs import odom_msg, scan_msg
 
+from bench.fixtures import localizer as syn
 from common import messages as m
 from common.bus import BusConfig, Fifo, Node
 from common.grid import encode_png
-from services.localizer import synthetic as syn
 
 REPO = Path(__file__).resolve().parents[2]
 POSE_TIMEOUT_S = 20.0

@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench import localizer_mission as mb
 from common import messages as m
 from common.bus import Fifo, Latest, Node, bus_from_env
 from common.demo import private_group
 from common.launcher import Stack, load_compose
-from services.localizer import mission_bench as mb
 
 pytestmark = pytest.mark.e2e
 

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from bench.fixtures.navigation import lidar_returns
 from common.grid import FREE_PX, OCCUPIED_PX, UNKNOWN_PX, GridSpec, OccupancyMap, decode_png, polygon_mask
 from common.robot import PANTHER
 from services.navigation.costmap import (
@@ -18,7 +19,6 @@ from services.navigation.costmap import (
     CostmapConfig,
     base_to_map,
 )
-from services.navigation.synthetic import lidar_returns
 from services.sim.maps import build_map
 from services.sim.world import load_world
 

@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
+from bench.fixtures.building_map import BuildingSpec, building_map
+from bench.fixtures.navigation import lidar_returns
 from common.grid import OCCUPIED_PX, GridSpec, OccupancyMap, polygon_mask
 from common.messages import PlanStatus
-from services.cpp_planner.building_map import BuildingSpec, building_map
 from services.navigation.costmap import INSCRIBED, Costmap
 from services.navigation.global_planner import (
     PlannerConfig,
@@ -18,7 +19,6 @@ from services.navigation.global_planner import (
     path_blocked,
     plan,
 )
-from services.navigation.synthetic import lidar_returns
 from services.sim.maps import build_map
 from services.sim.world import load_world
 

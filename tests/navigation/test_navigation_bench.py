@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+from bench import costmap as bench
 from common.cli import BENCHES
-from services.navigation import bench
 
 
 def test_the_bench_is_registered_and_writes_every_row(tmp_path, capsys):
-    assert BENCHES["costmap"] == "services.navigation.bench"
+    assert BENCHES["costmap"] == "bench.costmap"
     out = tmp_path / "results_costmap.md"
     assert bench.main(["--repeats", "1", "--beams", "360", "--pairs", "1",
                        "--results", str(out)]) == 0

@@ -11,6 +11,7 @@ from concurrent.futures import Future
 import numpy as np
 import pytest
 
+from bench.fixtures.navigation import lidar_returns
 from common import messages as m
 from common.grid import OccupancyMap, encode_png, polygon_mask
 from common.runner import Loop
@@ -18,7 +19,6 @@ from services.local_planner.goals import GoalRunner
 from services.local_planner.motion import RobotState
 from services.navigation.config import NavigationConfig
 from services.navigation.core import NavigationCore
-from services.navigation.synthetic import lidar_returns
 from services.sim.maps import build_map
 from services.sim.world import load_world
 

@@ -1,6 +1,6 @@
 """The perception benchmark writes its figures where README says (docs/results_perception.md)."""
 
-from services.perception import bench
+from bench import perception as bench
 
 
 def test_bench_writes_one_row_per_cloud_size_with_the_total(tmp_path, capsys):

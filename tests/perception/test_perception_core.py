@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from bench.fixtures.perception import Scene, os0_cloud
 from common import messages as m
 from common.runner import Loop
 from services.perception.config import PerceptionServiceConfig
 from services.perception.core import PerceptionCore
 from services.perception.filters import SensorMount
-from services.perception.synthetic import Scene, os0_cloud
 
 MOUNT = SensorMount(x_m=0.05, y_m=0.0, z_m=0.55, yaw_rad=0.0)
 CFG = PerceptionServiceConfig()

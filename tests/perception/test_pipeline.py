@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from bench.fixtures.perception import Scene, os0_cloud
 from services.perception.filters import (
     SensorMount,
     outside_box_mask,
@@ -21,7 +22,6 @@ from services.perception.pipeline import (
     process,
 )
 from services.perception.scan import points_to_scan
-from services.perception.synthetic import Scene, os0_cloud
 from services.perception.voxel import voxel_downsample
 
 MOUNT = SensorMount(x_m=0.05, y_m=0.0, z_m=0.55, yaw_rad=0.0)

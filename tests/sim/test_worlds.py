@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import yaml
 
+from bench.fixtures.building_map import BuildingSpec, building_map
 from common.grid import load_map_yaml, save_map_yaml
-from services.cpp_planner.building_map import BuildingSpec, building_map
 from services.sim import world as world_module
 from services.sim.export import main as export_main
 from services.sim.maps import build_map, build_region, iou

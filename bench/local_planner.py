@@ -1,4 +1,4 @@
-"""Benchmark of one local-planner cycle: ``python -m services.local_planner.bench``.
+"""Benchmark of one local-planner cycle: ``python -m bench.local_planner``.
 
 Scene: a 6 m × 6 m room (walls as points every ``--spacing`` m, like a voxel-downsampled scan)
 with a 0.6 m box in the middle; robot poses drawn with a seeded generator over the free space,

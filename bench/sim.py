@@ -1,7 +1,7 @@
 """Simulator benchmark: cost of physics and of the lidar per sim second and per ray, and the
 real-time factor the simulator alone reaches, for several lidar layouts and ray casters.
 
-    python -m services.sim.bench [--seconds 4] [--repeats 3] [--out docs/results_sim.md]
+    python -m bench.sim [--seconds 4] [--repeats 3] [--out docs/results_sim.md]
     covnav bench sim ...
 
 Casters compared (same rays, same world):
@@ -146,7 +146,7 @@ def _format_row(r: dict) -> str:
 def _write_report(path: Path, rows: list[dict], args: argparse.Namespace) -> None:
     load = os.getloadavg()
     lines = [
-        "# Simulator benchmark (`python -m services.sim.bench`)",
+        "# Simulator benchmark (`python -m bench.sim`)",
         "",
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores shared "
         f"with other engineers' jobs (load average at the end {load[0]:.1f} / {load[1]:.1f} / "

@@ -10,7 +10,7 @@ cmd_vel carries the stamp of the newest scan the localizer has filtered, so the 
 back-pressure holds sim time until the localizer has caught up and the filter sees every scan
 whatever the machine's load.
 
-Run: ``python -m services.localizer.drive_eval [--robot r1] [--lanes 1,2,3,4,5] [--json]``.
+Run: ``python -m bench.localizer_drive [--robot r1] [--lanes 1,2,3,4,5] [--json]``.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 sim + perception + localizer (amcl with the service config plus ``extra_env``, starting from
 the sim's initial-pose hint, the world's start) in a private Zenoh group. The robot is
-steered on ground truth along the world's lawnmower route (``mission_bench.WORLDS``). Every
+steered on ground truth along the world's lawnmower route (``localizer_mission.WORLDS``). Every
 ``period_s`` of sim time — once the robot is mid-lane, heading along it, with at least
 ``distance_m`` of the lane behind it — the sim teleports it ``distance_m`` back along the lane
 (so it stays on the obstacle-free route), its heading turned by the next of ``TURNS_RAD``; the
@@ -10,7 +10,7 @@ wheels (and odometry) do not notice. Per kidnapping: the
 localizer's error just before it, and the sim seconds until the error is below ``recovered_m``
 (first time, and first time it then stays below for ``hold_s``), within the time left before
 the next kidnapping. Time is sim time throughout (message stamps). The drive is paced on the
-localizer (``drive_eval.ScanPacer``): cmd_vel carries the stamp of its newest filtered scan, so
+localizer (``localizer_drive.ScanPacer``): cmd_vel carries the stamp of its newest filtered scan, so
 the sim waits for it and it filters every scan whatever the load (unpaced it dropped ~80 % of
 the scans on the loaded 2-core machine).
 
@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bench.localizer_drive import ScanPacer, steer
 from common import messages as m
 from common.bus import Fifo, Node
-from services.localizer.drive_eval import ScanPacer, steer
 
 TURNS_RAD = (0.0, math.pi / 2, math.pi, -math.pi / 2)
 
@@ -55,7 +55,7 @@ def run_kidnap(*, world: str, seed: int, period_s: float, distance_m: float,
                recovered_m: float = 0.2, hold_s: float = 2.0, timeout_s: float = 900.0,
                extra_env: dict[str, str] | None = None) -> tuple[list[Kidnapping], float]:
     """The kidnappings of one paced drive, and the share of scans the localizer filtered."""
-    from services.localizer import mission_bench as mb
+    from bench import localizer_mission as mb
 
     env = {"COVNAV_LOCALIZER_SEED": str(seed), **(extra_env or {})}
     with mb.localizer_stack(world, "amcl", seed=seed, extra_env=env, name="kidnap_bench") as node:

@@ -1,6 +1,6 @@
 """Benchmark of the AMCL-class particle filter: update time, accuracy, kidnapped-robot recovery.
 
-Run: ``python -m services.localizer.bench [--repeats N] [--seed S]``.
+Run: ``python -m bench.localizer [--repeats N] [--seed S]``.
 1. Median ms per filter update (motion + sensor model + resampling) at 500 particles × 60 beams
    and 2000 × 120 (targets ≤ 5 ms and ≤ 20 ms); KLD trimming is disabled for the timing so the
    particle count stays fixed.
@@ -11,7 +11,7 @@ Run: ``python -m services.localizer.bench [--repeats N] [--seed S]``.
 3. Kidnapped robot, recovery on: at t = 20, 30, 40, 50 s the robot is teleported ~3 m back to
    an earlier stretch of its path; the wheels do not notice. Recovery time = sim seconds until
    the error falls below 0.2 m and stays there for 2 s.
-Live stack (``services/localizer/mission_bench.py``; ``covnav bench localizer --drive --mission
+Live stack (``bench/localizer_mission.py``; ``covnav bench localizer --drive --mission
 --out docs/results_localizer.md``): a lawnmower drive steered on ground truth and full coverage
 missions, amcl beside the odometry-only baseline (and ground_truth for the mission's coverage).
 """
@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from services.localizer import synthetic as syn
+from bench.fixtures import localizer as syn
 from services.localizer.amcl import AmclConfig, ParticleFilter
 from services.localizer.config import PLAIN_AMCL_PROFILE, LocalizerConfig, plain_amcl
 
@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
 def live_report(args: argparse.Namespace, argv: list[str] | None) -> None:
     """--drive / --mission: run the stack per world and method, print markdown, optionally save
     (``--out``: the file keeps one section per world; this run replaces its worlds' sections)."""
-    from services.localizer import mission_bench as mb
+    from bench import localizer_mission as mb
 
     methods = [m for m in args.methods.split(",") if m]
     mission_methods = [m for m in args.mission_methods.split(",") if m]
@@ -122,8 +122,8 @@ RECOVER_WITHIN_S = 10.0
 
 
 def kidnap_section(world: str, args: argparse.Namespace, extra_env: dict[str, str]) -> list[str]:
-    from services.localizer import kidnap_bench as kb
-    from services.localizer import mission_bench as mb
+    from bench import localizer_kidnap as kb
+    from bench import localizer_mission as mb
 
     runs, filtered = kb.run_kidnap(world=world, seed=args.seed, period_s=args.kidnap_period,
                          distance_m=args.kidnap_distance, timeout_s=args.drive_timeout,

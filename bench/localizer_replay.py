@@ -1,7 +1,7 @@
 """Record a live drive once, replay it through the amcl localizer offline, many times.
 
 ``record``: sim + perception run (private Zenoh group), the robot is steered on ground truth
-along the world's lawnmower route (``mission_bench.WORLDS``), and every scan, odometry and
+along the world's lawnmower route (``localizer_mission.WORLDS``), and every scan, odometry and
 ground-truth message is saved to an ``.npz``. Perception's radial crop can be raised for the
 recording (``--scan-range-m``); the replay crops again to the localizer's range, so one recording
 serves every range up to it. ``replay``: the bus-free ``AmclLocalizer`` is fed the messages in
@@ -9,8 +9,8 @@ stamp order (odometry before the scan of the same stamp, as the service does) an
 ground truth with ``common.loc_eval`` — the same numbers the live drive gives, without the
 processes, in seconds, and identical for the same seed.
 
-Run: ``python -m services.localizer.replay record outdoor_open out/loc/outdoor.npz``;
-``python -m services.localizer.replay replay out/loc/outdoor.npz --set amcl_max_beams=120``.
+Run: ``python -m bench.localizer_replay record outdoor_open out/loc/outdoor.npz``;
+``python -m bench.localizer_replay replay out/loc/outdoor.npz --set amcl_max_beams=120``.
 """
 
 from __future__ import annotations
@@ -32,11 +32,11 @@ from services.localizer.config import LocalizerConfig
 
 
 def record(world: str, path: str, *, scan_range_m: float, seed: int, timeout_s: float) -> None:
+    from bench import localizer_mission as mb
+    from bench.localizer_drive import drive, lawnmower
     from common.bus import Fifo, Node, bus_from_env
     from common.demo import private_group
     from common.launcher import Stack, load_compose
-    from services.localizer import mission_bench as mb
-    from services.localizer.drive_eval import drive, lawnmower
 
     route = mb.WORLDS[world]
     group = private_group()

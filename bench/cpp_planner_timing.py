@@ -1,12 +1,12 @@
 """Direct CPU timing of single plans on chosen maps (the scale benchmark's problem, no metrics).
 
-``python -m services.cpp_planner.time_plans --maps office_a lab_intel --algorithms grid_tsp
-[--profile OUT.prof]``: builds each problem exactly as ``bench --scale`` does (ipa map at
-0.05 m/px, map correction, start at the centroid's nearest admissible cell) and prints one line
-per plan: CPU seconds, wall seconds, pose count and the straight length of the pose chain (a
+``python -m bench.cpp_planner_timing --maps office_a lab_intel --algorithms grid_tsp
+[--profile OUT.prof]``: builds each problem exactly as ``covnav bench cpp --scale`` does (ipa
+map at 0.05 m/px, map correction, start at the centroid's nearest admissible cell) and prints one
+line per plan: CPU seconds, wall seconds, pose count and the straight length of the pose chain (a
 quick check that a speed-up did not change the plan). A name is a map file, a generated building
-``building_<W>x<H>[_seed<N>]`` (metres; ``building_map.py``, the names its command writes), or an
-ipa map in ``../shared/data/ipa_maps`` beside the repository (not in it: LGPL, non-commercial).
+``building_<W>x<H>[_seed<N>]`` (metres; ``bench/fixtures/building_map.py``, the names its command
+writes), or an ipa map in ``../shared/data/ipa_maps`` beside the repository (not in it: LGPL, non-commercial).
 """
 
 from __future__ import annotations
@@ -20,19 +20,19 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.fixtures.building_map import BuildingSpec, building_free
 from services.cpp_planner import maps
-from services.cpp_planner.bench import _import_plan, start_cell
-from services.cpp_planner.building_map import BuildingSpec, building_free
 from services.cpp_planner.map_correction import correct_free_space
 from services.cpp_planner.problem import CoverageProblem
+from services.cpp_planner.selection import import_plan, start_cell
 
-IPA_MAPS = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "ipa_maps"
+IPA_MAPS = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "ipa_maps"
 BUILDING_NAME = re.compile(r"building_(\d+(?:\.\d+)?)x(\d+(?:\.\d+)?)(?:_seed(\d+))?")
 
 
 def problem_for(name: str, *, resolution_m: float = 0.05, radius_m: float = 0.3,
                 map_correction: int = 2) -> CoverageProblem:
-    """The ``bench --scale`` problem of a named map; MapLoadError when there is no such map."""
+    """The ``covnav bench cpp --scale`` problem of a named map; MapLoadError when there is no such map."""
     free, resolution_m = free_space_of(name, resolution_m=resolution_m)
     free = correct_free_space(free, closing_neighborhood_size=map_correction)
     start = start_cell(free, robot_radius_px=radius_m / resolution_m)
@@ -57,7 +57,7 @@ def free_space_of(name: str, *, resolution_m: float) -> tuple[np.ndarray, float]
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m services.cpp_planner.time_plans")
+    p = argparse.ArgumentParser(prog="python -m bench.cpp_planner_timing")
     p.add_argument("--maps", nargs="+", default=["lab_intel", "office_a"])
     p.add_argument("--algorithms", default="grid_tsp,convex_spp")
     p.add_argument("--profile", default=None, help="write a cProfile dump per plan (prefix)")
@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"time_plans: {exc}", file=sys.stderr)
             return 2
         for algorithm in args.algorithms.split(","):
-            plan = _import_plan(algorithm)
+            plan = import_plan(algorithm)
             profiler = cProfile.Profile(time.process_time) if args.profile else None
             t0, cpu0 = time.perf_counter(), time.process_time()
             if profiler:

@@ -1,4 +1,4 @@
-"""Direct-goal benchmark against a running stack: ``python -m services.local_planner.bench_mission``.
+"""Direct-goal benchmark against a running stack: ``python -m bench.local_planner_mission``.
 
 Starts sim, perception, localizer (ground truth) and local_planner from compose.yaml on a private
 Zenoh group, sends a fixed sequence of goals in indoor_square (6 m × 6 m room, start (1, 1, 0)) —

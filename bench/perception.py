@@ -16,6 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from bench.fixtures.perception import os0_cloud
 from services.perception.filters import (
     SensorMount,
     finite_mask,
@@ -27,7 +28,6 @@ from services.perception.filters import (
 from services.perception.outliers import statistical_inlier_mask
 from services.perception.pipeline import PerceptionConfig, process
 from services.perception.scan import points_to_scan
-from services.perception.synthetic import os0_cloud
 from services.perception.voxel import voxel_downsample
 
 SIZES = ((16, 512), (32, 512), (64, 1024))
@@ -60,7 +60,7 @@ def _write(path: str, rows: list[tuple[str, dict[str, float]]], *, repeats: int)
     lines = [
         "# Perception pipeline cost (issue 5: <= 5 ms per 64 x 1024 cloud)", "",
         f"Command: `covnav bench perception --repeats {repeats} --out {path}`; synthetic OS0-like "
-        f"clouds (services/perception/synthetic.py), the default PerceptionConfig; median wall ms "
+        f"clouds (bench/fixtures/perception.py), the default PerceptionConfig; median wall ms "
         f"over {repeats} runs; load average {os.getloadavg()[0]:.1f} when written, on "
         f"{datetime.date.today().isoformat()} (the machine is shared: the figures move with it).", "",
         "| cloud | " + " | ".join(stages) + " |",

@@ -1,15 +1,16 @@
 """``covnav bench cpp``: the thesis' coverage-planner benchmark (§5.1, Table 5.2).
 
-For every map (ROS YAML, PNG/PGM/JPG, HouseExpo JSON; see ``maps.py``) that passes the
-``--max-px`` filter, and every algorithm asked for, it plans once and computes the §5.1.1 metrics
-(``metrics.py``).
+For every map (ROS YAML, PNG/PGM/JPG, HouseExpo JSON; see ``services/cpp_planner/maps.py``) that
+passes the ``--max-px`` filter, and every algorithm asked for, it plans once and computes the
+§5.1.1 metrics (``services/cpp_planner/metrics.py``).
 Maps with the same file stem are loaded once (the first path given wins), so
 ``--maps json_original json_reconstructed`` prefers the original HouseExpo JSONs.
 
-Before planning, ipa's map correction (``map_correction.py``; ``--map-correction N``, default 2,
-0 = off) opens the free space and keeps its largest component; metrics count that free space.
-The start pose of every map is the admissible centre cell (``problem.centre_free``) nearest the
-centroid of the free space (the free cell nearest it if no centre is admissible). The compute time
+Before planning, ipa's map correction (``services/cpp_planner/map_correction.py``;
+``--map-correction N``, default 2, 0 = off) opens the free space and keeps its largest component;
+metrics count that free space. The start pose of every map is the admissible centre cell
+(``problem.centre_free``; ``services/cpp_planner/selection.py``) nearest the centroid of the free
+space (the free cell nearest it if no centre is admissible). The compute time
 ``time_s`` is the wall time of ``plan(problem)`` on a freshly built problem, so the robot-radius
 erosion counts when an algorithm uses it; ``cpu_time_s`` is the CPU time of the worker process over
 the same call (less sensitive to other load on the machine; threads add up). A planner failure
@@ -25,7 +26,7 @@ the summary there. With ``--json`` the last stdout line is
 
 ``--scale`` is the building-map run: default maps ``../shared/data/ipa_maps`` beside the
 repository (ipa's maps are LGPL for non-commercial use and not in it; without them give ``--maps``,
-e.g. the generated buildings of ``python -m services.cpp_planner.building_map --out DIR``),
+e.g. the generated buildings of ``python -m bench.fixtures.building_map --out DIR``),
 ground-truth segmentation images excluded, 0.05 m/px, no size filter; the summary reports compute
 time against free area and the log-log slope per algorithm.
 """
@@ -35,7 +36,6 @@ from __future__ import annotations
 import argparse
 import csv
 import fnmatch
-import importlib
 import json
 import math
 import os
@@ -59,12 +59,9 @@ from services.cpp_planner.problem import (
     CoverageProblem,
     PlanningError,
     UnknownAlgorithm,
-    erode_disk,
 )
+from services.cpp_planner.selection import ALGORITHM_NAMES, resolve_algorithms, start_cell
 
-ALGORITHM_NAMES = ("grid_tsp", "boustrophedon", "neural_network", "convex_spp",
-                   "energy_functional", "contour_lines")
-ALGORITHMS_PACKAGE = "services.cpp_planner.algorithms"
 METRIC_NAMES = tuple(f.name for f in fields(PlanMetrics)) + ("cpu_time_s",)
 CSV_MAP_COLUMNS = ("map", "source", "height_px", "width_px", "resolution_m", "free_area_m2",
                    "start_row", "start_col", "algorithm", "status", "message")
@@ -124,7 +121,7 @@ def scale_defaults(cfg: BenchConfig, *, repo_root: Path) -> BenchConfig:
             f"--scale reads the ipa building maps from {ipa_maps} by default, and that folder "
             "does not exist (the ipa maps are LGPL for non-commercial use, so the repository does "
             "not hold them). Give --maps PATH: the ipa test maps, or generated buildings from "
-            "`python -m services.cpp_planner.building_map --out out/buildings`")
+            "`python -m bench.fixtures.building_map --out out/buildings`")
     maps_given = cfg.maps or (str(ipa_maps),)
     return replace(cfg, maps=maps_given, resolution_m=0.05, max_px=10_000,
                    exclude=cfg.exclude + ("*_gt_segmentation*",),
@@ -151,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = run_all(cfg, algorithms=algorithms, map_paths=map_paths)
     out_dir = Path(cfg.out_dir)
     write_csv(out_dir / "per_map.csv", rows)
-    command = "python -m services.cpp_planner.bench " + shlex.join(argv)
+    command = "python -m bench.cpp_planner " + shlex.join(argv)
     summary = summary_markdown(cfg, rows, algorithms=list(algorithms), skipped=skipped,
                                command=command, started=started)
     for target in [out_dir / "summary.md"] + ([Path(cfg.results_md)] if cfg.results_md else []):
@@ -165,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _git_revision() -> str:
     """Short commit of the repository, and whether the planner package has uncommitted changes."""
-    repo = Path(__file__).resolve().parents[2]
+    repo = Path(__file__).resolve().parents[1]
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=repo, text=True,
                               capture_output=True, timeout=10).stdout.strip()
@@ -245,7 +242,7 @@ def config_from_args(argv: list[str]) -> BenchConfig:
                              f"one of {list(ALGORITHM_NAMES)}")
     cfg = BenchConfig(**explicit)
     if cfg.is_scale:
-        scaled = scale_defaults(cfg, repo_root=Path(__file__).resolve().parents[2])
+        scaled = scale_defaults(cfg, repo_root=Path(__file__).resolve().parents[1])
         cfg = replace(scaled, **{k: explicit[k] for k in ("resolution_m", "max_px")
                                  if k in explicit})
     if not cfg.maps:
@@ -258,45 +255,6 @@ def config_from_args(argv: list[str]) -> BenchConfig:
     if cfg.map_correction < 0:
         raise ValueError("--map-correction must be ≥ 0")
     return cfg
-
-
-def resolve_algorithms(requested: str) -> tuple[dict[str, Algorithm], list[str]]:
-    """Planner functions by name, in the thesis' order, and one message per planner skipped."""
-    available, skipped = _available_algorithms()
-    if requested.strip() == "all":
-        return available, skipped
-    names = [n.strip() for n in requested.split(",") if n.strip()]
-    unknown = [n for n in names if n not in available and n not in ALGORITHM_NAMES]
-    if unknown:
-        raise UnknownAlgorithm(f"unknown algorithm(s) {unknown}; known: {list(ALGORITHM_NAMES)}")
-    chosen = {n: available[n] for n in names if n in available}
-    return chosen, [m for m in skipped if m.split(":")[0] in names]
-
-
-def _available_algorithms() -> tuple[dict[str, Algorithm], list[str]]:
-    """Every planner that imports, through the package's ``names()``/``get()`` when it has them."""
-    package = importlib.import_module(ALGORITHMS_PACKAGE)
-    names = package.names() if callable(getattr(package, "names", None)) else ALGORITHM_NAMES
-    get = getattr(package, "get", None) or _import_plan
-    found, skipped = {}, []
-    for name in names:
-        try:
-            found[name] = get(name)
-        except UnknownAlgorithm as exc:
-            skipped.append(f"{name}: {exc}")
-        except Exception as exc:  # noqa: BLE001 - a module being written may not import yet
-            skipped.append(f"{name}: import failed: {exc!r}")
-    return found, skipped
-
-
-def _import_plan(name: str) -> Algorithm:
-    module_name = f"{ALGORITHMS_PACKAGE}.{name}"
-    try:
-        return importlib.import_module(module_name).plan
-    except ModuleNotFoundError as exc:
-        if exc.name != module_name:
-            raise
-        raise UnknownAlgorithm(f"module {module_name} does not exist yet") from exc
 
 
 def select_maps(cfg: BenchConfig) -> list[Path]:
@@ -370,17 +328,6 @@ def bench_map(path: Path, *, cfg: BenchConfig, algorithms: dict[str, Algorithm],
                                      if figure_dir else None))
         rows.append(row)
     return rows
-
-
-def start_cell(free: np.ndarray, *, robot_radius_px: float) -> tuple[float, float]:
-    """The admissible centre cell nearest the free-space centroid (else the nearest free cell)."""
-    centre_free = erode_disk(free, robot_radius_px)
-    candidates = np.argwhere(centre_free if centre_free.any() else free)
-    if len(candidates) == 0:
-        return (free.shape[0] / 2.0, free.shape[1] / 2.0)
-    centroid = np.argwhere(free).mean(axis=0) if free.any() else candidates.mean(axis=0)
-    nearest = candidates[int(np.argmin(np.sum((candidates - centroid) ** 2, axis=1)))]
-    return float(nearest[0]), float(nearest[1])
 
 
 def _plan_and_measure(plan: Algorithm, problem: CoverageProblem, *, timeout_s: float,

@@ -21,12 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.fixtures.building_map import BuildingSpec, building_map
+from bench.fixtures.navigation import lidar_returns
 from common.grid import OCCUPIED_PX, GridSpec, OccupancyMap, polygon_mask
 from common.messages import PlanStatus
-from services.cpp_planner.building_map import BuildingSpec, building_map
 from services.navigation.costmap import Costmap
 from services.navigation.global_planner import plan
-from services.navigation.synthetic import lidar_returns
 from services.sim.maps import build_map
 from services.sim.world import load_world
 

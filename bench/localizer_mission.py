@@ -2,7 +2,7 @@
 
 Two measurements, each run once per localizer method (amcl, odometry = the drift baseline):
 - ``drive``: sim + perception + localizer only, the robot steered on ground truth along a
-  lawnmower route (``drive_eval``): mean / p95 / max position error, mean yaw error, lost share
+  lawnmower route (``localizer_drive``): mean / p95 / max position error, mean yaw error, lost share
   (error > 0.5 m), and the open-loop odometry drift over the same run.
 - ``mission``: a coverage mission (``covnav demo --localizer <method>``): the demo's coverage
   and its ``loc_err_*`` fields, and, from a listener beside the demo in the same Zenoh group,
@@ -23,12 +23,12 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
+from bench.localizer_drive import ScanPacer, drive, lawnmower
 from common import messages as m
 from common.bus import Fifo, Node, bus_from_env
 from common.demo import DemoOptions, private_group, run_demo
 from common.launcher import Stack, load_compose
 from common.loc_eval import LocalizationErrors
-from services.localizer.drive_eval import ScanPacer, drive, lawnmower
 
 DRIVE_SERVICES = ("sim", "perception", "localizer")
 SERVICES_UP_TIMEOUT_S = 60.0
