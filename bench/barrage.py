@@ -132,7 +132,7 @@ def write_results(path: Path, outcome: dict, argv: list[str], world: str,
     path.write_text(
         f"# Missions under a garbage barrage\n\n"
         f"Written by `{command}` ({world}; one mission while a hostile "
-        f"session floods every key; see `common/barrage.py`). Load average before "
+        f"session floods every key; see `bench/barrage.py`). Load average before "
         f"{fmt(f'{v:.1f}' for v in load[0])}, after {fmt(f'{v:.1f}' for v in load[1])} "
         f"(2 cores).\n\n| figure | value | target |\n| --- | --- | --- |\n{rows}\n")
 
