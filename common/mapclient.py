@@ -27,7 +27,10 @@ class KnownMap:
 
 
 def decode_map(msg: m.MapMsg) -> KnownMap:
-    """KnownMap from a MapMsg; ValueError when the images do not decode or disagree in size."""
+    """KnownMap from a MapMsg; ValueError when it carries an error, or its images do not decode
+    or disagree in size."""
+    if msg.error:
+        raise ValueError(f"the map server refused the request: {msg.error}")
     image = decode_png(msg.image_png)
     region = decode_png(msg.region_png) > 127 if msg.region_png else image > 250
     if region.shape != image.shape:

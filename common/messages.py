@@ -221,9 +221,11 @@ class MapRequest(Message):
 
 @dataclass(frozen=True, kw_only=True)
 class MapMsg(Message):
-    """The a-priori occupancy map (map_saver values) and the area of interest, as PNG bytes."""
+    """The a-priori occupancy map (map_saver values) and the area of interest, as PNG bytes;
+    or, with ``error`` set, no map: the request was refused and ``error`` says why."""
 
     name: str = ""
+    error: str = ""
     image_png: bytes = _png()
     region_png: bytes = _png()  # 255 = inside the area of interest; same grid
     resolution_m: float = _at_least(0.05, 0.0, strict=True)
@@ -483,7 +485,7 @@ class CostGrid(Message):
     0 free, 1..252 inflated, 253 inscribed, 254 lethal, 255 unknown)."""
 
     costs_png: bytes = _png(required=True)
-    resolution_m: float = 0.05
+    resolution_m: float = _at_least(0.05, 0.0, strict=True)
     origin_x_m: float = 0.0
     origin_y_m: float = 0.0
     finite_fields: ClassVar[tuple[str, ...]] = ("resolution_m", "origin_x_m", "origin_y_m")
@@ -724,7 +726,7 @@ def decode(payload: bytes, expected: type[M]) -> M:
         if f.name not in body:
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
                 raise MessageError(f"{expected.__name__}.{f.name} is missing")
-            if f.metadata.get("dtype"):
+            if f.metadata.get("dtype") or f.metadata.get("required"):
                 raise MessageError(f"{expected.__name__}.{f.name} is missing")
             continue
         kwargs[f.name] = _coerce(body[f.name], hints[f.name], f, f"{expected.__name__}.{f.name}")

@@ -111,7 +111,7 @@ class SimLoop:
     def _serve(self, wait_s: float = 0.0) -> None:
         t = self.sim.sim_t
         self.map_q.poll(lambda _req: dataclasses.replace(self.map_msg, stamp=t),
-                        lambda reason: m.MapMsg(stamp=t, name="", resolution_m=1.0))
+                        lambda reason: m.MapMsg(stamp=t, error=f"invalid map request: {reason}"))
         self.obstacle_q.poll(
             self._on_request,
             lambda reason: m.Reply(stamp=t, code="INVALID_REQUEST", message=reason),

@@ -223,3 +223,12 @@ def test_decode_png_raises_a_typed_error_for_anything_but_a_png(data):
     with pytest.raises(PngError):
         decode_png(data)
     assert issubclass(PngError, ValueError)
+
+
+def test_a_refused_map_request_is_an_error_not_an_empty_map():
+    from common.mapclient import decode_map
+
+    refused = m.decode(m.encode(m.MapMsg(stamp=1.0, error="invalid map request: not msgpack")),
+                       m.MapMsg)
+    with pytest.raises(ValueError, match="refused the request: invalid map request"):
+        decode_map(refused)

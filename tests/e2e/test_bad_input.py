@@ -47,7 +47,8 @@ def nan_of(name: str) -> bytes:
 def assert_refused(name: str, reply: m.Message) -> None:
     """The answer to an undecodable query says it was refused; each reply type has its way."""
     if isinstance(reply, m.MapMsg):
-        assert reply.name == "" and reply.image_png == b"", f"{name} answered junk with a map"
+        assert reply.error.startswith("invalid map request") and reply.image_png == b"", \
+            f"{name} answered junk with a map, not an error"
     elif isinstance(reply, m.ExecutiveState):
         assert "invalid" in reply.message, (name, reply)
     else:

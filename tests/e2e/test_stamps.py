@@ -159,7 +159,7 @@ def test_bad_stamps_and_bad_payloads_are_dropped_and_a_sim_restart_is_followed(s
     assert "Traceback" not in log
 
     def lines(service: str, where: str) -> int:
-        return log.count(f"{service}: dropped payload on {where} ")
+        return log.count(f"{service}: dropped payload on {where}:")
 
     for service in ("local_planner", "coverage_tracker", "executive"):
         assert lines(service, "pose/stamp") == 1, service
