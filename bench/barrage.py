@@ -119,6 +119,37 @@ def drop_lines_per_second(log_text: str) -> Counter:
     return counts
 
 
+def mission_under_barrage(opts: DemoOptions, *, period_s: float,
+                          seed: int) -> tuple[dict, str, dict]:
+    """Run the mission of ``opts`` (its services' logs captured) under the barrage: the outcome
+    figures, the stack's log and the demo's summary."""
+    group = opts.group or private_group()
+    opts = dataclasses.replace(opts, group=group, quiet=False)
+    stop, barrage = threading.Event(), Barrage()
+    attacker = threading.Thread(target=run_barrage, args=(group, stop),
+                                kwargs={"period_s": period_s, "seed": seed, "result": barrage},
+                                daemon=True)
+    log = io.StringIO()
+    attacker.start()
+    try:
+        with redirect_stderr(log):
+            summary = run_demo(opts)
+    finally:
+        stop.set()
+        attacker.join(10.0)
+    lines = drop_lines_per_second(log.getvalue())
+    return {
+        "mission_state": summary.get("mission_state"),
+        "coverage_true": summary.get("coverage_true") or summary.get("coverage"),
+        "collisions": summary.get("collisions"),
+        "services_died": summary.get("services_died"),
+        "payloads_sent": barrage.sent, "queries_sent": barrage.queries, "rounds": barrage.rounds,
+        "drop_lines": sum(lines.values()),
+        "max_drop_lines_per_key_per_second": max(lines.values(), default=0),
+        "sim_time_s": summary.get("sim_time_s"),
+    }, log.getvalue(), summary
+
+
 def write_results(path: Path, outcome: dict, argv: list[str], world: str,
                   load: tuple[tuple[float, ...], tuple[float, ...]]) -> None:
     targets = {"mission_state": "succeeded", "coverage_true": f">= {TARGET_COVERAGE}",
@@ -153,33 +184,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="results markdown ('' = none)")
     args = parser.parse_args(argv)
     load_before = os.getloadavg()
-    group = private_group()
-    opts = DemoOptions(world=args.world, timeout_s=args.timeout, seed=args.seed, group=group,
-                       quiet=False)
-    stop, barrage = threading.Event(), Barrage()
-    attacker = threading.Thread(target=run_barrage, args=(group, stop),
-                                kwargs={"period_s": args.period, "seed": args.seed,
-                                        "result": barrage}, daemon=True)
-    log = io.StringIO()
-    attacker.start()
-    try:
-        with redirect_stderr(log):
-            summary = run_demo(opts)
-    finally:
-        stop.set()
-        attacker.join(10.0)
-    lines = drop_lines_per_second(log.getvalue())
-    worst = max(lines.values(), default=0)
-    outcome = {
-        "mission_state": summary.get("mission_state"),
-        "coverage_true": summary.get("coverage_true") or summary.get("coverage"),
-        "collisions": summary.get("collisions"),
-        "services_died": summary.get("services_died"),
-        "payloads_sent": barrage.sent, "queries_sent": barrage.queries, "rounds": barrage.rounds,
-        "drop_lines": sum(lines.values()),
-        "max_drop_lines_per_key_per_second": worst,
-        "sim_time_s": summary.get("sim_time_s"),
-    }
+    opts = DemoOptions(world=args.world, timeout_s=args.timeout, seed=args.seed, quiet=False)
+    outcome, log_text, _summary = mission_under_barrage(opts, period_s=args.period,
+                                                        seed=args.seed)
+    worst = outcome["max_drop_lines_per_key_per_second"]
     ok = (outcome["mission_state"] == "succeeded" and not outcome["services_died"]
           and (outcome["coverage_true"] or 0.0) >= TARGET_COVERAGE and outcome["collisions"] == 0
           and worst <= 1)
@@ -194,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name:36} {value}")
     if not ok:
         Path("out/barrage").mkdir(parents=True, exist_ok=True)
-        Path("out/barrage/stack.log").write_text(log.getvalue())
+        Path("out/barrage/stack.log").write_text(log_text)
         print("targets not met: the stack's log is out/barrage/stack.log", file=sys.stderr)
     return 0 if ok else 1
 
