@@ -1,8 +1,11 @@
-"""Malformed payloads on every key a service reads: dropped, logged, counted; the service stays up
-and keeps its state. Against running processes over a real Zenoh session."""
+"""Malformed payloads on every key a service reads, then the garbage barrage of issue #21 on every
+key and queryable: dropped, logged (at most once per key per second), counted; the services stay
+up and keep their state. Against running processes over a real Zenoh session. (A whole mission
+under the barrage is ``covnav bench barrage``, docs/results_barrage.md.)"""
 
 from __future__ import annotations
 
+import threading
 import time
 
 import msgpack
@@ -10,6 +13,7 @@ import numpy as np
 import pytest
 from e2e_harness import running, wait_alive
 
+from bench.barrage import Barrage, drop_lines_per_second, run_barrage
 from common import messages as m
 from common.bus import Latest
 from common.grid import encode_png
@@ -73,6 +77,16 @@ def test_garbage_on_every_input_is_dropped_and_services_keep_working(stack_log):
             replies = list(node.session.get(key(name).expr("r1"), payload=b"\xc1junk", timeout=5.0))
             assert replies and replies[0].ok is not None, f"{name} did not answer junk"
             assert_refused(name, m.decode(replies[0].ok.payload.to_bytes(), key(name).reply))
+        # then issue #21's barrage (bench/barrage.py): every kind of refused payload on every
+        # key and garbage to every queryable, for 3 s
+        stop, barrage = threading.Event(), Barrage()
+        attacker = threading.Thread(target=run_barrage, args=(node.bus.multicast_group, stop),
+                                    kwargs={"period_s": 0.2, "seed": 0, "result": barrage})
+        attacker.start()
+        time.sleep(3.0)
+        stop.set()
+        attacker.join(30.0)
+        assert barrage.rounds >= 2 and barrage.sent > 300, barrage
         time.sleep(2.0)
         wait_alive(node, SERVICES, timeout_s=5.0)
         assert not stack.unexpected
@@ -92,3 +106,5 @@ def test_garbage_on_every_input_is_dropped_and_services_keep_working(stack_log):
     for service in ("sim", "local_planner", "coverage_tracker", "perception", "executive"):
         assert f"{service}: dropped payload" in log, f"{service} did not report its drops"
     assert "Traceback" not in log
+    worst = max(drop_lines_per_second(log).values())
+    assert worst == 1, f"a key's drops were logged {worst} times in one second"
