@@ -50,9 +50,17 @@ def test_tracker_survives_sigkill_without_losing_coverage(stack_log, tmp_path):
     with running(["sim", "coverage_tracker"], stack_log, env=env) as (stack, node):
         assert status(node, action="reset", mission_id="kill-test").code == "OK"
         t = drive(node, 0.6, 5.4, past_stamp(node, 7.0))  # a 4.8 m lane, 4.8 s: several saves
+        forced_at = time.time()
         t = drive(node, 5.4, 5.45, t + 1.5)  # one more pose past the interval forces a save
         before = status(node)
         assert before.fraction > 0.1 and before.mission_id == "kill-test"
+        state = tmp_path / "state.npz"  # the kill comes after that save is on disk, not during it
+        deadline = time.monotonic() + 10.0
+        while not (state.exists() and state.stat().st_mtime >= forced_at):
+            assert time.monotonic() < deadline, "the tracker never saved after the forcing pose"
+            time.sleep(0.05)
+        time.sleep(0.2)
+        before = status(node)
         os.killpg(stack.procs["coverage_tracker"].pid, signal.SIGKILL)
         spec = next(s for s in load_compose("compose.yaml") if s.name == "coverage_tracker")
         again = Stack([spec], env={**stack.extra_env, **env}, log_stream=stack_log.open("a"))
