@@ -195,10 +195,6 @@ class Fifo(Generic[T]):
             self._items.clear()
             return items
 
-    def __len__(self) -> int:
-        with self._cond:
-            return len(self._items)
-
     def snapshot(self) -> list[T]:
         """The items waiting, oldest first, left in place."""
         with self._cond:
@@ -511,11 +507,6 @@ class Queryable:
             self._pending.put(Arrived(query, payload, m.decode(payload, self.key.message)))
         except m.MessageError as exc:
             self._pending.put(Arrived(query, payload, None, str(exc)))
-
-    @property
-    def waiting(self) -> int:
-        """Valid requests received and not yet taken by ``poll`` (refused ones do not count)."""
-        return sum(a.request is not None for a in self._pending.snapshot())
 
     def waiting_requests(self) -> list[m.Message]:
         """The valid requests waiting, oldest first."""

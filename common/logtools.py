@@ -160,7 +160,7 @@ def _replay_service(parser: argparse.ArgumentParser, args: argparse.Namespace) -
     print(f"covnav replay: {args.service}: {result.inputs_fed} inputs fed, {result.steps} steps, "
           f"{len(result.outputs)} outputs -> {out}", file=sys.stderr)
     if args.diff:
-        report = diff(outputs_of(process_records(args.diff)), result.outputs, keys=spec_keys)
+        report = diff(records_of(process_records(args.diff)), result.outputs, keys=spec_keys)
         print(f"against the reference {args.diff} (exact):")
     else:
         report = diff(logged, result.outputs, tolerances=TOLERANCES, keys=spec_keys,
@@ -179,10 +179,10 @@ def replay_service(log: str | Path, service: str,
     result = replay(lambda ports: cores.build(service, ports, options or []), records,
                     service=service)
     keys = list(result.output_keys)
-    return result, outputs_of(records, keys), keys
+    return result, records_of(records, keys), keys
 
 
-def outputs_of(records: typing.Iterable[Record],
+def records_of(records: typing.Iterable[Record],
                keys: typing.Iterable[str] | None = None) -> list[Record]:
     """The records (of ``keys``): published samples and answered queries."""
     wanted = set(keys) if keys is not None else None

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from common import cores
-from common.logtools import outputs_of, replay_service, write_outputs
+from common.logtools import records_of, replay_service, write_outputs
 from common.mcaplog import process_records
 from common.process_replay import diff
 
@@ -35,7 +35,7 @@ def test_replay_reproduces_the_reference(service, update_refs, capsys):
     result, _logged, keys = replay_service(log, service)
     assert result.outputs, f"{service} gave no output on its log"
     if update_refs or not ref.exists():
-        before = outputs_of(process_records(ref), keys) if ref.exists() else []
+        before = records_of(process_records(ref), keys) if ref.exists() else []
         write_outputs(ref, result.outputs)
         with capsys.disabled():
             print(f"\n{service}: references rewritten ({ref.name})\n"
@@ -43,7 +43,7 @@ def test_replay_reproduces_the_reference(service, update_refs, capsys):
         if not update_refs:
             pytest.fail(f"{ref.name} did not exist: written now, review and commit it")
         return
-    report = diff(outputs_of(process_records(ref), keys), result.outputs, keys=keys)
+    report = diff(records_of(process_records(ref), keys), result.outputs, keys=keys)
     assert report.ok, f"{service} no longer reproduces its reference:\n{report.report()}"
 
 
@@ -51,6 +51,6 @@ def test_a_changed_core_fails_the_replay():
     """The tier catches regressions: the local planner with another planner differs."""
     log, ref = DATA / "local_planner.mcap", DATA / "local_planner.ref.mcap"
     result, _logged, keys = replay_service(log, "local_planner", ["--planner", "pure_pursuit"])
-    report = diff(outputs_of(process_records(ref), keys), result.outputs, keys=keys)
+    report = diff(records_of(process_records(ref), keys), result.outputs, keys=keys)
     assert not report.ok
     assert "cmd_vel" in report.report() and "first difference" in report.report()
