@@ -26,7 +26,7 @@ One cycle (``dwa_control``), everything in the robot base frame:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -88,6 +88,10 @@ class DwaConfig:
     line_w_span_radps: float = 0.4  # straight goals: ω choices ± this, half of it, … and 0 …
     line_w_samples: int = 17  # … this many in all (the smallest ±0.003 rad/s)
     line_heading_m_per_rad: float = 0.6  # straight goals: lateral offset worth 1 rad of heading
+    line_approach_m: float = 0.3  # … from the heading that meets the line this far on
+    # straight goals backwards (a wall lane's reverse leg, 5 m in indoor_square: 17.6 s at the
+    # 0.3 m/s of reversing elsewhere); the Panther's rated speed is the same both ways
+    line_reverse_v_mps: float = 0.6
     escape: EscapeConfig = EscapeConfig()  # moves that make room for a blocked turn
 
 
@@ -207,7 +211,8 @@ def _follow_line(
     heading_rad = math.atan2(uy, ux) + (math.pi if goal.reverse else 0.0)  # the robot's, on it
     if abs(float(wrap_angle_rad(heading_rad))) > cfg.rotate_in_place_above_rad:
         return None  # far off the line's heading: the other cases turn first
-    kin = cfg.kinematics
+    # backing along a line is tracking it, not feeling for room: the base's own reverse speed
+    kin = replace(cfg.kinematics, max_reverse_v_mps=cfg.line_reverse_v_mps)
     top_mps = kin.max_reverse_v_mps if goal.reverse else kin.max_v_mps
     speed = min(top_mps, _approach_speed_mps(frame.goal_distance_m, goal, cfg))
     v = -speed if goal.reverse else speed
@@ -231,7 +236,11 @@ def _follow_line(
         return None
     lateral_m = _line_offsets_m(poses, frame)
     assert lateral_m is not None  # prev is set and the segment is long (checked above)
-    heading_error = np.abs(wrap_angle_rad(poses[:, -1, 2] - heading_rad))
+    # the heading to end on points back at the line (a line-of-sight law): aligned with it, a
+    # centimetre or two off would persist (a reverse leg after a slanted join drifted 1.6 cm)
+    left_m = ux * (poses[:, -1, 1] - frame.prev_y_m) - uy * (poses[:, -1, 0] - frame.prev_x_m)
+    towards_rad = heading_rad - np.arctan2(left_m, cfg.line_approach_m)
+    heading_error = np.abs(wrap_angle_rad(poses[:, -1, 2] - towards_rad))
     cost = lateral_m.mean(axis=1) + lateral_m[:, -1] + cfg.line_heading_m_per_rad * heading_error
     cost[~free] = np.inf
     return limited_command(state, v, float(w[int(np.argmin(cost))]), reason=Reason.FOLLOW_LINE,
@@ -255,8 +264,14 @@ def _approach_speed_mps(distance_m: float, goal: GoalPose, cfg: DwaConfig) -> fl
 
 
 def _wants_reverse(state: RobotState, goal: GoalPose, frame: _Frame, cfg: DwaConfig) -> bool:
-    """Reverse when asked to (``goal.reverse``) or when the goal lies straight behind, same yaw."""
+    """Reverse when asked to (``goal.reverse``) or when the goal lies straight behind, same yaw.
+
+    Never to a route's carrot (``speed_mps`` set): it moves on along the path as the robot
+    does, so a carrot behind the robot (a stop where the path turns back) would be chased
+    backwards along the whole next segment at the reversing speed; the robot turns instead."""
     if not cfg.allow_reversing or frame.goal_x_m >= 0.0:
+        return False
+    if goal.speed_mps is not None and not goal.reverse:
         return False
     back_error_rad = abs(float(wrap_angle_rad(frame.goal_bearing_rad - math.pi)))
     if goal.reverse:

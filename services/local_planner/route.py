@@ -4,11 +4,14 @@ The executive sends a goal with ``Goal.ahead``, the plan's next waypoints. ``Rou
 polyline they make (vertex 0 where the robot comes from: the previous waypoint, or the robot
 when there is none; vertex 1 the goal; then the ahead waypoints) and which vertex is next.
 
-- **Passed**: a vertex counts as reached when the robot is within its tolerance, or, for one the
-  path runs through (not a stop), once the robot crosses its normal line (through the vertex,
-  normal to the bisector of the segments in and out) no farther than ``pass_lateral_m`` to its
-  side and ``pass_beyond_m`` past it. ``pass_lateral_m`` 0.35 m keeps the waypoint itself under
-  the 0.84 m wide footprint when it is crossed.
+- **Passed**: a vertex counts as reached when the robot is within its tolerance, or once the
+  robot crosses its normal line (through the vertex, normal to the bisector of the segments in
+  and out) no farther than ``pass_beyond_m`` past it and, to its side, no farther than
+  ``pass_lateral_m`` for one the path runs through, its tolerance for a stop.
+  ``pass_lateral_m`` 0.35 m keeps the waypoint itself under the 0.84 m wide footprint when it is
+  crossed. A stop reached across its line has the robot on the far side of where the path turns,
+  no farther to the side than the tolerance allows: turning back on the spot to close the last
+  centimetres along the way in (seen in a mission: a 1.3 rad turn for 8 cm) buys nothing.
 - **Carrot**: the robot's projection onto the segment into the next vertex, moved on along the
   path by the lookahead (Nav2 RPP: speed · 1.5 s within [0.3, 0.9] m), never past the next
   stop: the first vertex flagged a stop, or the window's last vertex (what comes after it is not
@@ -144,10 +147,9 @@ class Route:
         dx, dy = state.x_m - vx, state.y_m - vy
         if math.hypot(dx, dy) <= vertex.tolerance_m:
             return True
-        if vertex.stop:
-            return False
         along, lateral = self._normal_offsets(dx, dy)
-        return 0.0 <= along <= self.cfg.pass_beyond_m and abs(lateral) <= self.cfg.pass_lateral_m
+        lateral_m = vertex.tolerance_m if vertex.stop else self.cfg.pass_lateral_m
+        return 0.0 <= along <= self.cfg.pass_beyond_m and abs(lateral) <= lateral_m
 
     def target(self, state: RobotState, *, at: tuple[float, float] | None = None,
                from_at: tuple[float, float] | None = None) -> Target:

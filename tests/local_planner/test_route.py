@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from common import messages as m
+from services.local_planner.dwa import DwaConfig, dwa_control
 from services.local_planner.goals import GoalRunner
-from services.local_planner.motion import RobotState
+from services.local_planner.motion import GoalPose, Reason, RobotState
 from services.local_planner.route import Route, RouteConfig, Vertex, regulated_speed_mps
 
 CFG = RouteConfig()
@@ -53,8 +54,14 @@ def test_a_waypoint_is_passed_within_tolerance_or_across_its_normal_line_close_t
     assert not r.passed(RobotState(2.05, 0.5, 0.0))  # too far to the side: not over it
     assert not r.passed(RobotState(3.5, 0.0, 0.0))  # far beyond: not by crossing
     stop = route((2.0, 0.0), (2.0, 2.0), stops=(0,))
-    assert not stop.passed(RobotState(2.2, 0.0, 0.0))  # a stop is reached, not crossed
+    assert not stop.passed(RobotState(2.2, 0.0, 0.0))  # overshot, 0.14 m to the side of its line
     assert stop.passed(RobotState(2.1, 0.0, 0.0))
+    # a stop where the path turns back (indoor_square's boustrophedon, a lane end by the wall):
+    # the robot came to rest 8 cm off it, across its line and 6 cm to the side: reached
+    back = route((3.025, 0.575), (2.725, 1.525), stops=(0,))
+    assert back.passed(RobotState(3.01, 0.65, -0.1))
+    assert not back.passed(RobotState(3.0, 0.45, -0.1))  # short of its line
+    assert not back.passed(RobotState(2.9, 0.70, -0.1))  # across it, too far to the side
 
 
 def test_the_normal_line_of_a_corner_bisects_it():
@@ -141,3 +148,18 @@ def test_reverse_and_wall_lane_goals_are_never_routes():
     for flags in ({"reverse": True}, {"straight": True}):
         runner.offer(goal(str(flags), 1.0, ahead((2.0, 0.0)), **flags), 0.0, state)
         assert runner.active.route is None
+
+
+def test_the_dwa_turns_toward_a_carrot_behind_it_instead_of_reversing_to_it():
+    # after a stop where the path turns back, the carrot lies straight behind the robot; as a
+    # goal it would be reversed to, but a carrot moves on with the robot: chased backwards it
+    # would drag the robot down the whole lane at the reversing speed (seen in a mission)
+    cfg = DwaConfig()
+    state = RobotState(3.0, 0.65, -1.36)
+    behind = (3.0 - 0.5 * math.cos(-1.36), 0.65 - 0.5 * math.sin(-1.36))
+    carrot = GoalPose(*behind, 0.12, pass_through=True, speed_mps=0.6)
+    command = dwa_control(state, carrot, FAR, prev_waypoint=(3.0, 0.65), cfg=cfg)
+    assert command.reason is Reason.ROTATE_TO_HEADING and command.v_mps == 0.0
+    goal = GoalPose(*behind, 0.12)  # a goal of its own straight behind: reversed to, as before
+    assert dwa_control(state, goal, FAR, prev_waypoint=None, cfg=cfg).reason \
+        is Reason.REVERSE_TO_GOAL
