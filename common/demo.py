@@ -73,6 +73,7 @@ class Evaluator:
     track: CoverageTrack = field(init=False)
     loc: LocalizationErrors = field(default_factory=LocalizationErrors)
     path_length_m: float = 0.0
+    turned_rad: float = 0.0  # θ_T of the driven trajectory: the heading changes summed
     collisions: int = 0
     last: m.GroundTruth | None = None
     outside_samples: int = 0
@@ -96,6 +97,7 @@ class Evaluator:
     def add(self, gt: m.GroundTruth) -> None:
         if self.last is not None:
             self.path_length_m += math.hypot(gt.x_m - self.last.x_m, gt.y_m - self.last.y_m)
+            self.turned_rad += abs(math.remainder(gt.yaw_rad - self.last.yaw_rad, math.tau))
         self.track.add_pose(gt.x_m, gt.y_m, gt.yaw_rad)
         self.collisions = gt.collisions
         self.min_clearance_m = min(self.min_clearance_m, gt.clearance_m)
@@ -331,6 +333,7 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
                             sorted(ev.true_free.seen_s.items())},
         "sim_time_s": round(sim_time, 2),
         "path_length_m": round(ev.path_length_m, 2),
+        "theta_driven_rad": round(ev.turned_rad, 1),
         "collisions": ev.collisions,
         "min_clearance_m": _rounded(ev.min_clearance_m),
         "min_clearance_unmapped_m": _rounded(ev.min_clearance_unmapped_m),
@@ -368,7 +371,7 @@ def print_summary(summary: dict, *, as_json: bool) -> None:
         f"{summary['coverage_tracker']}",
         f"  {summary['sim_time_s']} s sim in {summary['wall_time_s']} s wall "
         f"(real-time factor {summary['sim_time_s'] / wall:.1f}x), path {summary['path_length_m']} m, "
-        f"collisions {summary['collisions']}",
+        f"turned {summary['theta_driven_rad']} rad, collisions {summary['collisions']}",
         f"  waypoints {summary['waypoints_reached']}/{summary['waypoints_total']} reached "
         f"({summary['waypoints_failed']} failed{_by_reason(summary)}) over {summary['plans']} plan(s)",
         f"  localizer {summary['localizer']}: {_loc_error_text(summary)}",

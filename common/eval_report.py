@@ -87,6 +87,7 @@ class CellStats:
     time_over_limit: Spread | None  # sim time / time_limit_s
     collisions_max: int | None
     waypoints_failed: Spread | None
+    theta_driven_rad: Spread | None  # θ_T of the ground-truth trajectory (older runs: none)
     loc_err_mean_m: Spread | None
     loc_err_p95_m: Spread | None
     real_time_factor: Spread | None
@@ -118,6 +119,7 @@ def cell_stats(records: Iterable[dict]) -> CellStats:
         time_over_limit=spread(s["sim_time_s"] / s["time_limit_s"] for s in ok if s.get("time_limit_s")),
         collisions_max=max((s["collisions"] for s in ok), default=None),
         waypoints_failed=spread(s["waypoints_failed"] for s in ok),
+        theta_driven_rad=spread(s.get("theta_driven_rad") for s in ok),
         loc_err_mean_m=spread(s.get("loc_err_mean_m") for s in ok),
         loc_err_p95_m=spread(s.get("loc_err_p95_m") for s in ok),
         real_time_factor=spread(s["sim_time_s"] / s["wall_time_s"] for s in ok if s.get("wall_time_s")),
@@ -225,6 +227,8 @@ def table(algorithms: dict[str, list[dict]], thesis: ThesisTable | None) -> list
                                              if s.time_over_limit else "—"))
     row("collisions (max)", "ours", ours(lambda s: str(s.collisions_max)))
     row("failed waypoints", "ours", ours(lambda s: s.waypoints_failed.text(".0f")))
+    row("θ_T driven [rad]", "ours", ours(lambda s: s.theta_driven_rad.text(".0f")
+                                          if s.theta_driven_rad else "—"))
     row("loc. error mean / p95 [mm]", "ours", ours(_loc_text))
     row("real-time factor", "ours", ours(lambda s: s.real_time_factor.text(".1f")
                                         if s.real_time_factor else "—"))

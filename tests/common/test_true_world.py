@@ -4,6 +4,8 @@ the robot does; and the demo's summary carries coverage_true and the clearance m
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from common import messages as m
@@ -78,3 +80,15 @@ def test_the_demo_summary_reports_coverage_true_and_the_clearance_minima(capsys)
     assert line == (f"  scenario synthetic: coverage_true {summary['coverage_true']:.4f} of "
                     f"{summary['true_free_m2']} m² free in the true world; min clearance 0.050 m "
                     "to any object, 0.550 m to those the map lacks")
+
+
+def test_the_demo_summary_reports_the_driven_theta_t():
+    image = np.full((SPEC.height, SPEC.width), FREE_PX, np.uint8)
+    known = KnownMap(OccupancyMap(image, SPEC, "synthetic"), np.ones(image.shape, bool))
+    ev = Evaluator(known)
+    # forward, a quarter turn left, a quarter turn right across ±π, and back: |Δyaw| summed
+    for k, yaw in enumerate((0.0, 0.0, math.pi / 2, math.pi / 2, 3.0, -3.0, -3.0)):
+        ev.add(m.GroundTruth(stamp=0.1 * k, x_m=1.0 + 0.1 * k, y_m=2.0, yaw_rad=yaw))
+    summary = _summary(DemoOptions(), known, ev, None, None, None, timed_out=False)
+    assert summary["theta_driven_rad"] == round(math.pi / 2 + (3.0 - math.pi / 2)
+                                                + (2 * math.pi - 6.0), 1)
