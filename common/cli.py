@@ -107,6 +107,9 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
                       help="sections the area is split into (>= 1)")
     demo.add_argument("--speed", default="max", type=argtypes.speed,
                       help="real-time factor (a number > 0) or 'max'")
+    demo.add_argument("--max-speed", type=argtypes.positive_float, default=0.0, metavar="M/S",
+                      help="the mission's speed limit [m/s] (default: the world's max_speed: "
+                      "1.0 indoors, 2.0 outdoor_open; never above it)")
     demo.add_argument("--local-planner", default="dwa", choices=["dwa", "pure_pursuit"],
                       help="dwa reverses and drives the wall lanes; pure_pursuit drives forward only")
     demo.add_argument("--localizer", default="amcl", choices=METHODS,
@@ -261,7 +264,7 @@ def _demo(args: argparse.Namespace) -> int:
                        seed=args.seed, quiet=not args.verbose,
                        virtual_boundary=args.virtual_boundary, region=args.region,
                        scenario=args.scenario, execution=args.execution or "",
-                       navigation=args.navigation)
+                       navigation=args.navigation, max_speed_mps=args.max_speed)
     try:
         summary = run_demo(opts)
     except (RuntimeError, ValueError) as exc:

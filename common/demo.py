@@ -61,6 +61,7 @@ class DemoOptions:
     group: str = ""  # Zenoh multicast group of the stack; "" = a private one
     scenario: str | None = None  # obstacle events: a bundled scenario's name or a yaml path
     navigation: str = "none"  # none | costmap (NAVIGATIONS)
+    max_speed_mps: float = 0.0  # the mission's speed limit; 0 = the world's
     env: dict[str, str] = field(default_factory=dict)  # more COVNAV_* overrides for the services
 
 
@@ -234,7 +235,8 @@ def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> tup
     mission_id = f"demo-{uuid.uuid4().hex[:8]}"
     reply = node.request("mission", m.MissionCommand(
         stamp=0.0, command=m.MissionAction.START, mission_id=mission_id, algorithm=opts.algorithm,
-        sections=opts.sections, region_png=region_png), timeout_s=10.0)
+        sections=opts.sections, region_png=region_png, max_speed_mps=opts.max_speed_mps),
+        timeout_s=10.0)
     assert isinstance(reply, m.ExecutiveState)
     if reply.mission_state != "running":
         raise RuntimeError(f"executive refused the mission: {reply.mission_state} {reply.message}")
@@ -347,7 +349,9 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
         **{k: v for k, v in ev.loc.summary().items()
            if k in ("loc_err_mean_m", "loc_err_p95_m", "loc_yaw_err_mean_deg")},
         "region_m2": round(region_m2, 2),
-        "time_limit_s": round(time_limit_s(region_m2, opts.local_planner), 2),
+        "max_speed_mps": speed_limit_mps(opts, known),
+        "time_limit_s": round(time_limit_s(region_m2, opts.local_planner,
+                                           speed_limit_mps(opts, known)), 2),
         "region": [list(p) for p in opts.region] or None,
         "rrd": opts.record,
         "coverage_vs_time": [list(sample) for sample in ev.coverage_vs_time],
@@ -355,10 +359,17 @@ def _summary(opts: DemoOptions, known: KnownMap, ev: Evaluator, final: m.Executi
     }
 
 
-def time_limit_s(free_area_m2: float, local_planner: str) -> float:
+def speed_limit_mps(opts: DemoOptions, known: KnownMap) -> float:
+    """The mission's speed limit: the one asked for, never above the world's."""
+    return min(opts.max_speed_mps or math.inf, known.max_speed_mps)
+
+
+def time_limit_s(free_area_m2: float, local_planner: str, speed_limit_mps: float = 1.0) -> float:
     """The physical lower bound of a mission's time: the area swept once at the coverage width
-    (the footprint's inscribed diameter) and the local planner's top forward speed, no turns."""
-    return free_area_m2 / (2 * PANTHER.coverage_radius_m) / max_speed_mps(local_planner)
+    (the footprint's inscribed diameter) and the local planner's top forward speed under the
+    mission's speed limit, no turns."""
+    return free_area_m2 / (2 * PANTHER.coverage_radius_m) / max_speed_mps(local_planner,
+                                                                          speed_limit_mps)
 
 
 def print_summary(summary: dict, *, as_json: bool) -> None:
@@ -371,7 +382,7 @@ def print_summary(summary: dict, *, as_json: bool) -> None:
         f"{summary['coverage_tracker']}",
         f"  {summary['sim_time_s']} s sim in {summary['wall_time_s']} s wall "
         f"(real-time factor {summary['sim_time_s'] / wall:.1f}x), path {summary['path_length_m']} m, "
-        f"turned {summary['theta_driven_rad']} rad, collisions {summary['collisions']}",
+        f"turned {summary.get('theta_driven_rad', '?')} rad, collisions {summary['collisions']}",
         f"  waypoints {summary['waypoints_reached']}/{summary['waypoints_total']} reached "
         f"({summary['waypoints_failed']} failed{_by_reason(summary)}) over {summary['plans']} plan(s)",
         f"  localizer {summary['localizer']}: {_loc_error_text(summary)}",

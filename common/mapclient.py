@@ -20,6 +20,7 @@ log = logging.getLogger("covnav.map")
 class KnownMap:
     occupancy: OccupancyMap
     region: np.ndarray  # bool (H, W): area of interest
+    max_speed_mps: float = 1.0  # the place's speed limit
 
     @property
     def spec(self) -> GridSpec:
@@ -36,7 +37,7 @@ def decode_map(msg: m.MapMsg) -> KnownMap:
     if region.shape != image.shape:
         raise ValueError(f"region {region.shape} and map {image.shape} differ in size")
     spec = GridSpec(msg.resolution_m, msg.origin_x_m, msg.origin_y_m, image.shape[1], image.shape[0])
-    return KnownMap(OccupancyMap(image, spec, msg.name), region)
+    return KnownMap(OccupancyMap(image, spec, msg.name), region, msg.max_speed_mps)
 
 
 class Requester(Protocol):

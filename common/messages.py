@@ -231,7 +231,9 @@ class MapMsg(Message):
     resolution_m: float = _at_least(0.05, 0.0, strict=True)
     origin_x_m: float = 0.0
     origin_y_m: float = 0.0
-    finite_fields: ClassVar[tuple[str, ...]] = ("resolution_m", "origin_x_m", "origin_y_m")
+    max_speed_mps: float = _at_least(1.0, 0.0, strict=True)  # the place's speed limit
+    finite_fields: ClassVar[tuple[str, ...]] = ("resolution_m", "origin_x_m", "origin_y_m",
+                                                "max_speed_mps")
 
     def validate(self) -> None:
         super().validate()
@@ -600,6 +602,7 @@ class MissionCommand(Message):
     sections: int = _at_least(1, 1)
     region_png: bytes = _png()
     params: dict[str, float] = field(default_factory=dict)
+    max_speed_mps: float = _at_least(0.0, 0.0)  # the mission's speed limit; 0 = the map's
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -607,7 +610,8 @@ class AreaOfInterest(Message):
     """The running mission's area of interest (PNG mask, 255 = inside) on the grid it gives.
 
     ``virtual_boundary``: the robot must stay inside it (the local planner treats its edge as a
-    wall); False = the area only says what to cover.
+    wall); False = the area only says what to cover. ``max_speed_mps``: the mission's speed
+    limit there (the mission's, else the map's); the local planner drives no faster.
     """
 
     mission_id: str = ""
@@ -616,7 +620,9 @@ class AreaOfInterest(Message):
     origin_x_m: float = 0.0
     origin_y_m: float = 0.0
     virtual_boundary: bool = True
-    finite_fields: ClassVar[tuple[str, ...]] = ("resolution_m", "origin_x_m", "origin_y_m")
+    max_speed_mps: float = _at_least(1.0, 0.0, strict=True)
+    finite_fields: ClassVar[tuple[str, ...]] = ("resolution_m", "origin_x_m", "origin_y_m",
+                                                "max_speed_mps")
 
     def validate(self) -> None:
         super().validate()

@@ -160,11 +160,12 @@ class ExecutiveCore:
         if not isinstance(reset, m.CoverageStatus) or reset.code != m.CoverageCode.OK:
             raise Refused(f"coverage tracker refused the reset: {reset}")
         self.ports.mission = req
-        self.ports.set_area(req.mission_id, region)
+        self.ports.set_area(req.mission_id, region, max_speed_mps=req.max_speed_mps)
         self.mission = Mission(req.mission_id, req.algorithm, req.sections, region)
         self.root = create_root(self.cfg, self.mission, self.ports)
         self.state = m.MissionState.RUNNING
-        log.info("mission %s started: %s, %d sections", req.mission_id, req.algorithm, req.sections)
+        log.info("mission %s started: %s, %d sections, at most %.2f m/s", req.mission_id,
+                 req.algorithm, req.sections, self.ports.area.max_speed_mps if self.ports.area else 0)
 
     def _state_msg(self, message: str = "") -> m.ExecutiveState:
         mission, now_s = self.mission, self.ports.now()

@@ -8,6 +8,7 @@ thread (a future the tree polls). The tests of the tree use fakes with the same 
 
 from __future__ import annotations
 
+import math
 from concurrent.futures import Future
 from dataclasses import replace
 
@@ -50,9 +51,11 @@ class TreePorts:
         out, self.outbox = self.outbox, []
         return out
 
-    def set_area(self, mission_id: str, region: np.ndarray | None) -> None:
-        """The mission's area (None: the map's). With the virtual boundary on, the planner's free
-        space is the free space inside the area, as the local planner will enforce it."""
+    def set_area(self, mission_id: str, region: np.ndarray | None, *,
+                 max_speed_mps: float = 0.0) -> None:
+        """The mission's area (None: the map's) and speed limit (0: the map's; never above it).
+        With the virtual boundary on, the planner's free space is the free space inside the
+        area, as the local planner will enforce it."""
         area = self.known.region if region is None else region
         free = self.known.occupancy.free
         self.free_png = encode_png(free & area if self.cfg.virtual_boundary else free)
@@ -60,7 +63,8 @@ class TreePorts:
         self.area = m.AreaOfInterest(
             stamp=self.now(), mission_id=mission_id, region_png=encode_png(area),
             resolution_m=spec.resolution_m, origin_x_m=spec.origin_x_m, origin_y_m=spec.origin_y_m,
-            virtual_boundary=self.cfg.virtual_boundary)
+            virtual_boundary=self.cfg.virtual_boundary,
+            max_speed_mps=min(max_speed_mps or math.inf, self.known.max_speed_mps))
         self.publish_area()
 
     def publish_area(self) -> None:

@@ -40,6 +40,15 @@ class LocalPlannerConfig:
         },
     )
 
+    max_speed_mps: float = field(
+        default=2.0,
+        metadata={
+            "help": "this base's top speed [m/s] (the Panther's rated 2.0); the mission's area "
+            "sets the speed limit of the place (the world's max_speed, 1.0 indoors), and the "
+            "planners drive at the lower of the two; 1.0 until an area comes"
+        },
+    )
+
     virtual_boundary: bool = field(
         default=True,
         metadata={
@@ -61,5 +70,7 @@ class LocalPlannerConfig:
             raise ValueError(f"unknown planner {self.planner!r} (dwa | pure_pursuit)")
         if not 0.0 <= self.collision_margin_m < 0.5:
             raise ValueError("collision_margin_m must be in [0, 0.5) m")
+        if not 0.0 < self.max_speed_mps <= 5.0:
+            raise ValueError("max_speed_mps must be in (0, 5] m/s")
         if self.virtual_beams < 8 or self.virtual_range_m <= 0:
             raise ValueError("virtual_beams must be >= 8 and virtual_range_m > 0")

@@ -97,9 +97,14 @@ class LocalPlannerCore:
         error = self.boundary.update(area)
         if error:
             inputs.reject("area", error)
-        elif self.boundary.enabled != was:
+            return
+        if self.boundary.enabled != was:
             log.info("virtual boundary %s (mission %s)", "on" if self.boundary.enabled else "off",
                      self.boundary.mission_id)
+        limit = min(area.max_speed_mps, self.cfg.max_speed_mps)
+        if limit != self.goals.max_speed_mps:
+            log.info("speed limit %.2f m/s (mission %s)", limit, area.mission_id)
+            self.goals.set_speed_limit(limit)
 
     def _offer(self, goal: m.Goal, now_s: float, state: RobotState,
                inputs: Inputs) -> m.GoalStatus | None:

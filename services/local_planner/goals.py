@@ -72,28 +72,31 @@ FINISHED_MEMORY = 64
 VIA_TOLERANCE_M = 0.30  # a path point counts as passed this close (or across its normal line)
 
 
-def make_planner(name: str, *, collision_margin_m: float | None = None) -> PlannerFn:
-    """The control function of planner ``name`` (dwa | pure_pursuit); None = its default margin.
+def make_planner(name: str, *, collision_margin_m: float | None = None,
+                 max_speed_mps: float | None = None) -> PlannerFn:
+    """The control function of planner ``name`` (dwa | pure_pursuit); None = its default margin
+    and top speed.
 
     The margin is the DWA's and its escapes'; pure pursuit's escapes and in-place turns keep
-    their own tighter 1 cm (a forward-only base has no other way out)."""
+    their own tighter 1 cm (a forward-only base has no other way out). ``max_speed_mps`` is the
+    place's speed limit: the DWA's top speed, and pure pursuit's desired speed scaled with it."""
     if name == "dwa":
-        dwa_cfg = _dwa_config(collision_margin_m)
+        dwa_cfg = _dwa_config(collision_margin_m, max_speed_mps)
         return lambda s, g, o, prev: dwa_control(s, g, o, prev_waypoint=prev, cfg=dwa_cfg)
     if name == "pure_pursuit":
-        pp_cfg = _pure_pursuit_config(collision_margin_m)
+        pp_cfg = _pure_pursuit_config(collision_margin_m, max_speed_mps)
         return lambda s, g, o, prev: pure_pursuit_control(s, g, o, prev_waypoint=prev, cfg=pp_cfg)
     raise ValueError(f"unknown local planner {name!r} (dwa | pure_pursuit)")
 
 
 def make_route_planner(name: str, *, collision_margin_m: float | None = None,
-                       route_cfg: RouteConfig) -> RouteFn:
+                       route_cfg: RouteConfig, max_speed_mps: float | None = None) -> RouteFn:
     """The control function of planner ``name`` on a route's carrot (continuous execution).
 
     The DWA gets the carrot as a goal with the route's regulated speed as the speed its critic
     aims for, and the line from the robot's point on the route to the carrot to align with."""
     if name == "dwa":
-        dwa_cfg = _dwa_config(collision_margin_m)
+        dwa_cfg = _dwa_config(collision_margin_m, max_speed_mps)
 
         def dwa_route(state: RobotState, target: Target, obstacles: np.ndarray) -> Command:
             carrot = GoalPose(target.x_m, target.y_m, target.tolerance_m,
@@ -112,21 +115,28 @@ def make_route_planner(name: str, *, collision_margin_m: float | None = None,
 
         return dwa_route
     if name == "pure_pursuit":
-        pp_cfg = _pure_pursuit_config(collision_margin_m)
+        pp_cfg = _pure_pursuit_config(collision_margin_m, max_speed_mps)
         return lambda s, t, o: pure_pursuit_route_control(s, t, o, cfg=pp_cfg, route_cfg=route_cfg)
     raise ValueError(f"unknown local planner {name!r} (dwa | pure_pursuit)")
 
 
-def _dwa_config(collision_margin_m: float | None) -> DwaConfig:
+def _dwa_config(collision_margin_m: float | None, max_speed_mps: float | None = None) -> DwaConfig:
     cfg = DwaConfig()
+    if max_speed_mps is not None:
+        cfg = replace(cfg, kinematics=replace(cfg.kinematics, max_v_mps=max_speed_mps))
     if collision_margin_m is None:
         return cfg
     escape = replace(cfg.escape, collision_margin_m=collision_margin_m)
     return replace(cfg, collision_margin_m=collision_margin_m, escape=escape)
 
 
-def _pure_pursuit_config(collision_margin_m: float | None) -> PurePursuitConfig:
+def _pure_pursuit_config(collision_margin_m: float | None,
+                         max_speed_mps: float | None = None) -> PurePursuitConfig:
     cfg = PurePursuitConfig()
+    if max_speed_mps is not None:
+        scale = max_speed_mps / cfg.kinematics.max_v_mps
+        cfg = replace(cfg, kinematics=replace(cfg.kinematics, max_v_mps=max_speed_mps),
+                      desired_v_mps=cfg.desired_v_mps * scale)
     return cfg if collision_margin_m is None else replace(cfg, collision_margin_m=collision_margin_m)
 
 
@@ -148,10 +158,12 @@ class GoalRunner:
         route_cfg: RouteConfig | None = None,
     ) -> None:
         self.planner_name = planner_name
+        self.collision_margin_m = collision_margin_m
         self.plan = make_planner(planner_name, collision_margin_m=collision_margin_m)
         self.route_cfg = route_cfg or RouteConfig()
         self.plan_route = make_route_planner(planner_name, collision_margin_m=collision_margin_m,
                                              route_cfg=self.route_cfg)
+        self.max_speed_mps = self.route_cfg.max_v_mps
         self.forward_only = forward_only
         behaviours = ("rotate", "wait") if forward_only else ProgressConfig.behaviours
         progress = ProgressConfig(behaviours=behaviours)
@@ -163,6 +175,21 @@ class GoalRunner:
         self.active: ActiveGoal | None = None
         self.finished: OrderedDict[str, m.GoalStatus] = OrderedDict()
         self.paths: OrderedDict[str, m.NavPath] = OrderedDict()  # newest per goal id
+
+    def set_speed_limit(self, max_speed_mps: float) -> None:
+        """Drive no faster than ``max_speed_mps`` from now on (the mission's area sets it); the
+        planners are rebuilt for it, the goal under way goes on."""
+        if max_speed_mps == self.max_speed_mps:
+            return
+        self.max_speed_mps = max_speed_mps
+        self.route_cfg = replace(self.route_cfg, max_v_mps=max_speed_mps)
+        self.plan = make_planner(self.planner_name, collision_margin_m=self.collision_margin_m,
+                                 max_speed_mps=max_speed_mps)
+        self.plan_route = make_route_planner(
+            self.planner_name, collision_margin_m=self.collision_margin_m,
+            route_cfg=self.route_cfg, max_speed_mps=max_speed_mps)
+        if self.active is not None and self.active.route is not None:
+            self.active.route.cfg = self.route_cfg
 
     def take_path(self, path: m.NavPath) -> None:
         """Keep the navigation service's newest path of a goal; it is applied in ``step`` once

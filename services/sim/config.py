@@ -28,7 +28,8 @@ class SimConfig:
                               "lidar_analytic_max_prisms obstacles)")
     lidar_analytic_max_prisms: int = option(300, "auto backend: most obstacles for the analytic "
                                           "caster")
-    max_speed_mps: float = option(1.0, "linear velocity limit [m/s]")
+    max_speed_mps: float = option(2.0, "the base's linear velocity limit [m/s] (the Panther's "
+                                  "rated 2.0; the place's limit is the world's max_speed)")
     max_turn_radps: float = option(1.5, "angular velocity limit [rad/s]")
     max_accel_mps2: float = option(1.5, "linear acceleration limit [m/s^2]")
     max_turn_accel_radps2: float = option(3.0, "angular acceleration limit [rad/s^2]")

@@ -35,7 +35,7 @@ STATIC_CHUNK = 16  # pybullet keeps at most 16 children per compound shape (sile
 
 @dataclass(frozen=True)
 class Limits:
-    max_speed_mps: float = 1.0
+    max_speed_mps: float = 2.0
     max_turn_radps: float = 1.5
     max_accel_mps2: float = 1.5
     max_turn_accel_radps2: float = 3.0

@@ -58,7 +58,8 @@ def make_loop(node: Node, cfg: SimConfig):
              cfg.lidar_hz, sim.lidar.backend)
     map_msg = m.MapMsg(stamp=0.0, name=world.name, image_png=encode_png(occ.image),
                        region_png=encode_png(region), resolution_m=occ.spec.resolution_m,
-                       origin_x_m=occ.spec.origin_x_m, origin_y_m=occ.spec.origin_y_m)
+                       origin_x_m=occ.spec.origin_x_m, origin_y_m=occ.spec.origin_y_m,
+                       max_speed_mps=world.max_speed_mps)
     return SimLoop(node, cfg, sim, map_msg)
 
 

@@ -75,6 +75,7 @@ class World:
     region: tuple[tuple[float, float], ...] = field(default_factory=tuple)
     map_scan_height_m: float = 0.55  # height of the 2D lidar that made the a-priori map
     source_map: OccupancyMap | None = None  # from_map worlds: the map the walls came from
+    max_speed_mps: float = 1.0  # the place's speed limit (missions may set a lower one)
 
     @property
     def spec(self) -> GridSpec:
@@ -82,6 +83,9 @@ class World:
         w = int(round((xmax - xmin) / self.resolution_m))
         h = int(round((ymax - ymin) / self.resolution_m))
         return GridSpec(self.resolution_m, xmin, ymin, w, h)
+
+
+BASE_MAX_SPEED_MPS = 2.0  # the Panther's rated top speed
 
 
 def load_world(name_or_path: str) -> World:
@@ -129,7 +133,8 @@ def _parse(raw: dict, default_name: str) -> World:
         raise ValueError(f"start {start[:2]} is outside the bounds {bounds}")
     region = tuple((float(p[0]), float(p[1])) for p in raw.get("region", []))
     return World(str(raw.get("name", default_name)), resolution, bounds,  # type: ignore[arg-type]
-                 start, obstacles, region, scan_z)  # type: ignore[arg-type]
+                 start, obstacles, region, scan_z,  # type: ignore[arg-type]
+                 max_speed_mps=_speed_limit(raw))
 
 
 def parse_obstacle(o: dict) -> Obstacle:
@@ -178,7 +183,15 @@ def _from_map(raw: dict, world_path: Path) -> World:
     base = World(str(raw.get("name", map_path.stem)), spec.resolution_m, bounds,
                  tuple(float(v) for v in start), walls, source_map=source)  # type: ignore[arg-type]
     extra = tuple(parse_obstacle(o) for o in raw.get("obstacles", []))
-    return replace(base, obstacles=walls + extra)
+    return replace(base, obstacles=walls + extra, max_speed_mps=_speed_limit(raw))
+
+
+def _speed_limit(raw: dict) -> float:
+    """The world's ``max_speed`` [m/s]: 1.0 unless given, at most the base's 2.0."""
+    speed = float(raw.get("max_speed", 1.0))
+    if not (math.isfinite(speed) and 0.0 < speed <= BASE_MAX_SPEED_MPS):
+        raise ValueError(f"max_speed must be in (0, {BASE_MAX_SPEED_MPS}] m/s, got {speed}")
+    return speed
 
 
 def _load_image_map(path: Path, resolution_m: float, origin_m: tuple[float, ...]) -> OccupancyMap:

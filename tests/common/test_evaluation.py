@@ -80,6 +80,9 @@ def test_json_summary_is_one_object_per_cell_with_spreads():
 def test_time_limit_is_free_area_over_coverage_width_over_top_speed():
     assert time_limit_s(36.0, "dwa") == pytest.approx(36.0 / 0.8 / 1.0)
     assert time_limit_s(36.0, "pure_pursuit") == pytest.approx(36.0 / 0.8 / 0.8)
+    # outdoors at the Panther's 2 m/s: pure pursuit's desired speed scales with the limit
+    assert time_limit_s(308.0, "dwa", 2.0) == pytest.approx(308.0 / 0.8 / 2.0)
+    assert time_limit_s(308.0, "pure_pursuit", 2.0) == pytest.approx(308.0 / 0.8 / 1.6)
 
 
 def test_figure_draws_the_covered_share_it_is_given_and_refuses_another(tmp_path):

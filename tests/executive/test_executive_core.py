@@ -267,3 +267,11 @@ def test_a_preempted_plan_is_asked_again_not_counted_as_a_planner_failure():
     final = robot.run_until_finished()
     assert final.mission_state is m.MissionState.SUCCEEDED and final.waypoints_reached == 3
     assert not final.sections_given_up
+
+
+@pytest.mark.parametrize(("asked", "limit"), [(0.0, 1.0), (0.5, 0.5), (3.0, 1.0)])
+def test_the_area_carries_the_mission_s_speed_limit_never_above_the_map_s(asked, limit):
+    robot = Robot([plan(3), NO_PLAN])  # the map's limit: 1.0, the default
+    robot.command("start", mission_id="m1", max_speed_mps=asked)
+    area = of(robot.tick(), "area")[0]
+    assert area.max_speed_mps == limit

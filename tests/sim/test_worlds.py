@@ -120,3 +120,12 @@ def test_export_writes_map_yaml_and_region_mask(tmp_path):
     assert region.shape == occ.image.shape
     assert abs((region == 255).sum() * 0.05**2 - 36.0) < 1.0
     assert occ.free.sum() * 0.05**2 == pytest.approx(36.0, abs=0.5)
+
+
+def test_a_world_gives_its_speed_limit_and_a_wrong_one_is_refused(tmp_path):
+    assert load_world("indoor_square").max_speed_mps == 1.0  # indoors: the default
+    assert load_world("outdoor_open").max_speed_mps == 2.0  # the Panther's rated top speed
+    bad = tmp_path / "fast.yaml"
+    bad.write_text("bounds: [0, 0, 5, 5]\nstart: [1, 1, 0]\nmax_speed: 3.5\n")
+    with pytest.raises(WorldError, match="max_speed"):
+        load_world(str(bad))

@@ -8,6 +8,8 @@
 #   region: [[x, y], ...]             area-of-interest polygon (omit: all free space)
 #   map_scan_height: 0.55             height of the 2D lidar that "mapped" the world: obstacles
 #                                     that do not cross this plane are missing from the map
+#   max_speed: 1.0                    the place's speed limit [m/s], at most the base's 2.0
+#                                     (default 1.0: indoors); a mission may set a lower one
 #   obstacles: list of
 #     {shape: box, x, y, yaw, size: [sx, sy, sz], z}      yaw-rotated box, bottom at z (default 0)
 #     {shape: cylinder, x, y, radius, height, z}          upright cylinder

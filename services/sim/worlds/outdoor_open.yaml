@@ -7,6 +7,7 @@ name: outdoor_open
 resolution: 0.05
 bounds: [-1.0, -1.0, 35.0, 56.0]
 start: [7.0, 21.0, 0.0]
+max_speed: 2.0  # outdoors: the Panther's rated top speed
 region: [[6.0, 20.0], [28.0, 20.0], [28.0, 34.0], [6.0, 34.0]]
 obstacles:
   # perimeter: buildings (south, north) and fences (west, east)
