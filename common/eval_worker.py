@@ -61,7 +61,9 @@ def demo_options(cell: dict, *, rrd: str | None) -> DemoOptions:
         world=cell["world"], algorithm=cell["algorithm"], local_planner=cell["local_planner"],
         localizer=cell["localizer"], seed=cell["seed"], timeout_s=cell["timeout_s"],
         region=tuple((float(x), float(y)) for x, y in cell["region"]), record=rrd,
-        group=private_group(), scenario=cell.get("scenario") or None)
+        group=private_group(), scenario=cell.get("scenario") or None,
+        execution=cell.get("execution", ""), navigation=cell.get("navigation", "none"),
+        max_speed_mps=cell.get("max_speed_mps", 0.0))
 
 
 def write_record(stem: Path, record: dict) -> None:

@@ -70,6 +70,9 @@ class Run:
     localizer: str
     seed: int
     timeout_s: float
+    execution: str = ""  # "": the executive's default
+    navigation: str = "none"
+    max_speed_mps: float = 0.0  # 0: the world's speed limit
 
     def cell(self) -> dict:
         return {**asdict(self), "region": [list(p) for p in self.region]}
@@ -118,7 +121,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from common.demo import NAVIGATIONS
     from services.cpp_planner import algorithms
+    from services.executive.config import EXECUTIONS, ExecutiveConfig
     from services.local_planner.limits import PLANNERS
     from services.localizer.config import METHODS
     parser = argparse.ArgumentParser(
@@ -146,6 +151,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "--quick: 1)")
     parser.add_argument("--localizer", choices=METHODS, default="amcl",
                         help="localizer of every run (default: amcl)")
+    parser.add_argument("--execution", choices=EXECUTIONS, default="",
+                        help="executive execution of every run (default: the executive's, "
+                        f"{ExecutiveConfig().execution})")
+    parser.add_argument("--navigation", choices=NAVIGATIONS, default="none",
+                        help="navigation service of every run (default: none)")
+    parser.add_argument("--max-speed", type=argtypes.positive_float, default=0.0, metavar="M/S",
+                        help="speed limit of every run [m/s] (default: each world's max_speed)")
     parser.add_argument("--jobs", type=argtypes.positive_int, default=1,
                         help="missions side by side, each stack on its own Zenoh group "
                         "(default: 1; each stack wants about one core)")
@@ -217,7 +229,7 @@ def matrix(args: argparse.Namespace) -> list[Run]:
                 else tuple(args.algorithms)
             cells.append((world_t, scenario_t, algs))
     return [Run(world, scenario, EVAL_REGIONS.get(world, ()), planner, algorithm, args.localizer,
-                seed, args.timeout)
+                seed, args.timeout, args.execution, args.navigation, args.max_speed)
             for world, scenario, algs in cells for planner in args.local_planners
             for algorithm in algs for seed in seeds]
 

@@ -111,7 +111,7 @@ def test_figure_draws_the_covered_share_it_is_given_and_refuses_another(tmp_path
 def args(**kw) -> argparse.Namespace:
     base = dict(worlds=None, scenarios=(), algorithms=("grid_tsp", "boustrophedon"),
                 local_planners=("dwa", "pure_pursuit"), seeds=None, localizer="amcl",
-                timeout=600.0, quick=False)
+                timeout=600.0, quick=False, execution="", navigation="none", max_speed=0.0)
     return argparse.Namespace(**{**base, **kw})
 
 
@@ -189,3 +189,10 @@ def test_a_run_becomes_the_demo_options_of_its_cell():
     assert opts.group.startswith("224.0.0.224:") and opts.record is None
     assert opts.scenario is None
     assert demo_options({**run.cell(), "scenario": "table_5_5"}, rrd=None).scenario == "table_5_5"
+    assert (opts.execution, opts.navigation, opts.max_speed_mps) == ("", "none", 0.0)
+    fast = ev.matrix(args(worlds=("outdoor_open",), algorithms=("grid_tsp",), seeds=(0,),
+                          execution="continuous", navigation="costmap", max_speed=1.5))[0]
+    opts = demo_options(fast.cell(), rrd=None)
+    assert (opts.execution, opts.navigation, opts.max_speed_mps) == ("continuous", "costmap", 1.5)
+    assert fast.key("v") != ev.matrix(args(worlds=("outdoor_open",), algorithms=("grid_tsp",),
+                                           seeds=(0,)))[0].key("v")  # a run of its own
