@@ -32,10 +32,13 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
+from common import fillet as fillets
 from common import messages as m
 from common.mapclient import KnownMap
+from common.robot import PANTHER
 from services.executive.config import ExecutiveConfig
 from services.executive.sections import split_sections
+from services.executive.turns import TurningSpace
 
 log = logging.getLogger("covnav.executive")
 
@@ -68,6 +71,7 @@ class Mission:
     algorithm: str
     n_sections: int
     region: np.ndarray | None = None  # None: the map's area of interest
+    turning: TurningSpace | None = None  # where corners may be arcs (continuous execution)
     sections: list[np.ndarray] = field(default_factory=list)
     section: int = 0
     plans_in_section: int = 0
@@ -381,7 +385,18 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
                         goal_id=mission.goal_id(mission.waypoint), wall_lanes=wall_lanes)
         if not self.continuous or wall_lanes:
             return goal  # wall lanes are driven goal by goal in either mode
-        return with_ahead(goal, mission.plan, mission.waypoint, self.cfg, mission.goal_id)
+        return with_ahead(goal, mission.plan, mission.waypoint, self.cfg, mission.goal_id,
+                          turning=self._turning())
+
+    def _turning(self) -> TurningSpace | None:
+        """The mission's turning space, made once (None without a map or with arcs off)."""
+        mission, known = self.mission, self.ports.known_map()
+        if mission.turning is None and known is not None and self.cfg.arc_turn_rad > 0:
+            region = None
+            if self.cfg.virtual_boundary:
+                region = known.region if mission.region is None else mission.region
+            mission.turning = TurningSpace.of(known, region, robot_radius_m=PANTHER.robot_radius_m)
+        return mission.turning
 
 
 def goal_for(plan: np.ndarray, i: int, cfg: ExecutiveConfig, *, stamp: float, goal_id: str,
@@ -430,31 +445,46 @@ def goal_for(plan: np.ndarray, i: int, cfg: ExecutiveConfig, *, stamp: float, go
 
 
 def with_ahead(goal: m.Goal, plan: np.ndarray, i: int, cfg: ExecutiveConfig,
-               goal_id: Callable[[int], str]) -> m.Goal:
+               goal_id: Callable[[int], str], *, turning: TurningSpace | None = None) -> m.Goal:
     """Continuous execution: ``goal`` (waypoint ``i``'s, from ``goal_for``) with the plan's next
     waypoints as ``ahead``, up to ``cfg.window_waypoints`` in all, and its stop flag and
     tolerance by the same rule as theirs: a waypoint is a real stop where the path turns by
-    more than ``cfg.stop_turn_rad`` (or ends, or starts an excursion), else it is driven through
-    with the pass-through tolerance. A reverse goal stays a goal alone, and the window ends
-    before the next reverse waypoint. ``goal_id`` names waypoint k."""
+    more than ``cfg.stop_turn_rad`` (or ends, or starts an excursion), unless the turn is at
+    most ``cfg.arc_turn_rad`` and its arc lies in ``turning`` (the local planner then drives it
+    as an arc); else it is driven through with the pass-through tolerance. A reverse goal stays
+    a goal alone, and the window ends before the next reverse waypoint. ``goal_id`` names
+    waypoint k."""
     if goal.reverse or goal.straight:
         return goal
     ahead: list[m.AheadWaypoint] = []
     for k in range(i + 1, min(len(plan), i + cfg.window_waypoints)):
         if _is_reverse(plan[k - 1], plan[k]):
             break
-        stop, tolerance = _stop_and_tolerance(plan, k, cfg)
+        stop, tolerance = _stop_and_tolerance(plan, k, cfg, turning)
         ahead.append(m.AheadWaypoint(goal_id=goal_id(k), x_m=float(plan[k, 0]),
                                      y_m=float(plan[k, 1]), tolerance_m=tolerance, stop=stop))
-    stop, tolerance = _stop_and_tolerance(plan, i, cfg)
+    stop, tolerance = _stop_and_tolerance(plan, i, cfg, turning)
     return replace(goal, ahead=ahead, pass_through=not stop, tolerance_m=tolerance)
 
 
-def _stop_and_tolerance(plan: np.ndarray, k: int, cfg: ExecutiveConfig) -> tuple[bool, float]:
+def _stop_and_tolerance(plan: np.ndarray, k: int, cfg: ExecutiveConfig,
+                        turning: TurningSpace | None = None) -> tuple[bool, float]:
     """Continuous execution: whether waypoint k is a real stop, and its tolerance."""
     excursion = k + 1 < len(plan) and _is_reverse(plan[k], plan[k + 1])
-    stop = excursion or not _passes_through(plan, k, cfg.stop_turn_rad)
+    stop = excursion or not (_passes_through(plan, k, cfg.stop_turn_rad)
+                             or _arc_has_room(plan, k, cfg, turning))
     return stop, cfg.goal_tolerance_m if stop else cfg.pass_through_tolerance_m
+
+
+def _arc_has_room(plan: np.ndarray, k: int, cfg: ExecutiveConfig,
+                  turning: TurningSpace | None) -> bool:
+    """Waypoint k is a corner of at most ``cfg.arc_turn_rad`` whose arc (as the local planner's
+    route draws it: ``common.fillet``) lies in the turning space."""
+    if turning is None or k == 0 or k + 1 >= len(plan):
+        return False
+    if abs(fillets.turn_rad(plan[k - 1], plan[k], plan[k + 1])) > cfg.arc_turn_rad:
+        return False
+    return turning.holds(fillets.fillet(plan[k - 1], plan[k], plan[k + 1]))
 
 
 def _passes_through(plan: np.ndarray, i: int, max_turn_rad: float) -> bool:

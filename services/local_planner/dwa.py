@@ -39,6 +39,7 @@ from services.local_planner.footprint import (
     rotation_is_free,
 )
 from services.local_planner.motion import (
+    ON_ARC_MIN_V_MPS,
     Command,
     GoalPose,
     Kinematics,
@@ -134,7 +135,7 @@ def dwa_control(
     if special is None:
         special = _reverse_to_goal(state, goal, frame, points, cfg)
     if special is None:
-        special = _rotate_toward_goal(state, frame, points, cfg)
+        special = _rotate_toward_goal(state, frame, points, cfg, on_arc=_on_arc(state, goal))
     if special is not None:
         return special
     return _sample_window(state, goal, frame, points, cfg)
@@ -304,10 +305,17 @@ def _straight_path_is_free(x_m: float, y_m: float, points: np.ndarray, cfg: DwaC
     )
 
 
+def _on_arc(state: RobotState, goal: GoalPose) -> bool:
+    """Driving on along a route (its carrot, not a stop): a tight arc brings the carrot far off
+    the heading, and stopping there to turn on the spot is what the arc is there to avoid."""
+    return goal.speed_mps is not None and goal.pass_through and state.v_mps > ON_ARC_MIN_V_MPS
+
+
 def _rotate_toward_goal(
-    state: RobotState, frame: _Frame, points: np.ndarray, cfg: DwaConfig
+    state: RobotState, frame: _Frame, points: np.ndarray, cfg: DwaConfig, *, on_arc: bool = False
 ) -> Command | None:
-    """Turn on the spot toward the goal when the heading error is large and the turn is free."""
+    """Turn on the spot toward the goal when the heading error is large and the turn is free
+    (on a route's arc, only beyond a quarter turn)."""
     kin = cfg.kinematics
     bearing_rad = frame.goal_bearing_rad
     turning_in_place = (
@@ -316,7 +324,9 @@ def _rotate_toward_goal(
         and state.w_radps * bearing_rad > 0.0
         and abs(bearing_rad) > cfg.rotate_until_rad
     )
-    if abs(bearing_rad) <= cfg.rotate_in_place_above_rad and not turning_in_place:
+    above_rad = max(cfg.rotate_in_place_above_rad, math.pi / 2) if on_arc \
+        else cfg.rotate_in_place_above_rad
+    if abs(bearing_rad) <= above_rad and not turning_in_place:
         return None
     if not rotation_is_free(
         points, 0.0, bearing_rad, footprint=cfg.footprint, margin_m=cfg.collision_margin_m

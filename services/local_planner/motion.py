@@ -39,6 +39,9 @@ class Reason(str, Enum):
     RECOVERY_WAIT = "recovery_wait"
 
 
+ON_ARC_MIN_V_MPS = 0.1  # on a route's arc: moving on at least this, not starting from a stop
+
+
 @dataclass(frozen=True)
 class Kinematics:
     """Velocity and acceleration limits of the base and the control period (Panther class)."""

@@ -27,6 +27,7 @@ from services.local_planner.footprint import (
     rotation_is_free,
 )
 from services.local_planner.motion import (
+    ON_ARC_MIN_V_MPS,
     Command,
     GoalPose,
     Kinematics,
@@ -123,7 +124,8 @@ def pure_pursuit_route_control(
     kin = cfg.kinematics
     if target.at_stop and math.hypot(carrot_x, carrot_y) <= target.tolerance_m:
         return _forward_only(limited_command(state, 0.0, 0.0, reason=Reason.GOAL_REACHED, kin=kin))
-    rotation = _rotate_to_heading(state, carrot_x, carrot_y, points, cfg)
+    on_arc = not target.at_stop and state.v_mps > ON_ARC_MIN_V_MPS  # as dwa._on_arc
+    rotation = _rotate_to_heading(state, carrot_x, carrot_y, points, cfg, on_arc=on_arc)
     if rotation is not None:
         return _forward_only(rotation)
     v, curvature = target_speed_mps(state, target, points, cfg=route_cfg)
@@ -168,7 +170,8 @@ def _carrot(
 
 
 def _rotate_to_heading(
-    state: RobotState, carrot_x: float, carrot_y: float, points: np.ndarray, cfg: PurePursuitConfig
+    state: RobotState, carrot_x: float, carrot_y: float, points: np.ndarray, cfg: PurePursuitConfig,
+    *, on_arc: bool = False,
 ) -> Command | None:
     """Spin in place toward the carrot when the heading error is large and the turn is free;
     when the turn is blocked, a forward escape arc that makes room for it, else stop: creeping
@@ -180,7 +183,9 @@ def _rotate_to_heading(
         and state.w_radps * bearing_rad > 0.0
         and abs(bearing_rad) > cfg.rotate_until_rad
     )
-    if abs(bearing_rad) <= cfg.rotate_to_heading_above_rad and not turning_in_place:
+    above_rad = max(cfg.rotate_to_heading_above_rad, math.pi / 2) if on_arc \
+        else cfg.rotate_to_heading_above_rad
+    if abs(bearing_rad) <= above_rad and not turning_in_place:
         return None
     if not rotation_is_free(
         points, 0.0, bearing_rad, footprint=cfg.footprint, margin_m=cfg.rotate_margin_m

@@ -12,6 +12,11 @@ when there is none; vertex 1 the goal; then the ahead waypoints) and which verte
   crossed. A stop reached across its line has the robot on the far side of where the path turns,
   no farther to the side than the tolerance allows: turning back on the spot to close the last
   centimetres along the way in (seen in a mission: a 1.3 rad turn for 8 cm) buys nothing.
+- **Arcs**: a waypoint the path turns at by more than ``fillet_above_rad`` without stopping (the
+  executive sends a corner so where the arc has room, ``services.executive.turns``) is rounded
+  by a circular arc of ``fillet_radius_m`` (``common.fillet``): the arc's points become path
+  points (``via``) and the waypoint moves to the arc's middle, so the robot drives the corner at
+  the curvature's regulated speed instead of stopping to turn on the spot.
 - **Carrot**: the robot's projection onto the segment into the next vertex, moved on along the
   path by the lookahead (Nav2 RPP: speed · 1.5 s within [0.3, 0.9] m), never past the next
   stop: the first vertex flagged a stop, or the window's last vertex (what comes after it is not
@@ -33,10 +38,11 @@ Map frame; positions in metres. Pure: no bus, no clock.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from common import fillet as fillets
 from common import messages as m
 from services.local_planner.footprint import Footprint, pose_clearances_m
 from services.local_planner.motion import RobotState, to_base_frame
@@ -61,6 +67,8 @@ class RouteConfig:
     standstill_mps: float = 0.02  # after a stop, drive on (turn) only below this speed
     pass_lateral_m: float = 0.35
     pass_beyond_m: float = 1.0
+    fillet_above_rad: float = 0.5  # a corner driven through that turns more is rounded by an arc
+    fillet_radius_m: float = fillets.RADIUS_M
 
 
 @dataclass(frozen=True)
@@ -90,16 +98,47 @@ class Target:
 
 
 class Route:
-    """The polyline through the goal and its ahead waypoints, and the next vertex to pass."""
+    """The polyline through the goal and its ahead waypoints (corners rounded), and the next
+    vertex to pass."""
 
     def __init__(self, start_x_m: float, start_y_m: float, vertices: list[Vertex],
                  cfg: RouteConfig) -> None:
         if not vertices:
             raise ValueError("a route needs at least the goal")
         self.cfg = cfg
-        self.vertices = list(vertices)
-        self.points = np.array([(start_x_m, start_y_m)] + [(v.x_m, v.y_m) for v in vertices])
+        self.start = (start_x_m, start_y_m)
+        self.waypoints = list(vertices)  # as given; ``vertices`` adds the arcs' points
+        self.sharp: set[int] = set()  # waypoints never rounded (see ``extend``)
+        self._build()
         self.next = 1  # index into points; vertices[next - 1]
+
+    def _build(self) -> None:
+        """``vertices``, ``points`` and each vertex's waypoint (``owner``) from the waypoints."""
+        cfg = self.cfg
+        xy = np.array([self.start] + [(w.x_m, w.y_m) for w in self.waypoints])
+        vertices: list[Vertex] = []
+        owner: list[int] = []
+        for k, w in enumerate(self.waypoints):
+            arc = np.zeros((0, 2))
+            if not (w.stop or w.via or k in self.sharp or k + 1 >= len(self.waypoints)) and \
+                    abs(fillets.turn_rad(xy[k], xy[k + 1], xy[k + 2])) > cfg.fillet_above_rad:
+                arc = fillets.fillet(xy[k], xy[k + 1], xy[k + 2], radius_m=cfg.fillet_radius_m)
+            if len(arc) % 2 == 0 and len(arc):  # an odd count: the middle point is the arc's
+                arc = np.insert(arc, len(arc) // 2, (arc[len(arc) // 2 - 1] + arc[len(arc) // 2]) / 2,
+                                axis=0)
+            mid = len(arc) // 2
+            for j, (x, y) in enumerate(arc):
+                if j != mid:
+                    vertices.append(Vertex(w.goal_id, float(x), float(y), w.tolerance_m,
+                                           stop=False, via=True))
+                else:
+                    vertices.append(replace(w, x_m=float(x), y_m=float(y)))
+                owner.append(k)
+            if not len(arc):
+                vertices.append(w)
+                owner.append(k)
+        self.vertices, self.owner = vertices, owner
+        self.points = np.array([self.start] + [(v.x_m, v.y_m) for v in vertices])
 
     @classmethod
     def from_goal(cls, goal: m.Goal, state: RobotState, cfg: RouteConfig) -> Route:
@@ -121,20 +160,28 @@ class Route:
         return {v.goal_id for v in self.vertices}
 
     def extend(self, goal: m.Goal) -> None:
-        """Take a longer window for the current waypoint (``goal`` is its goal, re-sent); the
-        path points before it (``via``) stay."""
+        """Take a longer window for the current waypoint (``goal`` is its goal, re-sent): the
+        waypoints after it are replaced by the goal's; the path points before it stay. A current
+        waypoint that had nothing after it stays unrounded: the robot may be inside its arc."""
         fresh = [Vertex(a.goal_id, a.x_m, a.y_m, a.tolerance_m, a.stop) for a in goal.ahead]
-        end = self.next
-        while end < len(self.vertices) and self.vertices[end - 1].via:
-            end += 1
-        keep = self.vertices[:end]
-        self.vertices = keep + fresh
-        self.points = np.concatenate([self.points[:end + 1],
-                                      np.array([(v.x_m, v.y_m) for v in fresh]).reshape(-1, 2)])
+        at = self.owner[self.next - 1]
+        ordinal = self.next - 1 - self.owner.index(at)  # the next vertex within its waypoint's
+        w = at
+        while w < len(self.waypoints) - 1 and self.waypoints[w].via:
+            w += 1
+        if w == len(self.waypoints) - 1:
+            self.sharp.add(w)
+        self.waypoints = self.waypoints[:w + 1] + fresh
+        self._build()
+        self.next = self.owner.index(at) + ordinal + 1
 
     def waypoints_left(self) -> list[Vertex]:
-        """The vertices from the next one on that are waypoints (not path points)."""
-        return [v for v in self.vertices[self.next - 1:] if not v.via]
+        """The waypoints (not path points) as given, from the one the next vertex belongs to."""
+        return [w for w in self.waypoints[self.owner[self.next - 1]:] if not w.via]
+
+    def current_waypoint(self) -> Vertex | None:
+        """The first vertex from the next one on that is a waypoint (not a path point)."""
+        return next((v for v in self.vertices[self.next - 1:] if not v.via), None)
 
     def advance(self) -> None:
         self.next += 1

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from local_planner_sim import drive_plan, room_points, to_base
+from local_planner_sim import drive_plan, room_points, room_turning_space, to_base
 
 from services.executive.config import ExecutiveConfig
 from services.local_planner.goals import GoalRunner
@@ -68,3 +68,42 @@ def test_a_forward_only_base_leaves_a_corner_stop_of_a_route():
                      max_time_s=30.0)
     assert [s.state for s in run.results.values()] == ["succeeded"] * len(plan)
     assert run.min_clearance_m > 0.0 and min(c.v_mps for c in run.commands) >= 0.0
+
+
+def u_turn(end_y_m: float) -> np.ndarray:
+    """Up a lane at x = 2.0 to ``end_y_m``, 0.55 m across, down the next lane (boustrophedon)."""
+    up = [(2.0, y, 1.57) for y in np.linspace(1.5, end_y_m, 4)]
+    down = [(2.55, y, -1.57) for y in np.linspace(end_y_m, 1.5, 4)]
+    return np.array([*up, *down])
+
+
+def pivots_s(run) -> float:
+    """Time spent turning on the spot (nearly no speed, some turn rate)."""
+    return sum(0.05 for c in run.commands if abs(c.v_mps) < 0.05 and abs(c.w_radps) > 0.2)
+
+
+@pytest.mark.parametrize("planner", ["dwa", "pure_pursuit"])
+def test_a_lane_end_with_room_for_an_arc_is_driven_as_an_arc(planner):
+    # the lane ends 1.5 m from the north wall: both quarter turns lie in the turning space
+    plan = u_turn(4.5)
+    runner = GoalRunner(planner, forward_only=planner == "pure_pursuit")
+    run = drive_plan(runner, plan, ROOM, start=RobotState(2.0, 1.5, 1.57), cfg=CONTINUOUS,
+                     max_time_s=30.0, turning=room_turning_space())
+    assert [s.state for s in run.results.values()] == ["succeeded"] * len(plan)
+    turn = [s for s in run.states if s.y_m > 4.0]
+    assert pivots_s(run) == 0.0 and min(s.v_mps for s in turn) >= 0.2  # never stops to turn
+    assert max(s.y_m for s in run.states) < 4.5  # inside the corners: the arcs cut them
+    sharp = drive_plan(GoalRunner(planner, forward_only=planner == "pure_pursuit"), plan, ROOM,
+                       start=RobotState(2.0, 1.5, 1.57), cfg=CONTINUOUS, max_time_s=30.0)
+    assert pivots_s(sharp) > 1.0 and run.time_s < sharp.time_s - 2.0  # without: two pivots
+
+
+def test_a_lane_end_without_room_for_an_arc_is_driven_as_a_pivot():
+    # a replan's lane end 0.55 m from the north wall, short of the 0.61 m turning space: the
+    # robot stops at each corner and turns on the spot
+    plan = u_turn(5.45)
+    runner = GoalRunner("dwa", forward_only=False)
+    run = drive_plan(runner, plan, ROOM, start=RobotState(2.0, 1.5, 1.57), cfg=CONTINUOUS,
+                     max_time_s=40.0, turning=room_turning_space())
+    assert [s.state for s in run.results.values()] == ["succeeded"] * len(plan)
+    assert pivots_s(run) > 1.0 and run.min_clearance_m > 0.0

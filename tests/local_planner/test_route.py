@@ -17,6 +17,7 @@ from services.local_planner.motion import GoalPose, Reason, RobotState
 from services.local_planner.route import Route, RouteConfig, Vertex, regulated_speed_mps
 
 CFG = RouteConfig()
+SHARP = RouteConfig(fillet_above_rad=math.pi)  # corners driven through stay corners
 FAR = np.array([[50.0, 50.0]], np.float32)  # one obstacle point, far away
 
 
@@ -39,11 +40,12 @@ def test_a_goal_with_its_window_round_trips_and_an_old_goal_decodes_without_one(
         m.decode(msgpack.packb(body), m.Goal)
 
 
-def route(*points: tuple[float, float], stops: tuple[int, ...] = ()) -> Route:
+def route(*points: tuple[float, float], stops: tuple[int, ...] = (),
+          cfg: RouteConfig = SHARP) -> Route:
     """A route from (0, 0) through ``points``; the indices in ``stops`` (and the last) stop."""
     vertices = [Vertex(f"v{i}", x, y, 0.12, stop=i in stops or i == len(points) - 1)
                 for i, (x, y) in enumerate(points)]
-    return Route(0.0, 0.0, vertices, CFG)
+    return Route(0.0, 0.0, vertices, cfg)
 
 
 def test_a_waypoint_is_passed_within_tolerance_or_across_its_normal_line_close_to_it():
@@ -163,3 +165,33 @@ def test_the_dwa_turns_toward_a_carrot_behind_it_instead_of_reversing_to_it():
     goal = GoalPose(*behind, 0.12)  # a goal of its own straight behind: reversed to, as before
     assert dwa_control(state, goal, FAR, prev_waypoint=None, cfg=cfg).reason \
         is Reason.REVERSE_TO_GOAL
+
+
+def test_a_corner_driven_through_is_rounded_by_an_arc_and_passed_at_its_middle():
+    r = route((2.0, 0.0), (2.0, 2.0), cfg=CFG)  # a quarter turn left at (2, 0), driven through
+    corner = next(v for v in r.vertices if v.goal_id == "v0" and not v.via)
+    # the arc of 0.3 m: from (1.7, 0) to (2, 0.3) about (1.7, 0.3); the waypoint at its middle
+    mid = (1.7 + 0.3 * math.cos(math.pi / 4), 0.3 - 0.3 * math.sin(math.pi / 4))
+    assert (corner.x_m, corner.y_m) == pytest.approx(mid)
+    arc = [(v.x_m, v.y_m) for v in r.vertices if v.via]
+    assert arc[0] == pytest.approx((1.7, 0.0)) and arc[-1] == pytest.approx((2.0, 0.3))
+    assert all(v.goal_id == "v0" for v in r.vertices if v.via)
+    assert [v.goal_id for v in r.waypoints_left()] == ["v0", "v1"]
+    assert [(v.x_m, v.y_m) for v in r.waypoints_left()][0] == (2.0, 0.0)  # as given
+    stop = route((2.0, 0.0), (2.0, 2.0), stops=(0,), cfg=CFG)  # a stop: turned on the spot
+    assert not any(v.via for v in stop.vertices)
+
+
+def test_a_longer_window_keeps_the_vertex_the_robot_drives_to():
+    r = route((2.0, 0.0), (2.0, 2.0), (2.0, 3.0), cfg=CFG)
+    r.advance()  # past the arc's first point: the second is next
+    before = r.current
+    window = goal("v0", 2.0, [m.AheadWaypoint(goal_id="v1", x_m=2.0, y_m=2.0, tolerance_m=0.12),
+                              m.AheadWaypoint(goal_id="v2", x_m=2.0, y_m=3.0, tolerance_m=0.12),
+                              m.AheadWaypoint(goal_id="v3", x_m=0.0, y_m=3.0, tolerance_m=0.12,
+                                              stop=True)])
+    r.extend(window)
+    assert r.current == before
+    assert [v.goal_id for v in r.waypoints_left()] == ["v0", "v1", "v2", "v3"]
+    # v2, the old window's end, is now a corner with a way on: rounded too (not the next one)
+    assert any(v.via and v.goal_id == "v2" for v in r.vertices)
