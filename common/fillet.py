@@ -2,8 +2,8 @@
 
 A skid-steer base turns on the spot badly (it slips and scuffs the ground) and slowly (stop,
 turn, start again). Where there is room, continuous execution drives a corner of the plan as an
-arc instead: the executive decides where there is room (the arc inside the map's turning space,
-``services.executive.turns``) and the local planner's route follows the arc
+arc instead: the executive decides where there is room (the footprint along the arc clear of
+what the map shows, ``services.executive.turns``) and the local planner's route follows the arc
 (``services.local_planner.route``). Both draw it with ``fillet``.
 
 The arc of radius r is tangent to the segment in at distance t = r·tan(θ/2) before the corner
@@ -35,9 +35,16 @@ def fillet(prev: np.ndarray, corner: np.ndarray, nxt: np.ndarray, *, radius_m: f
     """(N, 2) points of the arc rounding ``corner``, from the tangent point on the segment in to
     the one on the segment out, at most ``step_rad`` of arc apart; (0, 2) when the corner is
     straight or degenerate."""
+    return fillet_poses(prev, corner, nxt, radius_m=radius_m, share=share, step_rad=step_rad)[:, :2]
+
+
+def fillet_poses(prev: np.ndarray, corner: np.ndarray, nxt: np.ndarray, *,
+                 radius_m: float = RADIUS_M, share: float = 0.5,
+                 step_rad: float = 0.3) -> np.ndarray:
+    """``fillet``'s points with the heading along the arc at each: (N, 3) [x, y, yaw]."""
     theta = turn_rad(prev, corner, nxt)
     if abs(theta) < 1e-3 or abs(theta) > math.pi - 1e-3:
-        return np.zeros((0, 2))
+        return np.zeros((0, 3))
     c = np.asarray(corner[:2], float)
     d_in, d_out = c - prev[:2], nxt[:2] - c
     len_in, len_out = float(np.hypot(*d_in)), float(np.hypot(*d_out))
@@ -51,4 +58,6 @@ def fillet(prev: np.ndarray, corner: np.ndarray, nxt: np.ndarray, *, radius_m: f
     n = max(2, math.ceil(abs(theta) / step_rad) + 1)
     a0 = math.atan2(start[1] - centre[1], start[0] - centre[0])
     angles = a0 + np.linspace(0.0, theta, n)
-    return centre + r * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    points = centre + r * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    headings = angles + math.copysign(math.pi / 2, theta)  # the tangent, the way of travel
+    return np.column_stack([points, np.arctan2(np.sin(headings), np.cos(headings))])

@@ -41,7 +41,7 @@ class ExecutiveConfig:
                                   "rotate-to-heading angle)")
     arc_turn_rad: float = option(1.75, "continuous: a corner turning by more than stop_turn_rad "
                                  "and up to this is driven as an arc (common/fillet.py) where the "
-                                 "arc lies in the map's turning space, else it is a stop; 0 = "
+                                 "map has room for the footprint along the arc, else it is a stop; 0 = "
                                  "every such corner is a stop (turns on the spot)")
     goal_timeout_s: float = option(60.0, "per-waypoint timeout [sim s]")
     goal_resend_s: float = option(1.0, "re-send the current goal when unanswered this long [sim s]")

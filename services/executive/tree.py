@@ -35,10 +35,9 @@ from py_trees.common import Status
 from common import fillet as fillets
 from common import messages as m
 from common.mapclient import KnownMap
-from common.robot import PANTHER
 from services.executive.config import ExecutiveConfig
 from services.executive.sections import split_sections
-from services.executive.turns import TurningSpace
+from services.executive.turns import ArcRoom
 
 log = logging.getLogger("covnav.executive")
 
@@ -71,7 +70,7 @@ class Mission:
     algorithm: str
     n_sections: int
     region: np.ndarray | None = None  # None: the map's area of interest
-    turning: TurningSpace | None = None  # where corners may be arcs (continuous execution)
+    turning: ArcRoom | None = None  # room for corners as arcs (continuous execution)
     sections: list[np.ndarray] = field(default_factory=list)
     section: int = 0
     plans_in_section: int = 0
@@ -388,14 +387,14 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
         return with_ahead(goal, mission.plan, mission.waypoint, self.cfg, mission.goal_id,
                           turning=self._turning())
 
-    def _turning(self) -> TurningSpace | None:
-        """The mission's turning space, made once (None without a map or with arcs off)."""
+    def _turning(self) -> ArcRoom | None:
+        """The mission's room for arcs, made once (None without a map or with arcs off)."""
         mission, known = self.mission, self.ports.known_map()
         if mission.turning is None and known is not None and self.cfg.arc_turn_rad > 0:
             region = None
             if self.cfg.virtual_boundary:
                 region = known.region if mission.region is None else mission.region
-            mission.turning = TurningSpace.of(known, region, robot_radius_m=PANTHER.robot_radius_m)
+            mission.turning = ArcRoom.of(known, region)
         return mission.turning
 
 
@@ -445,13 +444,13 @@ def goal_for(plan: np.ndarray, i: int, cfg: ExecutiveConfig, *, stamp: float, go
 
 
 def with_ahead(goal: m.Goal, plan: np.ndarray, i: int, cfg: ExecutiveConfig,
-               goal_id: Callable[[int], str], *, turning: TurningSpace | None = None) -> m.Goal:
+               goal_id: Callable[[int], str], *, turning: ArcRoom | None = None) -> m.Goal:
     """Continuous execution: ``goal`` (waypoint ``i``'s, from ``goal_for``) with the plan's next
     waypoints as ``ahead``, up to ``cfg.window_waypoints`` in all, and its stop flag and
     tolerance by the same rule as theirs: a waypoint is a real stop where the path turns by
     more than ``cfg.stop_turn_rad`` (or ends, or starts an excursion), unless the turn is at
-    most ``cfg.arc_turn_rad`` and its arc lies in ``turning`` (the local planner then drives it
-    as an arc); else it is driven through with the pass-through tolerance. A reverse goal stays
+    most ``cfg.arc_turn_rad`` and ``turning`` has room for its arc (the local planner then
+    drives it as an arc); else it is driven through with the pass-through tolerance. A reverse goal stays
     a goal alone, and the window ends before the next reverse waypoint. ``goal_id`` names
     waypoint k."""
     if goal.reverse or goal.straight:
@@ -468,7 +467,7 @@ def with_ahead(goal: m.Goal, plan: np.ndarray, i: int, cfg: ExecutiveConfig,
 
 
 def _stop_and_tolerance(plan: np.ndarray, k: int, cfg: ExecutiveConfig,
-                        turning: TurningSpace | None = None) -> tuple[bool, float]:
+                        turning: ArcRoom | None = None) -> tuple[bool, float]:
     """Continuous execution: whether waypoint k is a real stop, and its tolerance."""
     excursion = k + 1 < len(plan) and _is_reverse(plan[k], plan[k + 1])
     stop = excursion or not (_passes_through(plan, k, cfg.stop_turn_rad)
@@ -477,14 +476,14 @@ def _stop_and_tolerance(plan: np.ndarray, k: int, cfg: ExecutiveConfig,
 
 
 def _arc_has_room(plan: np.ndarray, k: int, cfg: ExecutiveConfig,
-                  turning: TurningSpace | None) -> bool:
+                  turning: ArcRoom | None) -> bool:
     """Waypoint k is a corner of at most ``cfg.arc_turn_rad`` whose arc (as the local planner's
-    route draws it: ``common.fillet``) lies in the turning space."""
+    route draws it: ``common.fillet``) has room for the footprint."""
     if turning is None or k == 0 or k + 1 >= len(plan):
         return False
     if abs(fillets.turn_rad(plan[k - 1], plan[k], plan[k + 1])) > cfg.arc_turn_rad:
         return False
-    return turning.holds(fillets.fillet(plan[k - 1], plan[k], plan[k + 1]))
+    return turning.fits(fillets.fillet_poses(plan[k - 1], plan[k], plan[k + 1]))
 
 
 def _passes_through(plan: np.ndarray, i: int, max_turn_rad: float) -> bool:

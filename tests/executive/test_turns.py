@@ -1,5 +1,5 @@
-"""The turning space where corners may be arcs: the map's free cells a circumscribed disc (plus
-a margin) away from anything not free, the map's edge included, and inside the area."""
+"""Room for a corner's arc: the footprint, heading along the arc, keeps its margin from
+everything the map does not show as free (the map's edge included) and stays inside the area."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 from common import fillet
 from common.grid import FREE_PX, GridSpec, OccupancyMap
 from common.mapclient import KnownMap
-from services.executive.turns import TurningSpace
+from services.executive.turns import ArcRoom
 
 SPEC = GridSpec(0.05, 0.0, 0.0, 120, 120)  # 6 m x 6 m, all free: its edge is the wall
 
@@ -18,21 +18,24 @@ def known() -> KnownMap:
                     np.ones((120, 120), bool))
 
 
-def test_the_turning_space_keeps_the_radius_and_margin_from_the_map_s_edge():
-    space = TurningSpace.of(known(), None, robot_radius_m=0.58, margin_m=0.03)
-    assert space.holds(np.array([[3.0, 3.0], [0.62, 3.0], [3.0, 5.38]]))
-    assert not space.holds(np.array([[3.0, 3.0], [0.58, 3.0]]))  # 0.58 m from the west edge
-    assert not space.holds(np.array([[3.0, 6.5]]))  # off the map
-    assert not space.holds(np.zeros((0, 2)))
+def u_turn_arcs(end_y_m: float) -> list[np.ndarray]:
+    """The two quarter-turn arcs of a boustrophedon lane end: up x = 2.0, across 0.55 m, down."""
+    a, b = np.array([2.0, end_y_m]), np.array([2.55, end_y_m])
+    return [fillet.fillet_poses(np.array([2.0, 1.0]), a, b),
+            fillet.fillet_poses(a, b, np.array([2.55, 1.0]))]
 
 
-def test_an_area_shrinks_it_and_a_corner_s_arc_is_checked_whole():
+def test_a_lane_end_at_the_turning_radius_has_room_and_one_nearer_the_wall_has_not():
+    room = ArcRoom.of(known(), None)
+    # the coverage planners' lane ends: 0.575 m from the wall (the in-place turning radius)
+    assert all(room.fits(arc) for arc in u_turn_arcs(6.0 - 0.575))
+    # 0.45 m: across, the rectangle's side would come within 3 cm of the wall
+    assert not any(room.fits(arc) for arc in u_turn_arcs(6.0 - 0.45))
+    assert not room.fits(np.zeros((0, 3)))
+
+
+def test_the_area_bounds_the_room_when_the_virtual_boundary_is_on():
     region = np.zeros((120, 120), bool)
-    region[:, :60] = True  # the west half (columns are x)
-    space = TurningSpace.of(known(), region, robot_radius_m=0.58)
-    assert space.holds(np.array([[2.0, 3.0]])) and not space.holds(np.array([[2.6, 3.0]]))
-    # a quarter turn at (2.2, 4.0), north then east: the arc ends 0.3 m on, 0.5 m from the
-    # area's edge, inside the disc's 0.61 m
-    arc = fillet.fillet(np.array([2.2, 2.0]), np.array([2.2, 4.0]), np.array([4.2, 4.0]))
-    assert len(arc) >= 3 and np.allclose(arc[0], (2.2, 3.7)) and np.allclose(arc[-1], (2.5, 4.0))
-    assert not space.holds(arc) and TurningSpace.of(known(), None, robot_radius_m=0.58).holds(arc)
+    region[:, :50] = True  # the west 2.5 m (columns are x)
+    assert not any(ArcRoom.of(known(), region).fits(arc) for arc in u_turn_arcs(4.0))
+    assert all(ArcRoom.of(known(), None).fits(arc) for arc in u_turn_arcs(4.0))

@@ -17,10 +17,9 @@ import numpy as np
 from common import messages as m
 from common.grid import FREE_PX, OCCUPIED_PX, GridSpec, OccupancyMap
 from common.mapclient import KnownMap
-from common.robot import PANTHER
 from services.executive.config import ExecutiveConfig
 from services.executive.tree import goal_for, with_ahead
-from services.executive.turns import TurningSpace
+from services.executive.turns import ArcRoom
 from services.local_planner.dwa import dwa_control
 from services.local_planner.footprint import Footprint, pose_clearances_m
 from services.local_planner.goals import GoalRunner
@@ -152,7 +151,7 @@ def drive_plan(
     cfg: ExecutiveConfig,
     max_time_s: float = 300.0,
     footprint: Footprint | None = None,
-    turning: TurningSpace | None = None,
+    turning: ArcRoom | None = None,
 ) -> PlanRun:
     """Drive ``plan`` (N, 3) with ``runner`` as the executive would: goals from ``goal_for`` (and
     ``with_ahead`` when ``cfg.execution`` is continuous), statuses read at the executive's
@@ -193,17 +192,17 @@ def drive_plan(
 
 
 def _plan_goal(plan: np.ndarray, index: int, cfg: ExecutiveConfig, stamp: float,
-               turning: TurningSpace | None = None) -> m.Goal:
+               turning: ArcRoom | None = None) -> m.Goal:
     goal = goal_for(plan, index, cfg, stamp=stamp, goal_id=f"w{index}")
     if cfg.execution != "continuous":
         return goal
     return with_ahead(goal, plan, index, cfg, lambda k: f"w{k}", turning=turning)
 
 
-def room_turning_space(size_m: float = 6.0) -> TurningSpace:
-    """The turning space of ``room_points``' room on a 5 cm grid (its walls are the grid's edge)."""
+def room_arc_room(size_m: float = 6.0) -> ArcRoom:
+    """Room for arcs in ``room_points``' room, on a 5 cm grid."""
     n = round(size_m / 0.05) + 2  # the walls: a ring of occupied cells just outside the room
     image = np.full((n, n), OCCUPIED_PX, np.uint8)
     image[1:-1, 1:-1] = FREE_PX
     known = KnownMap(OccupancyMap(image, GridSpec(0.05, -0.05, -0.05, n, n)), np.ones((n, n), bool))
-    return TurningSpace.of(known, None, robot_radius_m=PANTHER.robot_radius_m)
+    return ArcRoom.of(known, None)

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from local_planner_sim import drive_plan, room_points, room_turning_space, to_base
+from local_planner_sim import drive_plan, room_arc_room, room_points, to_base
 
 from services.executive.config import ExecutiveConfig
 from services.local_planner.goals import GoalRunner
@@ -84,11 +84,11 @@ def pivots_s(run) -> float:
 
 @pytest.mark.parametrize("planner", ["dwa", "pure_pursuit"])
 def test_a_lane_end_with_room_for_an_arc_is_driven_as_an_arc(planner):
-    # the lane ends 1.5 m from the north wall: both quarter turns lie in the turning space
+    # the lane ends 1.5 m from the north wall: room for both quarter turns as arcs
     plan = u_turn(4.5)
     runner = GoalRunner(planner, forward_only=planner == "pure_pursuit")
     run = drive_plan(runner, plan, ROOM, start=RobotState(2.0, 1.5, 1.57), cfg=CONTINUOUS,
-                     max_time_s=30.0, turning=room_turning_space())
+                     max_time_s=30.0, turning=room_arc_room())
     assert [s.state for s in run.results.values()] == ["succeeded"] * len(plan)
     turn = [s for s in run.states if s.y_m > 4.0]
     assert pivots_s(run) == 0.0 and min(s.v_mps for s in turn) >= 0.2  # never stops to turn
@@ -99,11 +99,11 @@ def test_a_lane_end_with_room_for_an_arc_is_driven_as_an_arc(planner):
 
 
 def test_a_lane_end_without_room_for_an_arc_is_driven_as_a_pivot():
-    # a replan's lane end 0.55 m from the north wall, short of the 0.61 m turning space: the
-    # robot stops at each corner and turns on the spot
-    plan = u_turn(5.45)
+    # a lane end 0.45 m from the north wall: the rectangle heading east on the way across
+    # would come within 3 cm of the wall; the robot stops at each corner and turns on the spot
+    plan = u_turn(5.55)
     runner = GoalRunner("dwa", forward_only=False)
     run = drive_plan(runner, plan, ROOM, start=RobotState(2.0, 1.5, 1.57), cfg=CONTINUOUS,
-                     max_time_s=40.0, turning=room_turning_space())
+                     max_time_s=40.0, turning=room_arc_room())
     assert [s.state for s in run.results.values()] == ["succeeded"] * len(plan)
     assert pivots_s(run) > 1.0 and run.min_clearance_m > 0.0
