@@ -1,34 +1,68 @@
 """The one place covnav messages become Rerun data: entity paths mirror the keys, time comes from
-message stamps (timeline ``sim_time``), static data (the map) is logged once.
+message stamps (timeline ``sim_time``), static data (the map, the frames) is logged once, and a
+blueprint lays the views out.
 
-World-frame data (poses, plans, clouds moved by the robot's pose) is logged in metres under
-``world/...``; images (map, covered mask) in pixels under ``map/...``.
+Frames: world-frame data (poses, plans, clouds moved by the robot's pose) is logged in metres
+under ``world/...``; images (map, area, covered mask, costmap) under ``map/...``, each with a
+transform from its pixels to the map frame in metres (from the grid that comes with it), so the
+map view shows the robot on its map. Rerun's 2D views draw y downward: ``world`` and ``map`` each
+carry one static transform that flips y, so the map frame is drawn y-up, as the map is. Robot-frame
+data (lidar, scans) stays under the key's own path.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
 
 from common import messages as m
 
+APPLICATION_ID = "covnav"
 TIMELINE = "sim_time"
+WORLD, MAP = "world", "map"  # the entity roots in the map frame: metres, and images placed in it
+Y_UP = rr.Transform3D(scale=[1.0, -1.0, 1.0])  # map frame -> the 2D view's y-down drawing
 
 
-def open_recording(*, application_id: str, recording_id: str, rrd_path: str | None,
-                   spawn: bool, connect_url: str | None) -> None:
-    rr.init(application_id, recording_id=recording_id, spawn=spawn)
-    if rrd_path:
-        rr.save(rrd_path)
-    elif connect_url:
-        rr.connect_grpc(connect_url)
+def open_recording(*, recording_id: str, rrd_path: str | None, live_urls: Sequence[str],
+                   robot: str) -> None:
+    """One recording streamed to every sink at once, the .rrd file and each live viewer
+    (gRPC URL); the blueprint and the static frames go first."""
+    rr.init(APPLICATION_ID, recording_id=recording_id)
+    sinks: list[rr.FileSink | rr.GrpcSink] = [rr.FileSink(rrd_path)] if rrd_path else []
+    rr.set_sinks(*sinks, *(rr.GrpcSink(url) for url in live_urls))
+    rr.send_blueprint(blueprint(robot))
+    for root in (WORLD, MAP):
+        rr.log(root, Y_UP, static=True)
+    rr.log(f"covnav/{robot}/sim/lidar", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
 
 def close_recording() -> None:
     rr.disconnect()
+
+
+def blueprint(robot: str) -> rrb.Blueprint:
+    """The layout: the map view (map frame, metres, y up) beside the lidar in 3D, time series of
+    progress, speed and localisation error, and the behaviour tree."""
+    base = f"covnav/{robot}"
+    return rrb.Blueprint(rrb.Horizontal(
+        rrb.Spatial2DView(name="map", origin="/", contents=[f"+ {WORLD}/**", f"+ {MAP}/**",
+                                                             f"- {MAP}/info"]),
+        rrb.Vertical(
+            rrb.Spatial3DView(name="lidar", origin=f"{base}/sim/lidar"),
+            rrb.TimeSeriesView(name="coverage progress", origin=f"{base}/coverage/progress"),
+            rrb.TimeSeriesView(name="speed [m/s]", origin="/", contents=[
+                f"+ {base}/sim/odom/v_mps", f"+ {base}/cmd_vel/v_mps"]),
+            rrb.TimeSeriesView(name="localisation error [m]", origin="/", contents=[
+                f"+ {base}/localizer/pose/error_m"]),
+            rrb.Tabs(rrb.TextDocumentView(name="behaviour tree",
+                                          origin=f"{base}/executive/state/tree"),
+                     rrb.TextLogView(name="log", origin="/", contents=f"+ {base}/**")),
+            row_shares=[3, 2, 2, 2, 3]),
+        column_shares=[3, 2]))
 
 
 class RerunLogger:
@@ -36,13 +70,15 @@ class RerunLogger:
 
     def __init__(self) -> None:
         self.last_truth: m.GroundTruth | None = None
+        self.placed: dict[str, tuple[float, float, float, int]] = {}  # image entity: its grid
+        self.last_area_png = b""
         self._handlers: dict[type, Callable] = {
             m.LidarPoints: self._lidar, m.Odometry: self._odom, m.GroundTruth: self._truth,
             m.PoseEstimate: self._pose, m.CmdVel: self._cmd, m.LaserScan: self._scan,
             m.Cloud2D: self._cloud, m.CoverageProgress: self._progress, m.CoverageMap: self._covered,
             m.Path: self._path, m.Goal: self._goal, m.GoalStatus: self._status,
             m.ExecutiveState: self._executive, m.Clock: self._clock, m.TrueWorld: self._true_world,
-            m.NavPath: self._nav_path, m.CostGrid: self._costs,
+            m.NavPath: self._nav_path, m.CostGrid: self._costs, m.AreaOfInterest: self._area,
         }
 
     def log(self, path: str, msg: m.Message) -> None:
@@ -53,12 +89,18 @@ class RerunLogger:
         handler(path, msg)
 
     def log_map(self, msg: m.MapMsg) -> None:
-        rr.log("map/occupancy", rr.EncodedImage(contents=msg.image_png, media_type="image/png"),
-               static=True)
+        """The map and its area of interest; the covered mask, on the same grid, is placed too."""
+        grid = (msg.resolution_m, msg.origin_x_m, msg.origin_y_m)
+        rr.log(f"{MAP}/occupancy", rr.EncodedImage(contents=msg.image_png, media_type="image/png",
+                                                   draw_order=-10.0), static=True)
+        self._place(f"{MAP}/occupancy", msg.image_png, *grid)
+        self._place(f"{MAP}/covered", msg.image_png, *grid)
         if msg.region_png:
-            rr.log("map/region", rr.EncodedImage(contents=msg.region_png, media_type="image/png",
-                                                 opacity=0.3), static=True)
-        rr.log("map/info", rr.TextDocument(
+            rr.log(f"{MAP}/region", rr.EncodedImage(contents=msg.region_png,
+                                                    media_type="image/png", opacity=0.3,
+                                                    draw_order=-9.0), static=True)
+            self._place(f"{MAP}/region", msg.region_png, *grid)
+        rr.log(f"{MAP}/info", rr.TextDocument(
             f"map {msg.name}: {msg.resolution_m} m/px, origin ({msg.origin_x_m}, {msg.origin_y_m})"),
             static=True)
 
@@ -97,8 +139,19 @@ class RerunLogger:
             rr.log(f"{path}/gt_fraction", rr.Scalars(msg.gt_fraction))
 
     def _covered(self, path: str, msg: m.CoverageMap) -> None:
-        rr.log("map/covered", rr.EncodedImage(contents=msg.covered_png, media_type="image/png",
-                                              opacity=0.5))
+        """On the map's grid (placed with the map)."""
+        rr.log(f"{MAP}/covered", rr.EncodedImage(contents=msg.covered_png, media_type="image/png",
+                                                 opacity=0.5, draw_order=-7.0))
+
+    def _area(self, path: str, msg: m.AreaOfInterest) -> None:
+        """The running mission's area, on its own grid; logged again only when it changes."""
+        if msg.region_png == self.last_area_png:
+            return
+        self.last_area_png = msg.region_png
+        self._place(f"{MAP}/area", msg.region_png, msg.resolution_m, msg.origin_x_m,
+                    msg.origin_y_m)
+        rr.log(f"{MAP}/area", rr.EncodedImage(contents=msg.region_png, media_type="image/png",
+                                              opacity=0.25, draw_order=-8.0))
 
     def _path(self, path: str, msg: m.Path) -> None:
         xy = msg.poses[:, :2]
@@ -110,9 +163,11 @@ class RerunLogger:
         rr.log(path, rr.TextLog(f"{msg.goal_id} {msg.status.value} r{msg.revision} {msg.detail}"))
 
     def _costs(self, path: str, msg: m.CostGrid) -> None:
-        """The costs on the map's pixels (0 free, black, to 254 lethal, white)."""
-        rr.log("map/costmap", rr.EncodedImage(contents=msg.costs_png, media_type="image/png",
-                                              opacity=0.4))
+        """The costs on their grid's pixels (0 free, black, to 254 lethal, white)."""
+        self._place(f"{MAP}/costmap", msg.costs_png, msg.resolution_m, msg.origin_x_m,
+                    msg.origin_y_m)
+        rr.log(f"{MAP}/costmap", rr.EncodedImage(contents=msg.costs_png, media_type="image/png",
+                                                 opacity=0.4, draw_order=-6.0))
 
     def _goal(self, path: str, msg: m.Goal) -> None:
         rr.log(f"world/{path}", rr.Points2D([[msg.x_m, msg.y_m]], radii=0.08, colors=(255, 0, 255)))
@@ -135,6 +190,25 @@ class RerunLogger:
         rr.log(f"world/{path}", rr.LineStrips2D(outlines, colors=colors,
                                                 labels=[p.obstacle_id for p in msg.obstacles]))
 
+    def log_pose_error(self, path: str, pose: m.PoseEstimate, truth: m.GroundTruth) -> None:
+        """The localisation error [m] of ``pose`` (logged at ``path``) against ``truth``, the
+        ground truth of (nearly) the same stamp: the caller pairs them."""
+        rr.set_time(TIMELINE, duration=pose.stamp)
+        rr.log(f"{path}/error_m", rr.Scalars(math.hypot(pose.x_m - truth.x_m, pose.y_m - truth.y_m)))
+
+    def _place(self, entity: str, png: bytes, resolution_m: float, origin_x_m: float,
+               origin_y_m: float) -> None:
+        """The image's pixels to the map frame [m], logged when its grid changes: row 0 is the
+        top (y = origin + height), so y runs against the rows."""
+        height_px = _png_height(png)
+        grid = (resolution_m, origin_x_m, origin_y_m, height_px)
+        if height_px == 0 or self.placed.get(entity) == grid:
+            return
+        self.placed[entity] = grid
+        rr.log(entity, rr.Transform3D(translation=[origin_x_m, origin_y_m + height_px * resolution_m,
+                                                   0.0],
+                                      scale=[resolution_m, -resolution_m, 1.0]), static=True)
+
     def _clock(self, path: str, msg: m.Clock) -> None:
         rr.log(f"{path}/real_time_factor", rr.Scalars(msg.real_time_factor))
 
@@ -145,6 +219,11 @@ class RerunLogger:
         c, s = math.cos(truth.yaw_rad), math.sin(truth.yaw_rad)
         world = points_base @ np.array([[c, s], [-s, c]]) + (truth.x_m, truth.y_m)
         rr.log(f"world/{path}", rr.Points2D(world, radii=0.02, colors=color))
+
+
+def _png_height(png: bytes) -> int:
+    """Rows of a PNG image, from its header (0 when there is none)."""
+    return int.from_bytes(png[20:24], "big") if png[12:16] == b"IHDR" else 0
 
 
 def _outline(p: m.Prism) -> np.ndarray:

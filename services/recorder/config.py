@@ -14,9 +14,12 @@ class RecorderConfig:
     mcap: str = option("", "write the lossless raw log to this .mcap file ('' = the .rrd's path "
                        "with .mcap; no raw log without an .rrd)")
     raw_log: bool = option(True, "write the lossless raw log (MCAP) at all")
-    spawn: bool = option(False, "spawn a live Rerun viewer")
-    connect_url: str = option("", "stream to a running viewer (e.g. rerun+http://127.0.0.1:9876/proxy)")
-    recording_id: str = option("covnav", "shared Rerun recording id")
+    spawn: bool = option(False, "spawn a live Rerun viewer (needs a screen), beside the .rrd")
+    connect_url: str = option("", "stream to a running viewer too, beside the .rrd (e.g. "
+                              "rerun+http://127.0.0.1:9876/relay, what 'covnav view' listens on)")
+    recording_id: str = option("", "Rerun recording id, one per mission ('' = a new random one)")
+    pose_error_max_dt_s: float = option(0.05, "Rerun view: a pose's localisation error is taken "
+                                        "against the ground truth at most this far in stamp [s]")
     view_period_s: float = option(0.25, "Rerun view: at most one sample per key this often [sim s] "
                                   "(the raw log keeps every one)")
     view_lidar_period_s: float = option(2.0, "Rerun view: one lidar revolution this often [sim s]")

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import logging
 import time
+import uuid
+from collections import deque
 from pathlib import Path
 
 from common import messages as m
@@ -12,9 +14,11 @@ from common.bus import Fifo, Node, RequestError
 from common.keys import KEYS, Key
 from common.mcaplog import LogWriter, stamp_of
 from common.rerun_adapter import RerunLogger, close_recording, open_recording
+from common.viewer import ViewerError, spawn
 from services.recorder.config import RecorderConfig
 
 log = logging.getLogger("covnav.recorder")
+TRUTHS_KEPT = 64  # recent ground-truth samples (1.3 s at 50 Hz) to pair the viewed poses with
 
 
 class Recorder:
@@ -23,12 +27,17 @@ class Recorder:
         for path in (cfg.rrd, cfg.mcap_path()):
             if path:
                 Path(path).parent.mkdir(parents=True, exist_ok=True)
-        open_recording(application_id="covnav", recording_id=cfg.recording_id,
-                       rrd_path=cfg.rrd or None, spawn=cfg.spawn, connect_url=cfg.connect_url or None)
+        recording_id = cfg.recording_id or uuid.uuid4().hex
+        live_urls = [*_spawned_viewer(cfg), *([cfg.connect_url] if cfg.connect_url else [])]
+        log.info("Rerun recording %s to %s", recording_id,
+                 ", ".join([cfg.rrd, *live_urls] if cfg.rrd else live_urls) or "no sink")
+        open_recording(recording_id=recording_id, rrd_path=cfg.rrd or None, live_urls=live_urls,
+                       robot=node.bus.robot)
         self.view = RerunLogger()
         self.raw = LogWriter(cfg.mcap_path()) if cfg.mcap_path() else None
         self.keys = {k.expr(node.bus.robot): k for k in KEYS.values() if k.kind == "pub"}
         self.last_viewed: dict[str, float] = {}
+        self.truths: deque[tuple[float, bytes]] = deque(maxlen=TRUTHS_KEPT)  # (stamp, payload)
         self.map_logged = False
         self.next_batch = 0.0  # time.monotonic() of the next batch
         self.samples: Fifo[tuple[str, bytes, int]] = Fifo(20_000)
@@ -57,6 +66,8 @@ class Recorder:
         stamp_s = stamp_of(payload)
         if self.raw is not None:
             self.raw.write(k, expr, payload, wall_ns=wall_ns, stamp_s=stamp_s)
+        if k.name == "ground_truth" and stamp_s is not None:
+            self.truths.append((stamp_s, payload))
         if stamp_s is not None and not self._due(k.name, stamp_s):
             return
         try:
@@ -67,6 +78,22 @@ class Recorder:
         if self.node.judge(k.name, msg):
             self.last_viewed[k.name] = msg.stamp
             self.view.log(expr, msg)
+            if isinstance(msg, m.PoseEstimate) and msg.valid:
+                self._pose_error(expr, msg)
+
+    def _pose_error(self, expr: str, pose: m.PoseEstimate) -> None:
+        """The pose's error against the ground truth nearest in stamp, if one is close enough."""
+        if not self.truths:
+            return
+        stamp_s, payload = min(self.truths, key=lambda t: abs(t[0] - pose.stamp))
+        if abs(stamp_s - pose.stamp) > self.cfg.pose_error_max_dt_s:
+            return
+        try:
+            truth = m.decode(payload, m.GroundTruth)
+        except m.MessageError as exc:
+            self.node.drops.reject("ground_truth", str(exc))
+            return
+        self.view.log_pose_error(expr, pose, truth)
 
     def _due(self, name: str, stamp_s: float) -> bool:
         """Whether the view takes this sample (its key's period has passed, or time went back)."""
@@ -81,6 +108,20 @@ class Recorder:
                      "%d undecodable samples", self.cfg.mcap_path(), self.raw.range_images,
                      self.raw.raw_lidar, self.raw.undecodable)
         close_recording()
+
+
+def _spawned_viewer(cfg: RecorderConfig) -> list[str]:
+    """The URL of the viewer ``--spawn`` started, or none (an ERROR: the live view is lost, the
+    .rrd is still written)."""
+    if not cfg.spawn:
+        return []
+    try:
+        proc, url = spawn()
+    except ViewerError as exc:
+        log.error("no live viewer: %s", exc)
+        return []
+    log.info("spawned a Rerun viewer (pid %d) at %s", proc.pid, url)
+    return [url]
 
 
 def _try_log_map(node: Node, logger: RerunLogger) -> bool:
