@@ -8,6 +8,7 @@
     covnav plan / covnav bench cpp     coverage planning from the command line / benchmark
     covnav sim obstacle add|remove|list   unmapped obstacles in a running simulator
     covnav log info LOG.mcap           a session log's channels, counts and time spans
+    covnav view [FILE.rrd] [--web]     the Rerun viewer: a recording, or a live recorder's stream
     covnav replay LOG.mcap --live      re-publish a session log onto the bus at its sim times
     covnav interfaces                  the key-expression table (docs/interfaces.md)
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
+import os
 import sys
 
 from common import argtypes
@@ -67,6 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "demo":
         _check_demo(subcommands["demo"], args)
         return _demo(args)
+    if args.command == "view":
+        return _view(args)
     if args.command == "interfaces":
         from common.interfaces import markdown
         print(markdown(), end="")
@@ -129,6 +133,9 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
                       "failed at once; none: the local planner alone (default)")
     demo.add_argument("--record", metavar="FILE.rrd", type=argtypes.writable_file,
                       help="record every stream to this file (missing directories are created)")
+    demo.add_argument("--view", action="store_true",
+                      help="spawn a live Rerun viewer that the recorder streams to while the "
+                      "mission runs (beside --record's file; needs a screen; it stays open)")
     demo.add_argument("--json", action="store_true", help="last stdout line: one JSON summary")
     demo.add_argument("--timeout", type=argtypes.positive_float, default=900.0,
                       help="wall-clock limit [s]; when it runs out the mission is canceled "
@@ -144,6 +151,14 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
                    "covnav eval --help")
     sub.add_parser("log", help="a session log: covnav log info LOG.mcap")
     sub.add_parser("replay", help="replay a session log: covnav replay LOG.mcap --live")
+    view = sub.add_parser("view", help="open the Rerun viewer on a recording, or waiting for a "
+                          "recorder to stream to it (covnav run recorder --connect-url ...)")
+    view.add_argument("file", nargs="?", type=argtypes.existing_file, metavar="FILE.rrd",
+                      help="the recording to open (default: none, listen on "
+                      "rerun+http://127.0.0.1:9876/relay for a live recorder)")
+    view.add_argument("--web", action="store_true",
+                      help="serve the web viewer on http://127.0.0.1:9090 (loopback only) "
+                      "instead of opening a window")
     sub.add_parser("interfaces", help="print the key-expression table as markdown")
     return parser, {"up": up, "demo": demo}
 
@@ -253,6 +268,21 @@ def _region_arg(text: str) -> tuple[tuple[float, float], ...]:
     return tuple((p[0], p[1]) for p in points)
 
 
+def _view(args: argparse.Namespace) -> int:
+    """The viewer in place of this process (signals reach it, nothing is left behind), until it
+    is closed or stopped; 2 when it cannot start."""
+    from common import viewer
+    try:
+        argv = viewer.command([args.file] if args.file else [], web=args.web)
+    except viewer.ViewerError as exc:
+        print(f"covnav view: {exc}", file=sys.stderr)
+        return 2
+    if args.web:
+        print(f"covnav view: web viewer on http://{viewer.LOOPBACK}:{viewer.WEB_PORT} (loopback "
+              "only); Ctrl-C stops it", file=sys.stderr, flush=True)
+    os.execv(argv[0], argv)
+
+
 def _demo(args: argparse.Namespace) -> int:
     from common.demo import DemoOptions, exit_code, print_summary, run_demo
     opts = DemoOptions(world=args.world, algorithm=args.algorithm, sections=args.sections,
@@ -261,7 +291,7 @@ def _demo(args: argparse.Namespace) -> int:
                        seed=args.seed, quiet=not args.verbose,
                        virtual_boundary=args.virtual_boundary, region=args.region,
                        scenario=args.scenario, execution=args.execution or "",
-                       navigation=args.navigation)
+                       navigation=args.navigation, view=args.view)
     try:
         summary = run_demo(opts)
     except (RuntimeError, ValueError) as exc:

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from common import messages as m
+from common import viewer
 from common.bus import Fifo, Latest, Node, RequestError, bus_from_env
 from common.footprint import reachable_band_mask
 from common.grid import encode_png, polygon_mask
@@ -51,6 +52,7 @@ class DemoOptions:
     local_planner: str = "dwa"
     localizer: str = "amcl"
     record: str | None = None
+    view: bool = False  # a live viewer, spawned before the stack, that the recorder streams to
     timeout_s: float = 900.0
     compose: str | None = None  # compose file; None: the one installed with covnav
     seed: int = 0
@@ -192,17 +194,20 @@ def run_mission(opts: DemoOptions) -> MissionResult:
         raise ValueError(f"navigation {opts.navigation!r} is not one of {NAVIGATIONS}")
     profiles = ("navigation",) if opts.navigation == "costmap" else ()
     specs = load_compose(opts.compose, profiles=profiles)
-    if not opts.record:
+    if not opts.record and not opts.view:
         specs = [s for s in specs if s.name != "recorder"]
     if opts.record:
         Path(opts.record).parent.mkdir(parents=True, exist_ok=True)
-    env = stack_env(opts)
+    mission_id = f"demo-{uuid.uuid4().hex[:8]}"
+    env = {**stack_env(opts), "COVNAV_RECORDER_RECORDING_ID": mission_id}
+    if opts.view:
+        env["COVNAV_RECORDER_CONNECT_URL"] = _live_viewer()
     stack = Stack(specs, env=env, quiet=opts.quiet, log_stream=sys.stderr)
     wall_t0 = time.monotonic()
     stack.start()
     try:
         with Node("demo", bus_from_env(group=env["COVNAV_ZENOH_GROUP"])) as node:
-            summary, evaluator = _mission(node, stack, opts, wall_t0)
+            summary, evaluator = _mission(node, stack, opts, wall_t0, mission_id)
     finally:
         stack.stop()
     summary["wall_time_s"] = round(time.monotonic() - wall_t0, 2)
@@ -211,7 +216,17 @@ def run_mission(opts: DemoOptions) -> MissionResult:
     return MissionResult(summary, evaluator)
 
 
-def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> tuple[dict, Evaluator]:
+def _live_viewer() -> str:
+    """A live viewer for the recorder to stream to (its URL); ViewerError, a RuntimeError, when
+    it cannot start: before anything else has."""
+    proc, url = viewer.spawn()
+    print(f"demo: live viewer (pid {proc.pid}) at {url}; the recorder streams to it",
+          file=sys.stderr, flush=True)
+    return url
+
+
+def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float,
+             mission_id: str) -> tuple[dict, Evaluator]:
     _wait_for_services(node, [s.name for s in stack.specs])
     known = fetch_map(node, timeout_s=30.0)
     region_png = b""
@@ -229,7 +244,6 @@ def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float) -> tup
     clock = node.subscribe("clock", Latest[m.Clock]())
     progress = node.subscribe("progress", Latest[m.CoverageProgress]())
     state = node.subscribe("executive_state", Latest[m.ExecutiveState]())
-    mission_id = f"demo-{uuid.uuid4().hex[:8]}"
     reply = node.request("mission", m.MissionCommand(
         stamp=0.0, command=m.MissionAction.START, mission_id=mission_id, algorithm=opts.algorithm,
         sections=opts.sections, region_png=region_png), timeout_s=10.0)
@@ -393,7 +407,7 @@ def print_summary(summary: dict, *, as_json: bool) -> None:
             f"{name} {seconds:.1f}" for name, seconds in sorted(cpu.items(), key=lambda kv: -kv[1]))
             + f" (total {sum(cpu.values()):.1f} s over {summary['wall_time_s']} s wall)")
     if summary.get("rrd"):
-        lines.append(f"  recording: {summary['rrd']}  (view: rerun {summary['rrd']})")
+        lines.append(f"  recording: {summary['rrd']}  (view: covnav view {summary['rrd']})")
     print("\n".join(lines), file=sys.stderr if as_json else sys.stdout)
     if as_json:
         print(json.dumps(summary, default=_json_default))
