@@ -25,6 +25,7 @@ APPLICATION_ID = "covnav"
 TIMELINE = "sim_time"
 WORLD, MAP = "world", "map"  # the entity roots in the map frame: metres, and images placed in it
 Y_UP = rr.Transform3D(scale=[1.0, -1.0, 1.0])  # map frame -> the 2D view's y-down drawing
+TRUTH_PAIRED = (m.PoseEstimate, m.LaserScan)  # logged with the ground truth of their stamp
 
 
 def open_recording(*, recording_id: str, rrd_path: str | None, live_urls: Sequence[str],
@@ -66,10 +67,9 @@ def blueprint(robot: str) -> rrb.Blueprint:
 
 
 class RerunLogger:
-    """Logs decoded messages; ``log(key_name, entity_path, msg)``."""
+    """Logs decoded messages: ``log(entity_path, msg, truth=...)``."""
 
     def __init__(self) -> None:
-        self.last_truth: m.GroundTruth | None = None
         self.placed: dict[str, tuple[float, float, float, int]] = {}  # image entity: its grid
         self.last_area_png = b""
         self._handlers: dict[type, Callable] = {
@@ -81,12 +81,20 @@ class RerunLogger:
             m.NavPath: self._nav_path, m.CostGrid: self._costs, m.AreaOfInterest: self._area,
         }
 
-    def log(self, path: str, msg: m.Message) -> None:
+    def log(self, path: str, msg: m.Message, *, truth: m.GroundTruth | None) -> None:
+        """``truth``: for a ``TRUTH_PAIRED`` message, the ground truth of (nearly) its stamp, which
+        the caller pairs: a pose's localisation error, a scan placed in the map frame by the
+        robot's true pose; None leaves both out."""
         handler = self._handlers.get(type(msg))
         if handler is None:
             return
         rr.set_time(TIMELINE, duration=msg.stamp)
         handler(path, msg)
+        if isinstance(msg, m.PoseEstimate) and msg.valid and truth is not None:
+            rr.log(f"{path}/error_m", rr.Scalars(math.hypot(msg.x_m - truth.x_m,
+                                                             msg.y_m - truth.y_m)))
+        if isinstance(msg, m.LaserScan) and truth is not None:
+            self._in_world(path, msg.points(), truth, (255, 80, 80))
 
     def log_map(self, msg: m.MapMsg) -> None:
         """The map and its area of interest; the covered mask, on the same grid, is placed too."""
@@ -114,7 +122,6 @@ class RerunLogger:
         rr.log(f"{path}/v_mps", rr.Scalars(msg.v_mps))
 
     def _truth(self, path: str, msg: m.GroundTruth) -> None:
-        self.last_truth = msg
         rr.log(f"world/{path}", _arrow(msg.x_m, msg.y_m, msg.yaw_rad, (40, 200, 40)))
         rr.log(f"{path}/collisions", rr.Scalars(msg.collisions))
 
@@ -126,9 +133,7 @@ class RerunLogger:
         rr.log(f"{path}/w_radps", rr.Scalars(msg.w_radps))
 
     def _scan(self, path: str, msg: m.LaserScan) -> None:
-        points = msg.points()
-        rr.log(path, rr.Points2D(points, radii=0.02, colors=(255, 80, 80)))
-        self._in_world(path, points, (255, 80, 80))
+        rr.log(path, rr.Points2D(msg.points(), radii=0.02, colors=(255, 80, 80)))
 
     def _cloud(self, path: str, msg: m.Cloud2D) -> None:
         rr.log(path, rr.Points2D(msg.points, radii=0.02, colors=(255, 160, 0)))
@@ -190,12 +195,6 @@ class RerunLogger:
         rr.log(f"world/{path}", rr.LineStrips2D(outlines, colors=colors,
                                                 labels=[p.obstacle_id for p in msg.obstacles]))
 
-    def log_pose_error(self, path: str, pose: m.PoseEstimate, truth: m.GroundTruth) -> None:
-        """The localisation error [m] of ``pose`` (logged at ``path``) against ``truth``, the
-        ground truth of (nearly) the same stamp: the caller pairs them."""
-        rr.set_time(TIMELINE, duration=pose.stamp)
-        rr.log(f"{path}/error_m", rr.Scalars(math.hypot(pose.x_m - truth.x_m, pose.y_m - truth.y_m)))
-
     def _place(self, entity: str, png: bytes, resolution_m: float, origin_x_m: float,
                origin_y_m: float) -> None:
         """The image's pixels to the map frame [m], logged when its grid changes: row 0 is the
@@ -212,9 +211,8 @@ class RerunLogger:
     def _clock(self, path: str, msg: m.Clock) -> None:
         rr.log(f"{path}/real_time_factor", rr.Scalars(msg.real_time_factor))
 
-    def _in_world(self, path: str, points_base: np.ndarray, color) -> None:
-        truth = self.last_truth
-        if truth is None or points_base.size == 0:
+    def _in_world(self, path: str, points_base: np.ndarray, truth: m.GroundTruth, color) -> None:
+        if points_base.size == 0:
             return
         c, s = math.cos(truth.yaw_rad), math.sin(truth.yaw_rad)
         world = points_base @ np.array([[c, s], [-s, c]]) + (truth.x_m, truth.y_m)

@@ -18,8 +18,9 @@ class RecorderConfig:
     connect_url: str = option("", "stream to a running viewer too, beside the .rrd (e.g. "
                               "rerun+http://127.0.0.1:9876/relay, what 'covnav view' listens on)")
     recording_id: str = option("", "Rerun recording id, one per mission ('' = a new random one)")
-    pose_error_max_dt_s: float = option(0.05, "Rerun view: a pose's localisation error is taken "
-                                        "against the ground truth at most this far in stamp [s]")
+    truth_max_dt_s: float = option(0.05, "Rerun view: poses (their localisation error) and scans "
+                                   "(placed in the map frame) are paired with the ground truth "
+                                   "nearest in stamp, at most this far [s]")
     view_period_s: float = option(0.25, "Rerun view: at most one sample per key this often [sim s] "
                                   "(the raw log keeps every one)")
     view_lidar_period_s: float = option(2.0, "Rerun view: one lidar revolution this often [sim s]")

@@ -7,11 +7,11 @@ records; unknown keys are ignored), covnav/map (query, once, for the Rerun view)
 Writes: the raw log and the Rerun recording; nothing on the bus. Entity paths mirror the keys;
 time = sim stamps. The view shows each key at most every ``view_period_s`` and the lidar every
 ``view_lidar_period_s`` sim seconds (only those samples are decoded); the raw log keeps every
-sample, stamped by wall receive time and sim time. Each viewed pose is scored against the ground
-truth nearest in stamp (the localisation error time series). Time sanity as in every service
-(``Node.judge``), on the samples the view takes: clock samples that jump without a declared
-reset, and messages stamped ahead of the sim clock, are dropped from the view and counted (the
-raw log still holds them: it records what was on the bus).
+sample, stamped by wall receive time and sim time. Each viewed pose and scan is paired with the
+ground truth nearest in stamp: the localisation error, and the scan placed in the map frame.
+Time sanity as in every service (``Node.judge``), on the samples the view takes: clock samples
+that jump without a declared reset, and messages stamped ahead of the sim clock, are dropped from
+the view and counted (the raw log still holds them: it records what was on the bus).
 Not on ``common.runner``: a generic logger of every key, not a core with a fixed spec.
 """
 

@@ -13,12 +13,12 @@ from common import messages as m
 from common.bus import Fifo, Node, RequestError
 from common.keys import KEYS, Key
 from common.mcaplog import LogWriter, stamp_of
-from common.rerun_adapter import RerunLogger, close_recording, open_recording
+from common.rerun_adapter import TRUTH_PAIRED, RerunLogger, close_recording, open_recording
 from common.viewer import ViewerError, spawn
 from services.recorder.config import RecorderConfig
 
 log = logging.getLogger("covnav.recorder")
-TRUTHS_KEPT = 64  # recent ground-truth samples (1.3 s at 50 Hz) to pair the viewed poses with
+TRUTHS_KEPT = 64  # recent ground-truth samples (1.3 s at 50 Hz) to pair viewed poses and scans with
 
 
 class Recorder:
@@ -77,23 +77,21 @@ class Recorder:
             return
         if self.node.judge(k.name, msg):
             self.last_viewed[k.name] = msg.stamp
-            self.view.log(expr, msg)
-            if isinstance(msg, m.PoseEstimate) and msg.valid:
-                self._pose_error(expr, msg)
+            truth = self._truth_at(msg.stamp) if isinstance(msg, TRUTH_PAIRED) else None
+            self.view.log(expr, msg, truth=truth)
 
-    def _pose_error(self, expr: str, pose: m.PoseEstimate) -> None:
-        """The pose's error against the ground truth nearest in stamp, if one is close enough."""
+    def _truth_at(self, stamp_s: float) -> m.GroundTruth | None:
+        """The ground truth nearest in stamp, if one is close enough (decoded only here)."""
         if not self.truths:
-            return
-        stamp_s, payload = min(self.truths, key=lambda t: abs(t[0] - pose.stamp))
-        if abs(stamp_s - pose.stamp) > self.cfg.pose_error_max_dt_s:
-            return
+            return None
+        truth_s, payload = min(self.truths, key=lambda t: abs(t[0] - stamp_s))
+        if abs(truth_s - stamp_s) > self.cfg.truth_max_dt_s:
+            return None
         try:
-            truth = m.decode(payload, m.GroundTruth)
+            return m.decode(payload, m.GroundTruth)
         except m.MessageError as exc:
             self.node.drops.reject("ground_truth", str(exc))
-            return
-        self.view.log_pose_error(expr, pose, truth)
+            return None
 
     def _due(self, name: str, stamp_s: float) -> bool:
         """Whether the view takes this sample (its key's period has passed, or time went back)."""

@@ -51,14 +51,20 @@ class StandInNode:
 
 
 def record(cfg: RecorderConfig) -> None:
-    """One second of a mission through the recorder: poses 3 cm off the truth, progress."""
+    """One second of a mission through the recorder: the robot drives along +x facing +y, its
+    pose 3 cm off the truth, a scan (one return 1 m ahead) at 10 Hz, progress."""
     recorder = Recorder(StandInNode(), cfg)  # type: ignore[arg-type]
     for i in range(50):
-        t = 0.02 * i
-        for key, msg in (("sim/ground_truth", m.GroundTruth(stamp=t, x_m=t, y_m=2.5)),
-                         ("localizer/pose", m.PoseEstimate(stamp=t, x_m=t + 0.03, y_m=2.5,
-                                                               covariance=np.eye(3))),
-                         ("coverage/progress", m.CoverageProgress(stamp=t, fraction=t / 2))):
+        t = round(0.02 * i, 2)
+        samples: list[tuple[str, m.Message]] = [
+            ("sim/ground_truth", m.GroundTruth(stamp=t, x_m=t, y_m=2.5, yaw_rad=np.pi / 2)),
+            ("localizer/pose", m.PoseEstimate(stamp=t, x_m=t + 0.03, y_m=2.5, yaw_rad=np.pi / 2,
+                                              covariance=np.eye(3))),
+            ("coverage/progress", m.CoverageProgress(stamp=t, fraction=t / 2))]
+        if i % 5 == 0:
+            samples.append(("perception/scan", m.LaserScan(
+                stamp=t, ranges=np.array([1.0], np.float32), angle_min_rad=0.0)))
+        for key, msg in samples:
             recorder.samples.put((f"covnav/{ROBOT}/{key}", m.encode(msg), 0))
     recorder.step(0.1)
     recorder.close()
@@ -98,6 +104,15 @@ def test_the_file_and_the_live_viewer_both_receive_the_recording(recorded):
 def test_the_localisation_error_pairs_each_pose_with_its_ground_truth(recorded):
     errors = _column(recorded["file"], f"/covnav/{ROBOT}/localizer/pose/error_m", "Scalars:scalars")
     assert errors and np.allclose(errors, 0.03)
+
+
+def test_a_scan_is_placed_in_the_map_frame_by_the_truth_of_its_own_stamp(recorded):
+    # the return 1 m ahead of a robot at (t, 2.5) facing +y is at (t, 3.5); the truth viewed
+    # last (up to 0.25 s older, the view's period) would put it behind
+    points = _column(recorded["file"], f"/world/covnav/{ROBOT}/perception/scan", "Points2D:positions")
+    scan_stamps = np.round(np.arange(0.0, 1.0, 0.1), 2)
+    assert len(points) >= 3
+    assert all(np.isclose(scan_stamps, x).any() and y == pytest.approx(3.5) for x, y in points)
 
 
 def test_the_blueprint_is_sent_and_names_the_views(recorded):
