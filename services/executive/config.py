@@ -41,8 +41,9 @@ class ExecutiveConfig:
                                   "rotate-to-heading angle)")
     arc_turn_rad: float = option(1.75, "continuous: a corner turning by more than stop_turn_rad "
                                  "and up to this is driven as an arc (common/fillet.py) where the "
-                                 "map has room for the footprint along the arc, else it is a stop; 0 = "
-                                 "every such corner is a stop (turns on the spot)")
+                                 "map has room for the footprint along it and the local planner "
+                                 "reverses, else it is a stop; 0 = every such corner is a stop "
+                                 "(turns on the spot)")
     goal_timeout_s: float = option(60.0, "per-waypoint timeout [sim s]")
     goal_resend_s: float = option(1.0, "re-send the current goal when unanswered this long [sim s]")
     plan_timeout_s: float = option(120.0, "coverage planner query timeout [wall s]")

@@ -388,8 +388,13 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
                           turning=self._turning())
 
     def _turning(self) -> ArcRoom | None:
-        """The mission's room for arcs, made once (None without a map or with arcs off)."""
+        """The mission's room for arcs, made once (None without a map, with arcs off, or for a
+        forward-only local planner: in the replans' lanes by the walls its own whole-arc checks
+        found an arc the map has room for blocked, and it has no other way on; seen in indoor
+        missions, 36 waypoints in a row failed with no progress)."""
         mission, known = self.mission, self.ports.known_map()
+        if not self.ports.planner_reverses():
+            return None
         if mission.turning is None and known is not None and self.cfg.arc_turn_rad > 0:
             region = None
             if self.cfg.virtual_boundary:
