@@ -563,11 +563,15 @@ class CoverageCode(StrEnum):
 
 @dataclass(frozen=True, kw_only=True)
 class CoverageCommand(Message):
-    """Reset the tracker for a new mission (region = PNG mask on the map grid) or query its state."""
+    """Reset the tracker for a new mission (region = PNG mask on the map grid) or query its state.
+
+    ``keep_covered`` (reset only): take the new mission id and region but keep the cells covered
+    so far (a mission started with ``--resume`` goes on from what the tracker restored)."""
 
     action: CoverageAction = CoverageAction.STATUS
     mission_id: str = ""
     region_png: bytes = _png()
+    keep_covered: bool = False
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -594,7 +598,11 @@ class MissionAction(StrEnum):
 
 @dataclass(frozen=True, kw_only=True)
 class MissionCommand(Message):
-    """start | pause | resume | cancel | status. Region PNG empty = the map's area of interest."""
+    """start | pause | resume | cancel | status. Region PNG empty = the map's area of interest.
+
+    Start only: ``execution`` waypoints | continuous ("" = the executive's configured one);
+    ``keep_coverage``: the tracker keeps what it has covered (no wipe), so the mission plans
+    only what is still uncovered."""
 
     command: MissionAction = MissionAction.STATUS
     mission_id: str = ""
@@ -603,6 +611,8 @@ class MissionCommand(Message):
     region_png: bytes = _png()
     params: dict[str, float] = field(default_factory=dict)
     max_speed_mps: float = _at_least(0.0, 0.0)  # the mission's speed limit; 0 = the map's
+    execution: str = ""
+    keep_coverage: bool = False
 
 
 @dataclass(frozen=True, kw_only=True)

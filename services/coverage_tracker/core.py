@@ -4,8 +4,9 @@
 Inputs: the localizer's poses (the trigger, every one queued: each is painted, and the newest
 one's stamp is the core's time) and the ground-truth poses (every one, painted at the next pose
 step). Outputs: the covered fraction of the region at ``progress_hz`` and the covered mask at
-``map_hz``. Serves the coverage command: reset (a new mission with its region), status (the
-covered mask), uncovered (the still uncovered free cells of a section).
+``map_hz``. Serves the coverage command: reset (a new mission with its region; the covered cells
+are wiped unless ``keep_covered``), status (the covered mask), uncovered (the still uncovered
+free cells of a section).
 The state is saved every ``save_interval_s`` of sim time and on ``close``, and restored on start.
 """
 
@@ -125,13 +126,17 @@ class TrackerCore:
     def _reset(self, request: m.CoverageCommand, now_s: float) -> m.CoverageStatus:
         if request.region_png:
             self.region = self._mask(request.region_png, "region") & self.free
-        self.belief.reset()
-        self.truth.reset()
+        if not request.keep_covered:
+            self.belief.reset()
+            self.truth.reset()
         self.mission_id = request.mission_id
         self.progress_due.restart()
         self.map_due.restart()
         self.save()
-        return self._status(now_s, m.CoverageCode.OK, f"reset for mission {request.mission_id!r}")
+        kept = f", {covered_fraction(self.belief.covered, self.region):.3f} covered kept" \
+            if request.keep_covered else ""
+        return self._status(now_s, m.CoverageCode.OK,
+                            f"reset for mission {request.mission_id!r}{kept}")
 
     def _uncovered(self, section_png: bytes, now_s: float) -> m.CoverageStatus:
         """Free cells of the section (default: the region) that are not covered yet, as the mask."""

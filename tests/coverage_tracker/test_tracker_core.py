@@ -92,6 +92,19 @@ def test_reset_starts_a_mission_on_its_region_and_clears_the_coverage():
     assert progress.mission_id == "m7" and progress.region_m2 == pytest.approx(25.0)
 
 
+def test_a_reset_that_keeps_the_coverage_takes_the_new_mission_and_region_only():
+    loop = tracker()
+    drive(loop, 1.0, 4.0)
+    covered = decode_png(command(loop).covered_png)
+    region = np.zeros((SPEC.height, SPEC.width), bool)
+    region[:, :100] = True
+    reply = command(loop, action="reset", mission_id="m8", region_png=encode_png(region),
+                    keep_covered=True)
+    assert reply.code is m.CoverageCode.OK and reply.mission_id == "m8"
+    assert "covered kept" in reply.message and reply.fraction > 0.1  # of the western half now
+    assert np.array_equal(decode_png(reply.covered_png), covered)
+
+
 def test_uncovered_answers_the_free_uncovered_cells_of_a_section():
     loop = tracker()
     drive(loop, 1.0, 4.0)
