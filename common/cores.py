@@ -28,8 +28,9 @@ SERVICES: dict[str, tuple[str, str, str]] = {
     "navigation": ("services.navigation.config", "NavigationConfig", "services.navigation.core"),
 }
 # Options a core built outside its process always gets (before the caller's): no side effects
-# on the files of a running stack.
-OFFLINE_OPTIONS: dict[str, tuple[str, ...]] = {"coverage_tracker": ("--state-path", "")}
+# on the files of a running stack, and nothing restored from them (a replay is deterministic).
+OFFLINE_OPTIONS: dict[str, tuple[str, ...]] = {"coverage_tracker": ("--state-path", ""),
+                                               "executive": ("--checkpoint-path", "")}
 
 
 def build(name: str, ports: Ports, argv: Sequence[str] = ()) -> Core:

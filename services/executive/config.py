@@ -54,10 +54,19 @@ class ExecutiveConfig:
                                   "and have the local planner treat its edge as a wall (thesis "
                                   "future work); off = the area only says what to cover")
     map_timeout_s: float = option(30.0, "give up waiting for covnav/map after this many wall s")
+    checkpoint_path: str = option("out/executive_checkpoint_{robot}.json",
+                                  "where the mission checkpoint is written (atomically, at every "
+                                  "change of section, plan or state and every "
+                                  "checkpoint_interval_s) and resumed from on start; "
+                                  "'' = not persisted")
+    checkpoint_interval_s: float = option(5.0, "write the checkpoint at least this often while "
+                                          "a mission runs [sim s]")
+    fresh: bool = option(False, "start idle: do not resume the mission in the checkpoint (the "
+                         "next start overwrites it)")
 
     def __post_init__(self) -> None:
         if min(self.tick_hz, self.state_hz, self.goal_timeout_s, self.goal_resend_s,
-               self.plan_timeout_s, self.map_timeout_s) <= 0:
+               self.plan_timeout_s, self.map_timeout_s, self.checkpoint_interval_s) <= 0:
             raise ValueError("rates and timeouts must be > 0")
         if self.max_plans_per_section < 1:
             raise ValueError(f"max_plans_per_section must be >= 1, got {self.max_plans_per_section}")

@@ -5,7 +5,9 @@
     ├── SplitSections               N sections of equal free area
     └── UntilAllSectionsCovered     decorator: SUCCESS only once every section is marked done
         └── CoverSection (sequence, memory)
-            ├── ComputePlan         plan on what the tracker still shows uncovered in the section;
+            ├── ComputePlan         plan on what the tracker still shows uncovered in the section
+            │                       (none while a plan is underway: resumed after a pause or a
+            │                       restart, it goes on where it was);
             │                       "no coverable area" marks the section done; one still
             │                       uncovered after max_plans_per_section plans, or whose planner
             │                       failed more than planner_retries times, is given up
@@ -70,6 +72,7 @@ class Mission:
     algorithm: str
     n_sections: int
     region: np.ndarray | None = None  # None: the map's area of interest
+    execution: str = ""  # waypoints | continuous; "" = the executive's configured one
     turning: ArcRoom | None = None  # room for corners as arcs (continuous execution)
     sections: list[np.ndarray] = field(default_factory=list)
     section: int = 0
@@ -86,12 +89,20 @@ class Mission:
     waypoints_reached: int = 0
     waypoints_failed: int = 0
     waypoints_failed_by_reason: dict[m.GoalFailure, int] = field(default_factory=dict)
+    failed_waypoints: list[FailedWaypoint] = field(default_factory=list)
     sections_given_up: list[m.GivenUpSection] = field(default_factory=list)
+    resumes: int = 0  # times the plan was taken up again after a pause (goal ids change with it)
     message: str = ""
 
     @property
     def all_sections_done(self) -> bool:
         return bool(self.sections) and self.section >= len(self.sections)
+
+    @property
+    def plan_underway(self) -> bool:
+        """A plan is taken and not executed to its end (after a pause, or a restart from a
+        checkpoint): execution goes on with it instead of asking for a new one."""
+        return 0 < len(self.plan) and self.waypoint < len(self.plan)
 
     def give_up_section(self, reason: m.SectionGiveUp, detail: str) -> None:
         """Record the current section as given up (``detail`` for people) and move on."""
@@ -110,12 +121,16 @@ class Mission:
 
     def goal_id(self, waypoint: int) -> str:
         """The goal id of the plan's waypoint ``waypoint``: unique in the mission, and known
-        before the goal is sent (continuous execution names the waypoints ahead by it)."""
-        return f"{self.mission_id}-{self.plan_offset + waypoint + 1}"
+        before the goal is sent (continuous execution names the waypoints ahead by it). After a
+        resume the ids carry the resume count: the local planner answers a canceled id with its
+        cancel again."""
+        suffix = f"r{self.resumes}" if self.resumes else ""
+        return f"{self.mission_id}-{self.plan_offset + waypoint + 1}{suffix}"
 
-    def count_failed_waypoint(self, reason: m.GoalFailure) -> None:
+    def count_failed_waypoint(self, goal: m.Goal, reason: m.GoalFailure) -> None:
         self.waypoints_failed += 1
         self.waypoints_failed_by_reason[reason] = self.waypoints_failed_by_reason.get(reason, 0) + 1
+        self.failed_waypoints.append(FailedWaypoint(goal.goal_id, goal.x_m, goal.y_m, reason))
 
     def next_section(self, why: str) -> None:
         self.plan = np.zeros((0, 3))
@@ -126,6 +141,16 @@ class Mission:
         self.plans_in_section = 0
         self.failures_in_section = 0
         self.message = why
+
+
+@dataclass(frozen=True)
+class FailedWaypoint:
+    """A waypoint whose goal ended without being reached (the section's replans cover it)."""
+
+    goal_id: str
+    x_m: float
+    y_m: float
+    reason: m.GoalFailure
 
 
 def outcome(mission: Mission) -> m.MissionState:
@@ -163,6 +188,8 @@ class SplitSections(py_trees.behaviour.Behaviour):
         self.mission, self.ports = mission, ports
 
     def update(self) -> Status:
+        if self.mission.sections:
+            return Status.SUCCESS  # split already (a resumed mission): the same sections
         known = self.ports.known_map()
         assert known is not None
         region = self.mission.region if self.mission.region is not None else known.region
@@ -198,7 +225,7 @@ class ComputePlan(py_trees.behaviour.Behaviour):
     def initialise(self) -> None:
         self.pending = None
         mission = self.mission
-        if mission.all_sections_done:
+        if mission.all_sections_done or mission.plan_underway:
             return
         if mission.plans_in_section >= self.cfg.max_plans_per_section:
             mission.give_up_section(m.SectionGiveUp.PLAN_CAP, f"still uncovered after "
@@ -223,7 +250,7 @@ class ComputePlan(py_trees.behaviour.Behaviour):
 
     def update(self) -> Status:
         mission = self.mission
-        if mission.all_sections_done:
+        if mission.all_sections_done or mission.plan_underway:
             return Status.SUCCESS
         if self.pending is None:
             self.initialise()  # no pose yet, or the section just changed: try again
@@ -298,7 +325,7 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
         self.cfg, self.mission, self.ports = cfg, mission, ports
         self.goal: m.Goal | None = None
         self.sent_at = -math.inf
-        self.continuous = cfg.execution == "continuous"
+        self.continuous = (mission.execution or cfg.execution) == "continuous"
 
     def initialise(self) -> None:
         self.goal = None
@@ -343,7 +370,7 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
         elif state in (m.GoalState.ABORTED.value, m.GoalState.TIMED_OUT.value,
                        m.GoalState.CANCELED.value):
             assert status is not None
-            mission.count_failed_waypoint(status.failure_reason)
+            mission.count_failed_waypoint(goal, status.failure_reason)
             mission.message = (f"waypoint {mission.waypoint} ({goal.x_m:.2f}, {goal.y_m:.2f}"
                                f"{', reverse' if goal.reverse else ''}): {state} ({status.reason})")
             log.warning(mission.message)

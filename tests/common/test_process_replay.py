@@ -116,3 +116,20 @@ def test_a_request_the_log_cannot_answer_is_named():
     with pytest.raises(ReplayError, match="svc asked map"):
         ports.request("map", m.MapRequest(stamp=0.0))
     assert ports.unanswered == ["map"]
+
+
+def test_cores_built_offline_neither_restore_nor_write_the_stack_files(monkeypatch):
+    """``covnav replay`` and the replay tier build the tracker and the executive with no state
+    path, whatever the environment says: nothing restored (the replay is deterministic) and no
+    file of a running stack overwritten."""
+    from common import cores
+    from common.service import parse_config
+    from services.coverage_tracker.config import TrackerConfig
+    from services.executive.config import ExecutiveConfig
+    monkeypatch.setenv("COVNAV_EXECUTIVE_CHECKPOINT_PATH", "/tmp/live_stack_checkpoint.json")
+    monkeypatch.setenv("COVNAV_COVERAGE_TRACKER_STATE_PATH", "/tmp/live_stack_state.npz")
+    executive, _, _ = parse_config("executive", ExecutiveConfig, "",
+                                   list(cores.OFFLINE_OPTIONS["executive"]))
+    tracker, _, _ = parse_config("coverage_tracker", TrackerConfig, "",
+                                 list(cores.OFFLINE_OPTIONS["coverage_tracker"]))
+    assert executive.checkpoint_path == "" and tracker.state_path == ""

@@ -5,6 +5,7 @@ a mission ticked to SUCCEEDED."""
 from __future__ import annotations
 
 from concurrent.futures import Future
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -72,11 +73,14 @@ class FakeRequests:
 class Robot:
     """The clock, the pose and a local planner that reaches each goal by the next tick."""
 
-    def __init__(self, plans: list[m.CoveragePlanReply], cfg: ExecutiveConfig | None = None,
-                 **kw) -> None:
+    def __init__(self, plans: list[m.CoveragePlanReply], cfg: ExecutiveConfig | None = None, *,
+                 checkpoint_path: Path | None = None, t0: float = 0.0, **kw) -> None:
         self.requests = FakeRequests(plans, **kw)
-        self.loop = Loop(ExecutiveCore(cfg or ExecutiveConfig(), known_map(), self.requests))
-        self.t = 0.0
+        self.loop = Loop(ExecutiveCore(cfg or ExecutiveConfig(), known_map(), self.requests,
+                                       checkpoint_path=checkpoint_path))
+        self.core = self.loop.core
+        assert isinstance(self.core, ExecutiveCore)
+        self.t = t0
         self.reach_goals = True
         self.out: list[tuple[str, m.Message]] = []
 
@@ -139,7 +143,7 @@ def test_a_mission_is_ticked_to_success_with_fake_planner_replies_and_goal_statu
     assert {n for n, _ in after} == {"executive_state"}
 
 
-def test_pause_cancels_the_current_goal_and_resume_replans():
+def test_pause_cancels_the_current_goal_and_resume_goes_on_with_the_same_plan():
     robot = Robot([plan(4), plan(2), NO_PLAN])
     robot.reach_goals = False
     robot.command("start", mission_id="p")
@@ -157,9 +161,15 @@ def test_pause_cancels_the_current_goal_and_resume_replans():
     assert robot.command("resume").mission_state is m.MissionState.RUNNING
     robot.reach_goals = True
     plans_before = len(robot.requests.asked("coverage_plan"))
+    out = robot.tick()
+    resent = of(out, "goal")
+    # the goal it was driving to, again, under a new id (the old one's answer is "canceled")
+    assert [(g.x_m, g.y_m, g.goal_id) for g in resent] == [(goal.x_m, goal.y_m, f"{goal.goal_id}r1")]
+    assert len(robot.requests.asked("coverage_plan")) == plans_before  # no new plan
+    assert robot.command("status").waypoint_index == int(goal.goal_id.split("-")[1]) - 1
     final = robot.run_until_finished()
-    assert len(robot.requests.asked("coverage_plan")) > plans_before  # resume replans
     assert final.mission_state is m.MissionState.SUCCEEDED and final.plans == 2
+    assert final.waypoints_total == 6 and final.waypoints_reached == 6 - final.waypoints_failed
 
 
 def test_cancel_stops_the_mission_for_good_and_a_new_one_may_start():
