@@ -151,6 +151,8 @@ def stack_env(opts: DemoOptions) -> dict[str, str]:
         "COVNAV_RECORDER_RRD": opts.record or "",
         "COVNAV_ZENOH_GROUP": group,
         "COVNAV_COVERAGE_TRACKER_STATE_PATH": f"out/demo/{group.split(':')[1]}/coverage_state.npz",
+        "COVNAV_EXECUTIVE_CHECKPOINT_PATH":
+            f"out/demo/{group.split(':')[1]}/executive_checkpoint.json",
     }
     if opts.execution:
         env["COVNAV_EXECUTIVE_EXECUTION"] = opts.execution

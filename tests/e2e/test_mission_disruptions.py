@@ -36,6 +36,7 @@ def test_mission_completes_through_a_planner_swap_and_a_tracker_kill(stack_log, 
     env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_SPEED": "max",
            "COVNAV_SIM_MAP_DIR": str(tmp_path / "maps"),
            "COVNAV_COVERAGE_TRACKER_STATE_PATH": str(tmp_path / "coverage.npz"),
+           "COVNAV_EXECUTIVE_CHECKPOINT_PATH": str(tmp_path / "executive_checkpoint.json"),
            "COVNAV_COVERAGE_TRACKER_SAVE_INTERVAL_S": "1.0"}
     log = stack_log.open("w")
     stack = _start(specs, [s.name for s in specs], env, log)
