@@ -124,6 +124,22 @@ def env_pair(text: str) -> tuple[str, str]:
     return key, value
 
 
+def region(text: str) -> tuple[tuple[float, float], ...]:
+    """``"x,y x,y ..."`` → polygon vertices; two vertices are the opposite corners of a box."""
+    try:
+        points = [tuple(float(v) for v in pair.split(",")) for pair in text.replace(";", " ").split()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not numbers: {text!r} (expected X,Y X,Y ...)") from None
+    if any(len(p) != 2 or not all(math.isfinite(v) for v in p) for p in points):
+        raise argparse.ArgumentTypeError(f"each vertex is X,Y with finite numbers: {text!r}")
+    if len(points) == 2:
+        (x0, y0), (x1, y1) = points
+        points = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    if len(points) < 3:
+        raise argparse.ArgumentTypeError(f"a region needs two box corners or >= 3 vertices: {text!r}")
+    return tuple((p[0], p[1]) for p in points)
+
+
 def _int(text: str) -> int:
     try:
         return int(text)

@@ -3,6 +3,7 @@
     covnav run <service> [options]     one service in the foreground (covnav run sim --help)
     covnav up [-f compose.yaml]        every compose.yaml service as a local process (default:
                                        the compose.yaml installed with covnav)
+    covnav mission start|pause|resume|cancel|status   the mission of a running stack
     covnav demo [options]              a full coverage mission end to end, with a summary
     covnav eval [options]              the thesis' mission tables 5.3-5.5: a matrix of demos
     covnav plan / covnav bench cpp     coverage planning from the command line / benchmark
@@ -17,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import math
 import os
 import sys
 
@@ -55,6 +55,8 @@ def main(argv: list[str] | None = None) -> int:
         return importlib.import_module("services.sim.obstacle_cli").main(argv[1:])
     if argv[:1] == ["plan"]:
         return importlib.import_module("services.cpp_planner.plan_cli").main(argv[1:])
+    if argv[:1] == ["mission"]:
+        return importlib.import_module("common.mission_cli").main(argv[1:])
     if argv[:1] == ["eval"]:
         return importlib.import_module("common.evaluation").main(argv[1:])
     if argv[:1] == ["log"]:
@@ -120,7 +122,7 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
                       help="amcl: particle filter, started from the sim's initial-pose hint; "
                       "odometry: dead reckoning (the drift baseline); ground_truth: republish the "
                       "sim's true pose, a debugging aid that no real robot has")
-    demo.add_argument("--region", type=_region_arg, default=(), metavar="X,Y X,Y ...",
+    demo.add_argument("--region", type=argtypes.region, default=(), metavar="X,Y X,Y ...",
                       help="area of interest in map metres, one quoted argument: polygon "
                       "vertices, or two opposite corners of a box, e.g. --region \"6.5,20.5 13,26\" "
                       "(default: the world's area)")
@@ -147,6 +149,8 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
                       help="simulator seed (>= 0)")
     demo.add_argument("-f", "--file", type=argtypes.compose_file, help=COMPOSE_HELP)
     demo.add_argument("--verbose", action="store_true", help="show every service's log")
+    sub.add_parser("mission", help="the mission of a running stack: covnav mission "
+                   "start|pause|resume|cancel|status --help")
     sub.add_parser("bench", help=f"benchmarks: covnav bench {{{','.join(BENCHES)}}} --help")
     sub.add_parser("plan", help="plan one map: covnav plan --help")
     sub.add_parser("sim", help="a running simulator's obstacles: covnav sim obstacle --help")
@@ -253,22 +257,6 @@ class _DefaultsHelp(argparse.ArgumentDefaultsHelpFormatter):
                 or default == ():
             return action.help
         return super()._get_help_string(action)
-
-
-def _region_arg(text: str) -> tuple[tuple[float, float], ...]:
-    """``"x,y x,y ..."`` → polygon vertices; two vertices are the opposite corners of a box."""
-    try:
-        points = [tuple(float(v) for v in pair.split(",")) for pair in text.replace(";", " ").split()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not numbers: {text!r} (expected X,Y X,Y ...)") from None
-    if any(len(p) != 2 or not all(math.isfinite(v) for v in p) for p in points):
-        raise argparse.ArgumentTypeError(f"each vertex is X,Y with finite numbers: {text!r}")
-    if len(points) == 2:
-        (x0, y0), (x1, y1) = points
-        points = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
-    if len(points) < 3:
-        raise argparse.ArgumentTypeError(f"a region needs two box corners or >= 3 vertices: {text!r}")
-    return tuple((p[0], p[1]) for p in points)
 
 
 def _view(args: argparse.Namespace) -> int:

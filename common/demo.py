@@ -1,6 +1,10 @@
 """``covnav demo``: bring the stack up from compose.yaml, run one coverage mission over the whole
 area of interest, stop everything, and report what happened, measured on ground truth.
 
+It is ``covnav up`` (the same compose services, on a private Zenoh group and private state files)
+plus ``covnav mission start --follow`` (the mission is started and followed by the functions of
+``common/mission_cli.py``) plus the evaluation below.
+
 The demo is an evaluator beside the stack: it sweeps the robot's real footprint along the
 ground-truth stream itself (the tracker's figure comes from the localizer's pose and is reported
 beside it), and counts collisions and path length from the simulator. In a world that differs
@@ -17,7 +21,6 @@ import math
 import random
 import sys
 import time
-import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,12 +28,20 @@ import numpy as np
 
 from common import messages as m
 from common import viewer
-from common.bus import Fifo, Latest, Node, RequestError, bus_from_env
+from common.bus import Fifo, Latest, Node, bus_from_env
 from common.footprint import reachable_band_mask
-from common.grid import encode_png, polygon_mask
 from common.launcher import Stack, load_compose
 from common.loc_eval import LocalizationErrors
 from common.mapclient import KnownMap, fetch_map
+from common.mission_cli import (
+    MissionOptions,
+    Reporter,
+    follow,
+    mission_area,
+    mission_command,
+    new_mission_id,
+    start,
+)
 from common.robot import PANTHER
 from common.true_world import TrueFree
 from services.coverage_tracker.tracker import CoverageTrack, covered_fraction
@@ -154,8 +165,6 @@ def stack_env(opts: DemoOptions) -> dict[str, str]:
         "COVNAV_EXECUTIVE_CHECKPOINT_PATH":
             f"out/demo/{group.split(':')[1]}/executive_checkpoint.json",
     }
-    if opts.execution:
-        env["COVNAV_EXECUTIVE_EXECUTION"] = opts.execution
     return {**env, **opts.env}
 
 
@@ -203,7 +212,7 @@ def run_mission(opts: DemoOptions) -> MissionResult:
         specs = [s for s in specs if s.name != "recorder"]
     if opts.record:
         Path(opts.record).parent.mkdir(parents=True, exist_ok=True)
-    mission_id = f"demo-{uuid.uuid4().hex[:8]}"
+    mission_id = new_mission_id("demo")
     env = {**stack_env(opts), "COVNAV_RECORDER_RECORDING_ID": mission_id}
     if opts.view:
         env["COVNAV_RECORDER_CONNECT_URL"] = _live_viewer()
@@ -233,74 +242,40 @@ def _live_viewer() -> str:
 def _mission(node: Node, stack: Stack, opts: DemoOptions, wall_t0: float,
              mission_id: str) -> tuple[dict, Evaluator]:
     _wait_for_services(node, [s.name for s in stack.specs])
-    known = fetch_map(node, timeout_s=30.0)
-    region_png = b""
-    if opts.region:
-        area = polygon_mask(known.spec, opts.region)
-        if not (area & known.occupancy.free).any():
-            raise ValueError(f"--region {opts.region} holds no free cell of the map {known.spec}")
-        known = KnownMap(known.occupancy, area)
-        region_png = encode_png(area)
+    known, region_png = mission_area(fetch_map(node, timeout_s=30.0), opts.region)
     evaluator = Evaluator(known, poses=node.subscribe("pose", Fifo[m.PoseEstimate](100_000)),
                           goals=node.subscribe("goal", Fifo[m.Goal](10_000)),
                           statuses=node.subscribe("goal_status", Fifo[m.GoalStatus](10_000)))
     truth = node.subscribe("ground_truth", Fifo[m.GroundTruth](100_000))
     true_world = node.subscribe("true_world", Fifo[m.TrueWorld](10_000))
     clock = node.subscribe("clock", Latest[m.Clock]())
-    progress = node.subscribe("progress", Latest[m.CoverageProgress]())
-    state = node.subscribe("executive_state", Latest[m.ExecutiveState]())
-    reply = node.request("mission", m.MissionCommand(
-        stamp=0.0, command=m.MissionAction.START, mission_id=mission_id, algorithm=opts.algorithm,
-        sections=opts.sections, region_png=region_png, max_speed_mps=opts.max_speed_mps),
-        timeout_s=10.0)
-    assert isinstance(reply, m.ExecutiveState)
-    if reply.mission_state != "running":
-        raise RuntimeError(f"executive refused the mission: {reply.mission_state} {reply.message}")
+    start(node, mission_command(MissionOptions(algorithm=opts.algorithm, sections=opts.sections,
+                                               region=opts.region, execution=opts.execution,
+                                               max_speed_mps=opts.max_speed_mps),
+                                mission_id=mission_id, region_png=region_png))
     print(f"demo: mission {mission_id} started ({opts.algorithm}, {opts.sections} section(s), "
           f"{opts.local_planner}, {opts.localizer})", file=sys.stderr, flush=True)
-    final, timed_out = _follow(node, stack, opts, wall_t0, mission_id, (truth, true_world),
-                               evaluator, state, progress)
+
+    def evaluate() -> None:
+        """The ground truth so far into the evaluator (the follow's poll)."""
+        for gt in truth.drain():
+            evaluator.add(gt)
+        for world in true_world.drain():
+            evaluator.true_free.add(world)
+        if set(stack.unexpected) & {"sim", "executive"}:
+            raise RuntimeError(f"services died: {stack.unexpected}")
+
+    report = Reporter(sys.stderr, "demo", every_s=5.0, live=None if opts.quiet else False)
+    followed = follow(node, mission_id, report, timeout_s=opts.timeout_s, since_s=wall_t0,
+                      cancel_on_timeout=True, on_poll=evaluate)
     for gt in truth.drain():
         evaluator.add(gt)
     for world in true_world.drain():
         evaluator.true_free.add(world)
     if evaluator.last is not None:
         evaluator.sample_coverage(evaluator.last.stamp)
-    return _summary(opts, known, evaluator, final, progress.peek(), clock.peek(),
-                    timed_out=timed_out), evaluator
-
-
-def _follow(node, stack, opts, wall_t0, mission_id, streams, evaluator, state, progress):
-    """The mission's final state, and whether the demo ran out of time (and canceled it)."""
-    last_print = 0.0
-    truth, true_world = streams
-    while True:
-        for gt in truth.drain():
-            evaluator.add(gt)
-        for world in true_world.drain():
-            evaluator.true_free.add(world)
-        st = state.take_new(0.2)
-        st = st or state.peek()
-        now = time.monotonic()
-        if st is not None and st.mission_id == mission_id and st.mission_state.finished:
-            return st, False
-        if now - wall_t0 > opts.timeout_s:
-            print(f"demo: timeout after {opts.timeout_s:.0f} s wall; canceling", file=sys.stderr)
-            try:
-                return node.request("mission", m.MissionCommand(
-                    stamp=0.0, command=m.MissionAction.CANCEL)), True
-            except RequestError:
-                return st, True
-        if now - last_print > 5.0 and st is not None:
-            last_print = now
-            p = progress.peek()
-            print(f"demo: t={st.stamp:7.1f}s sim  {st.mission_state}  section "
-                  f"{st.section + 1}/{st.sections_total}  plan {st.plans}  waypoints "
-                  f"{st.waypoints_reached}/{st.waypoints_total} reached  "
-                  f"coverage {p.fraction if p else 0:.3f}",
-                  file=sys.stderr, flush=True)
-        if set(stack.unexpected) & {"sim", "executive"}:
-            raise RuntimeError(f"services died: {stack.unexpected}")
+    return _summary(opts, known, evaluator, followed.final, followed.progress, clock.peek(),
+                    timed_out=followed.timed_out), evaluator
 
 
 def _wait_for_services(node: Node, names: list[str]) -> None:

@@ -35,9 +35,9 @@ def test_unknown_service_is_a_usage_error(capsys):
 
 
 def test_demo_region_takes_a_box_or_a_polygon():
-    from common.cli import _region_arg
-    assert _region_arg("1,2 3,4") == ((1.0, 2.0), (3.0, 2.0), (3.0, 4.0), (1.0, 4.0))
-    assert _region_arg("0,0;4,0;2,3") == ((0.0, 0.0), (4.0, 0.0), (2.0, 3.0))
+    from common.argtypes import region
+    assert region("1,2 3,4") == ((1.0, 2.0), (3.0, 2.0), (3.0, 4.0), (1.0, 4.0))
+    assert region("0,0;4,0;2,3") == ((0.0, 0.0), (4.0, 0.0), (2.0, 3.0))
 
 
 @pytest.mark.parametrize("text", ["1,2", "1,2 3", "a,b c,d", "nan,0 1,1", "1,2,3 4,5"])

@@ -53,7 +53,7 @@ def _parsers(argv: list[str], monkeypatch) -> list[argparse.ArgumentParser]:
     return found
 
 
-COMMANDS = [["demo"], ["up"], ["plan"], *(["bench", b] for b in BENCHES),
+COMMANDS = [["demo"], ["up"], ["plan"], ["mission"], *(["bench", b] for b in BENCHES),
             *(["run", s] for s in SERVICES)]
 
 
