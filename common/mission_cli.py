@@ -30,13 +30,14 @@ import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from enum import Enum
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from common import argtypes
 from common import messages as m
 from common.bus import Latest, Node, RequestError, bus_from_env
-from common.grid import encode_png, polygon_mask
-from common.mapclient import KnownMap, decode_map
+
+if TYPE_CHECKING:
+    from common.mapclient import KnownMap
 
 EPILOG = ("exit status: 0 done (with --follow: the mission succeeded); 1 refused by the "
           "executive (its reason is printed), no executive answered, or the followed mission "
@@ -78,6 +79,7 @@ def mission_area(known: KnownMap, region: tuple[tuple[float, float], ...]
                  ) -> tuple[KnownMap, bytes]:
     """The map with ``region`` as its area of interest, and the region's PNG for the start
     (b"": the map's own area); ValueError when the region holds no free cell of the map."""
+    from common.grid import encode_png, polygon_mask
     if not region:
         return known, b""
     area = polygon_mask(known.spec, region)
@@ -386,6 +388,7 @@ def _progress_now(node: Node, mission_id: str, wait_s: float = 1.0) -> m.Coverag
 
 
 def _fetch_map(node: Node, timeout_s: float) -> KnownMap:
+    from common.mapclient import decode_map
     try:
         reply = node.request("map", m.MapRequest(stamp=0.0), timeout_s=max(timeout_s, 5.0))
     except RequestError as exc:
