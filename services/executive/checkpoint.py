@@ -13,7 +13,9 @@ new one, never half of one. It holds:
   done), the sections given up;
 - ``plan``: the plan being executed (x, y, yaw per waypoint), its kind, its goal-id offset, and
   the index of the waypoint being driven to;
-- ``counts``: plans, waypoints reached and failed (by reason), the failed waypoints themselves.
+- ``counts``: plans, waypoints reached and failed (by reason), the failed waypoints themselves;
+- ``local_planner``: whether the one that answered last drives backwards (a resumed wall-lane
+  plan goes on with it until a status says otherwise).
 
 ``load`` returns None for no checkpoint; a file that does not parse, has another format or
 version, or does not fit the map it claims is *corrupt*: moved aside (``<name>.corrupt``) with a
@@ -57,6 +59,7 @@ class Checkpoint:
     command: m.MissionCommand  # the start's options
     mission: Mission
     map_key: dict[str, Any]  # ``map_key(known)`` of the map it was planned on
+    planner_reverses: bool = False  # the local planner that answered last drives backwards
 
 
 def map_key(known: KnownMap) -> dict[str, Any]:
@@ -150,6 +153,7 @@ def encode(checkpoint: Checkpoint) -> bytes:
             "failed_waypoints": [{"goal_id": w.goal_id, "x_m": w.x_m, "y_m": w.y_m,
                                   "reason": w.reason.value} for w in mission.failed_waypoints],
         },
+        "local_planner": {"reverses": checkpoint.planner_reverses},
     }
     return json.dumps(doc, indent=1).encode()
 
@@ -205,7 +209,8 @@ def _decode(doc: dict[str, Any]) -> Checkpoint:
                           for w in counts["failed_waypoints"]],
         message=str(mission_doc["message"]))
     return Checkpoint(stamp=float(doc["stamp"]), state=m.MissionState(mission_doc["state"]),
-                      command=command, mission=mission, map_key=dict(doc["map"]))
+                      command=command, mission=mission, map_key=dict(doc["map"]),
+                      planner_reverses=bool(doc["local_planner"]["reverses"]))
 
 
 def _check_fits(mission: Mission, shape: tuple[int, ...]) -> None:

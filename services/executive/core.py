@@ -216,6 +216,7 @@ class ExecutiveCore:
         mission = self.mission = found.mission
         self.state = found.state
         self.ports.mission = found.command
+        self.ports.reverses = found.planner_reverses  # until the local planner says otherwise
         if not self.state.finished:
             self.ports.set_area(mission.mission_id, mission.region,
                                 max_speed_mps=found.command.max_speed_mps)
@@ -247,7 +248,8 @@ class ExecutiveCore:
         try:
             checkpoint.save(self.checkpoint_path, checkpoint.Checkpoint(
                 stamp=self.ports.now(), state=self.state, command=self.ports.mission,
-                mission=self.mission, map_key=checkpoint.map_key(self.ports.known)))
+                mission=self.mission, map_key=checkpoint.map_key(self.ports.known),
+                planner_reverses=self.ports.reverses))
         except OSError as exc:
             if not self.checkpoint_failing:
                 log.error("cannot write the checkpoint %s (%s): a restart would not resume the "

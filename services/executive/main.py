@@ -8,6 +8,8 @@ Writes: covnav/<robot>/local_planner/goal, covnav/<robot>/executive/plan,
         covnav/<robot>/executive/state (mission state + tree snapshot),
         covnav/<robot>/executive/area (the mission's area of interest, at the state rate)
 Serves: covnav/<robot>/executive/mission (start | pause | resume | cancel | status)
+Files:  the mission checkpoint at ``checkpoint_path`` (written atomically; resumed on start
+        unless ``--fresh``: ``services/executive/checkpoint.py``)
 The tree ticks at ``tick_hz`` of sim time, paced by the clock (the Node refuses clock samples
 that jump without a declared reset; the pacing re-anchors when the sim restarts). The core is
 ``services/executive/core.py``, the tree ``services/executive/tree.py``.

@@ -48,7 +48,7 @@ def sample(state: m.MissionState = m.MissionState.RUNNING) -> checkpoint.Checkpo
                           FailedWaypoint("cp-9r1", 0.25, 3.0, m.GoalFailure.NO_PROGRESS)],
         message="section 1: wall lanes, 2 waypoints")
     return checkpoint.Checkpoint(stamp=123.375, state=state, command=command, mission=mission,
-                                 map_key=checkpoint.map_key(known_map()))
+                                 map_key=checkpoint.map_key(known_map()), planner_reverses=True)
 
 
 def test_a_checkpoint_reads_back_field_for_field(tmp_path):
@@ -56,8 +56,8 @@ def test_a_checkpoint_reads_back_field_for_field(tmp_path):
     checkpoint.save(tmp_path / "cp.json", written)
     back = checkpoint.load(tmp_path / "cp.json", known_map())
     assert back is not None
-    assert (back.stamp, back.state, back.command, back.map_key) == \
-        (written.stamp, written.state, written.command, written.map_key)
+    assert (back.stamp, back.state, back.command, back.map_key, back.planner_reverses) == \
+        (written.stamp, written.state, written.command, written.map_key, True)
     a, b = written.mission, back.mission
     for name in a.__dataclass_fields__:
         x, y = getattr(a, name), getattr(b, name)

@@ -82,6 +82,7 @@ class Robot:
         assert isinstance(self.core, ExecutiveCore)
         self.t = t0
         self.reach_goals = True
+        self.reverses = False  # of the fake local planner (True: wall lanes are asked for)
         self.out: list[tuple[str, m.Message]] = []
 
     def tick(self, n: int = 1) -> list[tuple[str, m.Message]]:
@@ -100,7 +101,7 @@ class Robot:
                         and not goal.cancel:
                     self.loop.offer("goal_status", m.GoalStatus(
                         stamp=self.t, goal_id=goal.goal_id, state=m.GoalState.SUCCEEDED.value,
-                        reverses=False))
+                        reverses=self.reverses))
         return self.out[start:]
 
     def command(self, command: str, **kw) -> m.ExecutiveState:

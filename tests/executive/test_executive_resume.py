@@ -94,6 +94,32 @@ def test_the_checkpoint_is_written_at_each_plan_and_every_interval(tmp_path, mon
     assert doc["mission"]["state"] == "succeeded" and doc["mission"]["mission_id"] == "w"
 
 
+def test_a_resumed_wall_lane_plan_is_driven_on_not_dropped_before_the_planner_speaks(tmp_path):
+    """The restarted executive has heard no local planner yet: it goes on with what the
+    checkpoint says of the one that answered last (it reverses), not with "assume it cannot"."""
+    robot = Robot([plan(2), plan(6), NO_PLAN], checkpoint_path=tmp_path / "cp.json")
+    robot.reverses = True
+    robot.command("start", mission_id="wl")
+    while len(robot.requests.asked("coverage_plan")) < 2:  # the first plan's two goals
+        robot.tick()
+    assert robot.requests.asked("coverage_plan")[1].algorithm == "wall_lanes"
+    while robot.command("status").waypoints_reached < 4:  # two of the six wall-lane goals
+        robot.tick()
+    robot.reach_goals = False
+    robot.tick()
+    before = robot.command("status")
+    assert before.plans == 2 and before.waypoint_index == 2
+    robot.core.close()
+    again = restarted(tmp_path, [NO_PLAN], robot)
+    again.reverses = True
+    goals = of(again.tick(), "goal")
+    lanes = plan(6).poses
+    assert [(g.x_m, g.y_m) for g in goals] == [tuple(lanes[2, :2])]
+    assert "dropped" not in again.command("status").message
+    final = again.run_until_finished()
+    assert final.waypoints_reached == 2 + 6 and final.waypoints_failed == 0
+
+
 def test_a_paused_mission_is_restored_paused_and_its_resume_goes_on_under_new_ids(tmp_path):
     robot = started(tmp_path, [plan(5)], goals=2)
     last = of(robot.out, "goal")[-1]
