@@ -242,7 +242,7 @@ def progress_line(st: m.ExecutiveState, progress: m.CoverageProgress | None) -> 
     """One line of a mission's state and the tracker's coverage, with a progress bar."""
     fraction = progress.fraction if progress is not None else 0.0
     return (f"t={st.stamp:7.1f}s sim  {st.mission_state}  section "
-            f"{st.section + 1}/{st.sections_total}  plan {st.plans}  waypoints "
+            f"{min(st.section + 1, st.sections_total)}/{st.sections_total}  plan {st.plans}  waypoints "
             f"{st.waypoints_reached}/{st.waypoints_total} reached  coverage {fraction:.3f} "
             f"{progress_bar(fraction)}")
 
