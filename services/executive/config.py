@@ -29,7 +29,7 @@ class ExecutiveConfig:
     wall_lane_tolerance_m: float = option(0.05, "tolerance of the waypoints on wall lanes [m]")
     wall_lane_join_tolerance_m: float = option(0.25, "tolerance of a wall lane's first waypoint, "
                                                "where the robot joins the lane [m]")
-    execution: str = option("waypoints", "waypoints: send one waypoint and wait for its result "
+    execution: str = option("continuous", "waypoints: send one waypoint and wait for its result "
                             "before the next (the thesis' Pseudocode 1); continuous: send each "
                             "goal with the plan's next waypoints, which the local planner drives "
                             "through without stopping")

@@ -85,7 +85,7 @@ def test_waypoints_that_fail_ahead_are_counted_by_their_reason():
 def test_goal_by_goal_sends_every_waypoint_alone():
     ports = FakePorts([plan(5), NO_PLAN])
     mission = Mission("c3", "boustrophedon", 1)
-    assert run(ports, mission) == Status.SUCCESS
+    assert run(ports, mission, ExecutiveConfig(execution="waypoints")) == Status.SUCCESS
     assert [g.goal_id for g in ports.sent] == [f"c3-{i}" for i in range(1, 6)]
     assert all(g.ahead == [] for g in ports.sent)
 

@@ -18,7 +18,9 @@ from services.executive.config import ExecutiveConfig
 
 
 def started(tmp_path, plans, *, goals: int = 0, **start) -> Robot:
-    """A robot on a checkpoint in ``tmp_path`` whose mission has reached ``goals`` goals."""
+    """A robot on a checkpoint in ``tmp_path`` whose mission has reached ``goals`` goals (goal
+    by goal, unless ``start`` says otherwise)."""
+    start.setdefault("execution", "waypoints")
     robot = Robot(plans, checkpoint_path=tmp_path / "cp.json")
     robot.command("start", mission_id="k", **start)
     robot.reach_goals = False

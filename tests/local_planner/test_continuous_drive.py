@@ -52,7 +52,8 @@ def test_the_last_waypoint_is_a_real_stop_reached_and_stopped_at(planner):
 
 def test_goal_by_goal_the_same_run_slows_at_every_waypoint():
     runner = GoalRunner("dwa", forward_only=False)
-    run = drive_plan(runner, PLAN, ROOM, start=START, cfg=ExecutiveConfig(), max_time_s=40.0)
+    run = drive_plan(runner, PLAN, ROOM, start=START, cfg=ExecutiveConfig(execution="waypoints"),
+                     max_time_s=40.0)
     assert [s.state for s in run.results.values()] == ["succeeded"] * len(PLAN)
     between = [s.v_mps for s in run.states if PASS_X[0] <= s.x_m <= PASS_X[-1]]
     assert min(between) < 0.5 * V_MAX
