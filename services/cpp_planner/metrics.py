@@ -44,6 +44,7 @@ Segments are tested for ``centre_free`` with ``geometry.lines_free`` (samples ev
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import cv2
@@ -157,20 +158,65 @@ def swept_disc_mask(shape: tuple[int, int], points_rc: np.ndarray, *, radius_px:
 def stamp_segment(covered: np.ndarray, a_rc: np.ndarray, b_rc: np.ndarray, *,
                    radius_px: float) -> None:
     """Set the cells whose centre is within ``radius_px`` of segment a–b (exact distance)."""
-    height, width = covered.shape
-    lo = np.floor(np.minimum(a_rc, b_rc) - radius_px).astype(int)
-    hi = np.ceil(np.maximum(a_rc, b_rc) + radius_px).astype(int) + 1
-    r0, c0 = max(lo[0], 0), max(lo[1], 0)
-    r1, c1 = min(hi[0], height), min(hi[1], width)
+    disc = segment_disc(covered.shape, a_rc, b_rc, radius_px=radius_px)
+    if disc is not None:
+        covered[disc.window] |= disc.mask
+
+
+@dataclass(frozen=True)
+class SegmentDisc:
+    """The cells within a radius of one segment: ``mask`` over the grid's ``window``."""
+
+    row0: int
+    col0: int
+    mask: np.ndarray  # bool (h, w)
+
+    @property
+    def window(self) -> tuple[slice, slice]:
+        return (slice(self.row0, self.row0 + self.mask.shape[0]),
+                slice(self.col0, self.col0 + self.mask.shape[1]))
+
+
+def segment_disc(shape: tuple[int, int], a_rc: np.ndarray, b_rc: np.ndarray, *,
+                 radius_px: float) -> SegmentDisc | None:
+    """Cells of a grid of ``shape`` whose centre is within ``radius_px`` of segment a–b (exact
+    distance), in the segment's bounding box grown by the radius; None when that box is off
+    the grid."""
+    (ra, ca), (rb, cb) = (float(v) for v in a_rc), (float(v) for v in b_rc)
+    r0, c0 = max(math.floor(min(ra, rb) - radius_px), 0), max(math.floor(min(ca, cb) - radius_px), 0)
+    r1 = min(math.ceil(max(ra, rb) + radius_px) + 1, shape[0])
+    c1 = min(math.ceil(max(ca, cb) + radius_px) + 1, shape[1])
     if r0 >= r1 or c0 >= c1:
-        return
-    rows = np.arange(r0, r1, dtype=float)[:, None] - a_rc[0]
-    cols = np.arange(c0, c1, dtype=float)[None, :] - a_rc[1]
-    step = b_rc - a_rc
-    step_sq = float(step @ step)
-    along = np.clip((rows * step[0] + cols * step[1]) / step_sq, 0.0, 1.0) if step_sq > 0 else 0.0
-    dist_sq = (rows - along * step[0]) ** 2 + (cols - along * step[1]) ** 2
-    covered[r0:r1, c0:c1] |= dist_sq <= radius_px**2
+        return None
+    rows = np.arange(r0, r1, dtype=float)[:, None]
+    cols = np.arange(c0, c1, dtype=float)[None, :]
+    return SegmentDisc(r0, c0, near_segment(rows, cols, (ra, ca), (rb, cb), radius_px=radius_px))
+
+
+def near_segment(rows: np.ndarray, cols: np.ndarray, a_rc: tuple[float, float],
+                 b_rc: tuple[float, float], *, radius_px: float) -> np.ndarray:
+    """Whether the cell centres (rows, cols: broadcastable float arrays) lie within
+    ``radius_px`` of segment a–b (exact distance; the same answer cell by cell whatever the
+    arrays' shapes)."""
+    rows = rows - a_rc[0]
+    cols = cols - a_rc[1]
+    step_r, step_c = b_rc[0] - a_rc[0], b_rc[1] - a_rc[1]
+    step_sq = step_r * step_r + step_c * step_c
+    if step_sq == 0:
+        return rows**2 + cols**2 <= radius_px**2
+    # (rows − along·step_r)² + (cols − along·step_c)², along = clip(projection / |step|², 0, 1):
+    # in place, the same operations cell by cell
+    along = rows * step_r + cols * step_c
+    along /= step_sq
+    np.clip(along, 0.0, 1.0, out=along)
+    d_rows = along * step_r
+    np.subtract(rows, d_rows, out=d_rows)
+    np.square(d_rows, out=d_rows)
+    along *= step_c
+    np.subtract(cols, along, out=along)
+    np.square(along, out=along)
+    d_rows += along
+    return d_rows <= radius_px**2
 
 
 def link_lengths_px(problem: CoverageProblem, points_rc: np.ndarray) -> tuple[np.ndarray, int]:
