@@ -338,6 +338,7 @@ class CoveragePlanRequest(Message):
     start_yaw_rad: float = 0.0
     algorithm: str = "boustrophedon"
     params: dict[str, float] = field(default_factory=dict)
+    smooth: bool = True  # drop the plan's turns that do not serve coverage (not for wall_lanes)
     finite_fields: ClassVar[tuple[str, ...]] = (
         "resolution_m", "origin_x_m", "origin_y_m", "robot_radius_m", "coverage_radius_m",
         "footprint_length_m", "footprint_width_m", "start_x_m", "start_y_m", "start_yaw_rad",

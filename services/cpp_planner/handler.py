@@ -6,6 +6,11 @@ PLANNING_FAILED. A request over ``max_cells`` is refused from its PNG header, be
 decoded; a plan gets ``cpu_budget_s`` of CPU time and is dropped (PREEMPTED) as soon as a newer
 request waits (``services/cpp_planner/budget.py``). The start is snapped to the nearest
 admissible cell when it lies in an obstacle or too close to one, and the reply says so.
+
+A coverage planner's plan is smoothed (``smoothing.py``) unless the request says
+``smooth=False``; a finishing pass's (wall_lanes) never is. The reply's ``stats`` then carry
+``smooth_*``: poses, coverage of the accessible target [%] and θ_T [rad] before smoothing and
+after it, and its time.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from services.cpp_planner.problem import (
     coverable_target,
 )
 from services.cpp_planner.reach import ReachConfig, add_wall_reach
+from services.cpp_planner.smoothing import SmoothingParams, smooth_plan
 
 log = logging.getLogger("covnav.cpp_planner")
 
@@ -50,6 +56,13 @@ class HandlerConfig:
                             "before decoding it (16 M: 200 x 200 m at 5 cm)")
     cpu_budget_s: float = option(10.0, "CPU time a plan may take before it is dropped with "
                                  "TIMEOUT (0: no limit) [s]")
+    smooth_max_loss_pct: float = option(0.05, "coverage of the accessible target that smoothing "
+                                        "may lose, over the whole plan [percentage points]")
+    smooth_max_deviation_m: float = option(0.2, "smoothing keeps the path within this of every "
+                                           "waypoint it drops, so lanes stay lanes [m]")
+    smooth_max_link_m: float = option(1.0, "smoothing splits a link it makes that is longer, "
+                                      "evenly (the boustrophedon's max_pose_spacing_m; a "
+                                      "request's max_pose_spacing_m, if smaller, wins) [m]")
 
 
 def handle(req: m.CoveragePlanRequest, cfg: HandlerConfig, *,
@@ -64,6 +77,12 @@ def handle(req: m.CoveragePlanRequest, cfg: HandlerConfig, *,
             plan = algorithms.get(req.algorithm)
             poses_px = plan(problem)
             finishing = req.algorithm in algorithms.FINISHING_PASSES
+            smoothing: dict[str, float] = {}
+            if req.smooth and not finishing:
+                t_smooth = time.perf_counter()
+                smoothed = smooth_plan(problem, poses_px, smoothing_params(problem, cfg))
+                poses_px = smoothed.poses
+                smoothing = {**smoothed.stats(), "smooth_time_s": time.perf_counter() - t_smooth}
             if cfg.wall_reach and not finishing and req.footprint_length_m > 0 \
                     and req.footprint_width_m > 0:
                 poses_px = add_wall_reach(poses_px, problem.free, _reach_config(req, cfg))
@@ -76,9 +95,19 @@ def handle(req: m.CoveragePlanRequest, cfg: HandlerConfig, *,
                                    message=f"{type(exc).__name__}: {exc}", poses=np.zeros((0, 3)))
     x, y = spec.cell_to_world(poses_px[:, 0], poses_px[:, 1])
     poses = np.stack([x, y, poses_px[:, 2]], axis=1).astype(np.float64)
-    stats = {"compute_time_s": time.perf_counter() - t0, "n_poses": float(len(poses))}
+    stats = {"compute_time_s": time.perf_counter() - t0, "n_poses": float(len(poses)),
+             **smoothing}
     return m.CoveragePlanReply(stamp=req.stamp, code=m.PlanCode.OK, message=note, poses=poses,
                                stats=stats)
+
+
+def smoothing_params(problem: CoverageProblem, cfg: HandlerConfig) -> SmoothingParams:
+    """The smoothing of a plan for ``problem``, in its pixels."""
+    max_link_m = min(cfg.smooth_max_link_m,
+                     float(problem.params.get("max_pose_spacing_m", cfg.smooth_max_link_m)))
+    return SmoothingParams(max_loss_pct=cfg.smooth_max_loss_pct,
+                           max_deviation_px=cfg.smooth_max_deviation_m / problem.resolution_m,
+                           max_link_px=max_link_m / problem.resolution_m)
 
 
 def admissible(req: m.CoveragePlanRequest, cfg: HandlerConfig) -> bool:

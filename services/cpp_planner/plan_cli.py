@@ -2,7 +2,7 @@
 
     covnav plan --map MAP [--region MASK] --algorithm NAME [--robot-radius 0.3]
                 [--coverage-radius 0.3] [--start X Y] [--resolution 0.015] [--json] [--png OUT]
-                [--map-correction 2]
+                [--map-correction 2] [--no-smooth]
 
 MAP is a ROS map YAML, a PNG/PGM/JPG (at ``--resolution``, origin 0,0) or a HouseExpo JSON
 (``maps.py``). MASK is an image of the map's size whose pixels > 127 are the region to cover
@@ -13,6 +13,10 @@ JSON line ``{"map", "algorithm", "status", "message", "stats", "poses": [[x_m, y
 with poses in the map frame (``GridSpec.cell_to_world``; yaw in radians). Exit code 0 on a
 plan, 1 when the planner fails (its error code is printed), 2 on bad arguments or an unreadable
 map.
+
+The plan is smoothed as the planner service smooths it (``smoothing.py``, the service's
+``HandlerConfig`` limits) unless ``--no-smooth``; the metrics are then the smoothed plan's, and
+``smooth_*`` say what smoothing did (poses, coverage and θ_T before and after, its time).
 """
 
 from __future__ import annotations
@@ -29,10 +33,12 @@ import numpy as np
 
 from common import argtypes
 from services.cpp_planner import algorithms, figures, maps
+from services.cpp_planner.handler import HandlerConfig, smoothing_params
 from services.cpp_planner.map_correction import MapCorrectionParams, correct_free_space
 from services.cpp_planner.metrics import plan_metrics, swept_disc_mask
 from services.cpp_planner.problem import CoverageProblem, PlanningError, UnknownAlgorithm
 from services.cpp_planner.selection import resolve_algorithms, start_cell
+from services.cpp_planner.smoothing import smooth_plan
 
 REGION_ABOVE = 127
 
@@ -51,6 +57,7 @@ class PlanConfig:
     is_json: bool = False
     png_path: str | None = None
     map_correction: int = MapCorrectionParams.closing_neighborhood_size  # ipa's; 0 = off
+    smooth: bool = True
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -71,6 +78,12 @@ def main(argv: list[str] | None = None) -> int:
         time_s = time.perf_counter() - t0
     except PlanningError as exc:
         return _fail(cfg, exc.code, str(exc), exit_code=1)
+    smoothing: dict[str, float] = {}
+    if cfg.smooth:
+        t0 = time.perf_counter()
+        smoothed = smooth_plan(problem, poses, smoothing_params(problem, HandlerConfig()))
+        poses = smoothed.poses
+        smoothing = {**smoothed.stats(), "smooth_time_s": time.perf_counter() - t0}
     stats = plan_metrics(problem, poses, time_s=time_s)
     if cfg.png_path:
         _save_figure(cfg, problem, poses, coverage_path_pct=stats.coverage_path_pct)
@@ -78,10 +91,11 @@ def main(argv: list[str] | None = None) -> int:
         x_m, y_m = grid.spec.cell_to_world(poses[:, 0], poses[:, 1])
         poses_m = np.column_stack([x_m, y_m, poses[:, 2]]).round(4).tolist()
         print(json.dumps({"map": grid.name, "algorithm": cfg.algorithm, "status": "OK",
-                          "message": "", "stats": stats.as_dict(), "poses": poses_m}))
+                          "message": "", "stats": {**stats.as_dict(), **smoothing},
+                          "poses": poses_m}))
     else:
         print(f"{grid.name} / {cfg.algorithm}: start (row, col) = {problem.start_rc}")
-        for name, value in stats.as_dict().items():
+        for name, value in {**stats.as_dict(), **smoothing}.items():
             print(f"  {name:28s} {value:.4g}" if isinstance(value, float) else
                   f"  {name:28s} {value}")
     return 0
@@ -117,6 +131,9 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar="N",
                    help="ipa's map correction: open the free space with N 3×3 iterations and "
                         f"keep one component (default {d.map_correction}; 0 = off)")
+    p.add_argument("--no-smooth", action="store_false", dest="smooth",
+                   help="keep the planner's plan as it is (default: smooth it as the planner "
+                        "service does)")
     return p
 
 
