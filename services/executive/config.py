@@ -46,6 +46,8 @@ class ExecutiveConfig:
     planner_retries: int = option(2, "planner failures tolerated per section")
     wall_reach: bool = option(False, "ask the planner for wall-reach excursions (needs reversing; "
                             "+0.2-0.4 coverage points in indoor_square, many short reverse moves)")
+    smooth_plans: bool = option(True, "ask the planner to smooth its plans: drop the turns that "
+                                "do not serve coverage (the wall lanes are never smoothed)")
     virtual_boundary: bool = option(True, "keep the robot inside the area of interest: plan within it "
                                   "and have the local planner treat its edge as a wall (thesis "
                                   "future work); off = the area only says what to cover")

@@ -118,7 +118,7 @@ class TreePorts:
             footprint_width_m=PANTHER.width_m if footprint else 0.0,
             start_x_m=start.x_m, start_y_m=start.y_m, start_yaw_rad=start.yaw_rad,
             algorithm=algorithm or mission.algorithm,
-            params={} if algorithm else dict(mission.params))
+            params={} if algorithm else dict(mission.params), smooth=self.cfg.smooth_plans)
         reply = self.requests.request("coverage_plan", req, timeout_s=self.cfg.plan_timeout_s)
         assert isinstance(reply, m.CoveragePlanReply)
         return reply
