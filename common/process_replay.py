@@ -43,7 +43,8 @@ TOLERANCES: dict[str, float] = {"pose": 0.02, "map_from_odom": 0.02,
                                 # the log keeps lidar as range images, within 1 mm
                                 "scan": 0.002, "cloud2d": 0.002}
 # Fields that hold wall-clock measurements, never compared.
-WALL_CLOCK_FIELDS = frozenset({"CoveragePlanReply.stats['compute_time_s']"})
+WALL_CLOCK_FIELDS = frozenset({"CoveragePlanReply.stats['compute_time_s']",
+                               "CoveragePlanReply.stats['smooth_time_s']"})
 
 
 @dataclass(frozen=True)
