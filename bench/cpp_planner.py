@@ -17,11 +17,16 @@ the same call (less sensitive to other load on the machine; threads add up). A p
 is recorded as its error code in the CSV and the run goes on; ``--timeout-s`` bounds the CPU time
 of each plan (SIGPROF in the worker → TIMEOUT).
 
+Every plan is then smoothed as the planner service smooths it (``services/cpp_planner/smoothing.py``
+with the service's ``HandlerConfig`` limits; ``--no-smooth``: not) and measured again: the
+``smoothed_*`` columns, ``smooth_time_s`` / ``smooth_cpu_time_s`` its cost; the plain columns stay
+the planner's own plan (the thesis' Table 5.2 compares those).
+
 One process per map (``ProcessPoolExecutor``, ``--jobs`` default = all cores); a plain-text progress
 bar on stderr. Outputs in ``--out`` (default ``out/bench_cpp/``): ``per_map.csv`` (one row per map ×
-algorithm), ``summary.md`` (Table 5.2 layout, ours beside the thesis, targets, scale slope),
-``figures/<map>__<algorithm>.png`` for the first ``--figures`` maps. ``--results FILE`` also writes
-the summary there. With ``--json`` the last stdout line is
+algorithm), ``summary.md`` (Table 5.2 layout, ours beside the thesis, targets, smoothing, scale
+slope), ``figures/<map>__<algorithm>.png`` (and ``…__smoothed.png``) for the first ``--figures``
+maps. ``--results FILE`` also writes the summary there. With ``--json`` the last stdout line is
 ``{"maps": N, "algorithms": {name: {metric: {"mean", "std", "median"}}}}``.
 
 ``--scale`` is the building-map run: default maps ``../shared/data/ipa_maps`` beside the
@@ -52,6 +57,7 @@ import numpy as np
 
 from services.cpp_planner import figures, maps
 from services.cpp_planner.budget import CpuBudget
+from services.cpp_planner.handler import HandlerConfig, smoothing_params
 from services.cpp_planner.map_correction import MapCorrectionParams, correct_free_space
 from services.cpp_planner.metrics import PlanMetrics, plan_metrics, swept_disc_mask
 from services.cpp_planner.problem import (
@@ -61,8 +67,13 @@ from services.cpp_planner.problem import (
     UnknownAlgorithm,
 )
 from services.cpp_planner.selection import ALGORITHM_NAMES, resolve_algorithms, start_cell
+from services.cpp_planner.smoothing import smooth_plan
 
-METRIC_NAMES = tuple(f.name for f in fields(PlanMetrics)) + ("cpu_time_s",)
+SMOOTHED_METRICS = ("coverage_path_pct", "coverage_pose_pct", "path_length_m", "rotation_rad",
+                    "n_poses", "n_poses_outside", "n_links_blocked")
+METRIC_NAMES = (tuple(f.name for f in fields(PlanMetrics)) + ("cpu_time_s",)
+                + tuple(f"smoothed_{name}" for name in SMOOTHED_METRICS)
+                + ("smooth_time_s", "smooth_cpu_time_s"))
 CSV_MAP_COLUMNS = ("map", "source", "height_px", "width_px", "resolution_m", "free_area_m2",
                    "start_row", "start_col", "algorithm", "status", "message")
 
@@ -110,6 +121,7 @@ class BenchConfig:
     is_scale: bool = False
     map_correction: int = MapCorrectionParams.closing_neighborhood_size  # ipa's; 0 = off
     params: tuple[str, ...] = ()  # "algorithm.name=value": a planner parameter for every map
+    smooth: bool = True  # also smooth every plan and measure it again
 
 
 def scale_defaults(cfg: BenchConfig, *, repo_root: Path) -> BenchConfig:
@@ -211,6 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar="ALGORITHM.NAME=VALUE",
                    help="a planner parameter instead of its ipa default, e.g. "
                         "boustrophedon.lane_spacing_m=0.57 (repeatable)")
+    p.add_argument("--no-smooth", action="store_false", dest="smooth",
+                   help="measure the planners' plans only, not their smoothed plans too")
     return p
 
 
@@ -323,7 +337,7 @@ def bench_map(path: Path, *, cfg: BenchConfig, algorithms: dict[str, Algorithm],
                                   coverage_radius_m=cfg.coverage_radius_m, start_rc=start_rc,
                                   params=algorithm_params(cfg, name))
         row = {**base, "algorithm": name}
-        row.update(_plan_and_measure(plan, problem, timeout_s=cfg.timeout_s,
+        row.update(_plan_and_measure(plan, problem, timeout_s=cfg.timeout_s, smooth=cfg.smooth,
                                      figure_path=figure_dir / f"{grid.name}__{name}.png"
                                      if figure_dir else None))
         rows.append(row)
@@ -331,8 +345,9 @@ def bench_map(path: Path, *, cfg: BenchConfig, algorithms: dict[str, Algorithm],
 
 
 def _plan_and_measure(plan: Algorithm, problem: CoverageProblem, *, timeout_s: float,
-                      figure_path: Path | None) -> dict:
-    """Status, message and metrics of one plan; failures become their error code."""
+                      smooth: bool, figure_path: Path | None) -> dict:
+    """Status, message and metrics of one plan (and of its smoothed plan when ``smooth``);
+    failures become their error code."""
     try:
         with CpuBudget(timeout_s):
             t0, cpu0 = time.perf_counter(), time.process_time()
@@ -343,14 +358,42 @@ def _plan_and_measure(plan: Algorithm, problem: CoverageProblem, *, timeout_s: f
     except Exception as exc:  # noqa: BLE001 - one planner crash must not end the benchmark
         return {"status": "CRASH", "message": f"{type(exc).__name__}: {exc}"}
     result = plan_metrics(problem, poses, time_s=time_s)
+    _save_figure(figure_path, problem, poses, result)
+    row = {"status": "OK", "message": "", **result.as_dict(), "cpu_time_s": cpu_time_s}
+    if smooth:
+        row.update(_smooth_and_measure(problem, poses, timeout_s=timeout_s,
+                                       figure_path=figure_path))
+    return row
+
+
+def _smooth_and_measure(problem: CoverageProblem, poses: np.ndarray, *, timeout_s: float,
+                        figure_path: Path | None) -> dict:
+    """``smoothed_*`` metrics and the smoothing's cost, or a message saying why there are none."""
+    try:
+        with CpuBudget(timeout_s):
+            t0, cpu0 = time.perf_counter(), time.process_time()
+            smoothed = smooth_plan(problem, poses, smoothing_params(problem, HandlerConfig()))
+            time_s, cpu_time_s = time.perf_counter() - t0, time.process_time() - cpu0
+    except PlanningError as exc:
+        return {"message": f"smoothing: {exc.code} {exc}"}
+    result = plan_metrics(problem, smoothed.poses, time_s=time_s)
     if figure_path is not None:
-        covered = swept_disc_mask(problem.free.shape, poses[:, :2], is_swept=True,
-                                  radius_px=problem.coverage_radius_px)
-        title = (f"{figure_path.stem.replace('__', ' / ')}  {len(poses)} poses  "
-                 f"C_path {result.coverage_path_pct:.1f}%  C_pose {result.coverage_pose_pct:.1f}%")
-        figures.save_plan_figure(figure_path, problem.free, poses, target=problem.target,
-                                 covered=covered, title=title)
-    return {"status": "OK", "message": "", **result.as_dict(), "cpu_time_s": cpu_time_s}
+        _save_figure(figure_path.with_name(f"{figure_path.stem}__smoothed.png"), problem,
+                     smoothed.poses, result)
+    return {**{f"smoothed_{name}": getattr(result, name) for name in SMOOTHED_METRICS},
+            "smooth_time_s": time_s, "smooth_cpu_time_s": cpu_time_s}
+
+
+def _save_figure(figure_path: Path | None, problem: CoverageProblem, poses: np.ndarray,
+                 result: PlanMetrics) -> None:
+    if figure_path is None:
+        return
+    covered = swept_disc_mask(problem.free.shape, poses[:, :2], is_swept=True,
+                              radius_px=problem.coverage_radius_px)
+    title = (f"{figure_path.stem.replace('__', ' / ')}  {len(poses)} poses  "
+             f"C_path {result.coverage_path_pct:.1f}%  C_pose {result.coverage_pose_pct:.1f}%")
+    figures.save_plan_figure(figure_path, problem.free, poses, target=problem.target,
+                             covered=covered, title=title)
 
 
 class _Progress:
@@ -400,7 +443,7 @@ def metric_stats(rows: list[dict], *, algorithm: str) -> dict[str, dict[str, flo
     ok = [r for r in rows if r["algorithm"] == algorithm and r["status"] == "OK"]
     stats = {}
     for metric in METRIC_NAMES:
-        values = np.array([float(r[metric]) for r in ok])
+        values = np.array([float(r[metric]) for r in ok if r.get(metric, "") != ""])
         if len(values) == 0:
             continue
         stats[metric] = {"mean": float(values.mean()),
@@ -433,6 +476,7 @@ def summary_markdown(cfg: BenchConfig, rows: list[dict], *, algorithms: list[str
     lines += [f"- not run: {m}" for m in skipped] + ([""] if skipped else [])
     lines += _table_5_2(stats, rows, algorithms=algorithms)
     lines += _targets_table(stats, rows, algorithms=algorithms)
+    lines += _smoothing_section(rows, algorithms=algorithms)
     lines += _scale_section(rows, algorithms=algorithms, is_per_map=cfg.is_scale)
     lines += _failures_section(rows)
     return "\n".join(lines) + "\n"
@@ -442,7 +486,11 @@ TABLE_METRICS = (("coverage_pose_pct", "C% poses [%]"), ("coverage_path_pct", "C
                  ("coverage_pose_free_pct", "C% poses, free area [%]"),
                  ("coverage_path_free_pct", "C% path, free area [%]"),
                  ("time_s", "T_c [s]"), ("path_length_m", "P_len [m]"),
-                 ("rotation_rad", "θ_T [rad]"), ("density", "ρ_path"), ("n_poses", "poses"))
+                 ("rotation_rad", "θ_T [rad]"), ("density", "ρ_path"), ("n_poses", "poses"),
+                 ("smoothed_coverage_path_pct", "C% path, smoothed [%]"),
+                 ("smoothed_path_length_m", "P_len, smoothed [m]"),
+                 ("smoothed_rotation_rad", "θ_T, smoothed [rad]"),
+                 ("smoothed_n_poses", "poses, smoothed"))
 
 
 def _table_5_2(stats: dict, rows: list[dict], *, algorithms: list[str]) -> list[str]:
@@ -503,6 +551,53 @@ def _targets_table(stats: dict, rows: list[dict], *, algorithms: list[str]) -> l
                     "on the machine inflates less; the path-length bound is the accessible area / "
                     "(2·coverage radius) (free area: every free cell's area / (2·coverage "
                     "radius)).", ""]
+
+
+def _smoothing_section(rows: list[dict], *, algorithms: list[str]) -> list[str]:
+    """Each algorithm's plans beside their smoothed plans, over the maps where both exist."""
+    limits = HandlerConfig()
+    lines = ["## Plan smoothing", "",
+             "The same plans smoothed as the planner service smooths them (``smoothing.py``, "
+             "the service's limits: coverage of the accessible area may drop by at most "
+             f"{limits.smooth_max_loss_pct} points per plan, the path stays within "
+             f"{limits.smooth_max_deviation_m} m of every waypoint dropped, new links over "
+             f"{limits.smooth_max_link_m} m are split), measured again with the same metrics. "
+             "Means over the maps; 'change' = smoothed / plan − 1 of the means (the median of "
+             "the per-map changes in brackets); cost = CPU time of the smoothing.", "",
+             "| algorithm | maps | C% path [%] | smoothed | worst change [points] | "
+             "C% poses [%] | smoothed | P_len [m] | smoothed | change | θ_T [rad] | smoothed | "
+             "change | poses | smoothed | median cost [ms] | cost / planning CPU (median) | "
+             "poses outside, links blocked |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name in algorithms:
+        both = [r for r in rows if r["algorithm"] == name and r["status"] == "OK"
+                and r.get("smoothed_rotation_rad", "") != ""]
+        cells = _smoothing_cells(both) if both else ["0", "no smoothed plan"] + [""] * 15
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def _smoothing_cells(rows: list[dict]) -> list[str]:
+    """One algorithm's row of the smoothing table (``rows``: its plans with smoothed metrics)."""
+    def column(key: str) -> np.ndarray:
+        return np.array([float(r[key]) for r in rows])
+
+    coverage_change = column("smoothed_coverage_path_pct") - column("coverage_path_pct")
+    cells = [str(len(rows)), _fmt(column("coverage_path_pct").mean()),
+             _fmt(column("smoothed_coverage_path_pct").mean()), f"{coverage_change.min():+.3f}",
+             _fmt(column("coverage_pose_pct").mean()),
+             _fmt(column("smoothed_coverage_pose_pct").mean())]
+    for metric in ("path_length_m", "rotation_rad"):
+        raw, smoothed = column(metric), column(f"smoothed_{metric}")
+        per_map = float(np.median(smoothed / np.maximum(raw, 1e-9) - 1.0))
+        cells += [_fmt(raw.mean()), _fmt(smoothed.mean()),
+                  f"{100 * (smoothed.mean() / raw.mean() - 1):+.1f} % ({100 * per_map:+.1f} %)"]
+    cost = column("smooth_cpu_time_s")
+    return cells + [_fmt(column("n_poses").mean()), _fmt(column("smoothed_n_poses").mean()),
+                    _fmt(1000 * float(np.median(cost))),
+                    _fmt(float(np.median(cost / np.maximum(column("cpu_time_s"), 1e-9)))),
+                    f"{int(column('smoothed_n_poses_outside').sum())}, "
+                    f"{int(column('smoothed_n_links_blocked').sum())}"]
 
 
 def _scale_section(rows: list[dict], *, algorithms: list[str], is_per_map: bool) -> list[str]:

@@ -169,7 +169,9 @@ def test_bench_command_end_to_end(tmp_path):
     assert "Table 5.2" in summary and all(f"| {name} | ours |" in summary for name in available)
     assert summary.count("| | | thesis |") == len(set(available) & set(bench.THESIS_TABLE_5_2))
     assert (tmp_path / "results.md").read_text() == summary
-    assert len(list((out / "figures").glob("*.png"))) == len(available)
+    assert len(list((out / "figures").glob("*.png"))) == 2 * len(available)  # and smoothed
+    assert "## Plan smoothing" in summary
+    assert all(float(r["smoothed_rotation_rad"]) <= float(r["rotation_rad"]) for r in rows)
     assert "2/2 maps" in done.stderr  # the progress bar
 
 
@@ -192,7 +194,7 @@ def test_param_option_reaches_the_planner_and_bad_ones_are_refused():
 
 
 def golden_metrics(name: str, plan, map_path: Path) -> dict:
-    cfg = bench.BenchConfig(resolution_m=GOLDEN_RESOLUTION_M)
+    cfg = bench.BenchConfig(resolution_m=GOLDEN_RESOLUTION_M, smooth=False)  # the plans only
     row = bench.bench_map(map_path, cfg=cfg, algorithms={name: plan}, figure_dir=None)[0]
     keep = ("status",) + tuple(GOLDEN_TOLERANCES)
     return {k: row[k] for k in keep if k in row}
