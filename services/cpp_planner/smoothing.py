@@ -162,10 +162,8 @@ class Shortcuts:
             if stamp != version[k]:
                 continue  # re-keyed since, or removed
             run = [chain.prev[k], k, chain.succ[k]]
-            deviation_px = self._allowed(run)
-            if deviation_px is None:
+            if not self._try(run, chain.deviation_px(run, within_px=self.max_deviation_px)):
                 continue
-            self._take(run, deviation_px)
             version[k] += 1
             for j in (chain.prev[run[0]], run[0], run[-1], chain.succ[run[-1]]):
                 if 0 < j < n - 1:
@@ -178,34 +176,40 @@ class Shortcuts:
         chain, n = self.chain, len(self.chain.points)
         a = 0
         while chain.succ[a] < n:
-            run, best = [a, chain.succ[a]], None
+            run: list[int] = [a, chain.succ[a]]
+            best: tuple[list[int], float, int] | None = None
             while len(run) <= self.max_run and chain.succ[run[-1]] < n:
                 run.append(chain.succ[run[-1]])
-                if chain.deviation_px(run, within_px=self.max_deviation_px) \
-                        > self.max_deviation_px:
+                deviation_px = chain.deviation_px(run, within_px=self.max_deviation_px)
+                if deviation_px > self.max_deviation_px:
                     break  # the path has turned away
                 if chain.saving(run) > NO_GAIN_RAD:
-                    deviation_px = self._allowed(run)
-                    if deviation_px is not None:
-                        best = (list(run), deviation_px)
+                    loss = self._loss_if_allowed(run, deviation_px)
+                    if loss is not None:
+                        best = (list(run), deviation_px, loss)
             if best is not None:
                 self._take(*best)
             a = chain.succ[a]
 
-    def _allowed(self, run: list[int]) -> float | None:
-        """The deviation of link run[0] → run[-1] if it may replace ``run``'s links, else None."""
-        a, b = run[0], run[-1]
-        if self.chain.points[a] == self.chain.points[b] or not self.sight.is_free(a, b):
-            return None
-        deviation_px = self.chain.deviation_px(run, within_px=self.max_deviation_px)
-        if deviation_px > self.max_deviation_px:
-            return None
-        if self.cover.loss_if_shortcut(run) > self.budget_cells:
-            return None
-        return deviation_px
+    def _try(self, run: list[int], deviation_px: float) -> bool:
+        """Join run[0] and run[-1] by one link if that is allowed; whether it was."""
+        loss = self._loss_if_allowed(run, deviation_px)
+        if loss is not None:
+            self._take(run, deviation_px, loss)
+        return loss is not None
 
-    def _take(self, run: list[int], deviation_px: float) -> None:
-        self.budget_cells -= self.cover.loss_if_shortcut(run)
+    def _loss_if_allowed(self, run: list[int], deviation_px: float) -> int | None:
+        """The coverage cells link run[0] → run[-1] would lose, if it may replace ``run``'s
+        links (``deviation_px``: ``Chain.deviation_px`` of the run), else None."""
+        a, b = run[0], run[-1]
+        if deviation_px > self.max_deviation_px or self.chain.points[a] == self.chain.points[b] \
+                or not self.sight.is_free(a, b):
+            return None
+        loss = self.cover.loss_if_shortcut(run)
+        return loss if loss <= self.budget_cells else None
+
+    def _take(self, run: list[int], deviation_px: float, loss: int) -> None:
+        self.budget_cells -= loss
         self.cover.shortcut(run)
         self.chain.shortcut(run, deviation_px=deviation_px)
 
