@@ -182,7 +182,7 @@ def segment_disc(shape: tuple[int, int], a_rc: np.ndarray, b_rc: np.ndarray, *,
     """Cells of a grid of ``shape`` whose centre is within ``radius_px`` of segment a–b (exact
     distance), in the segment's bounding box grown by the radius; None when that box is off
     the grid."""
-    (ra, ca), (rb, cb) = (float(v) for v in a_rc), (float(v) for v in b_rc)
+    ra, ca, rb, cb = float(a_rc[0]), float(a_rc[1]), float(b_rc[0]), float(b_rc[1])
     r0, c0 = max(math.floor(min(ra, rb) - radius_px), 0), max(math.floor(min(ca, cb) - radius_px), 0)
     r1 = min(math.ceil(max(ra, rb) + radius_px) + 1, shape[0])
     c1 = min(math.ceil(max(ca, cb) + radius_px) + 1, shape[1])

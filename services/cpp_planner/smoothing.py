@@ -53,6 +53,7 @@ from services.cpp_planner.metrics import (
     accessible_target,
     near_segment,
     segment_disc,
+    swept_disc_mask,
     total_rotation_rad,
 )
 from services.cpp_planner.problem import CoverageProblem
@@ -78,6 +79,7 @@ class Smoothed:
     n_poses_before: int
     coverage_before_pct: float
     coverage_after_pct: float
+    is_rolled_back: bool  # the smoothed plan lost more than allowed: these are the input poses
     rotation_before_rad: float
     rotation_after_rad: float
 
@@ -86,12 +88,14 @@ class Smoothed:
         return {"smooth_poses_before": float(self.n_poses_before),
                 "smooth_coverage_before_pct": self.coverage_before_pct,
                 "smooth_coverage_after_pct": self.coverage_after_pct,
+                "smooth_rolled_back": float(self.is_rolled_back),
                 "smooth_rotation_before_rad": self.rotation_before_rad,
                 "smooth_rotation_after_rad": self.rotation_after_rad}
 
 
 def smooth_plan(problem: CoverageProblem, poses: np.ndarray, params: SmoothingParams) -> Smoothed:
-    """``poses`` with the waypoints removed whose turns do not serve coverage (module docstring)."""
+    """``poses`` with the waypoints removed whose turns do not serve coverage (module docstring);
+    ``poses`` themselves if the smoothed plan, measured, loses more coverage than allowed."""
     poses = np.asarray(poses, float).reshape(-1, 3)
     points = poses[:, :2]
     target = accessible_target(problem)
@@ -103,15 +107,26 @@ def smooth_plan(problem: CoverageProblem, poses: np.ndarray, params: SmoothingPa
     if len(points) > 2:
         kept = simplify(points, cover=cover, sight=LineOfSight(problem.centre_free, pieces),
                         budget_cells=budget_cells, max_deviation_px=params.max_deviation_px)
-    smoothed = poses
+    smoothed, after_pct = poses, before_pct
     if len(kept) < len(points):
         smoothed = poses_from_points(np.concatenate(
             [pieces(a, b)[:-1] for a, b in zip(kept[:-1], kept[1:], strict=True)]
             + [points[kept[-1:]]]))
+        after_pct = _coverage_pct(smoothed, target, radius_px=problem.coverage_radius_px)
+    is_rolled_back = before_pct - after_pct > params.max_loss_pct
+    if is_rolled_back:
+        smoothed, after_pct = poses, before_pct
     return Smoothed(poses=smoothed, n_poses_before=len(poses), coverage_before_pct=before_pct,
-                    coverage_after_pct=cover.coverage_pct(),
+                    coverage_after_pct=after_pct, is_rolled_back=is_rolled_back,
                     rotation_before_rad=total_rotation_rad(poses[:, 2]),
                     rotation_after_rad=total_rotation_rad(smoothed[:, 2]))
+
+
+def _coverage_pct(poses: np.ndarray, target: np.ndarray, *, radius_px: float) -> float:
+    """``metrics.plan_metrics``' coverage_path_pct of ``poses`` over ``target``."""
+    covered = swept_disc_mask(target.shape, poses[:, :2], radius_px=radius_px, is_swept=True)
+    total = np.count_nonzero(target)
+    return 100.0 * float(np.count_nonzero(covered & target)) / float(total) if total else 0.0
 
 
 def simplify(points_rc: np.ndarray, *, cover: LinkCover, sight: LineOfSight,
@@ -205,13 +220,23 @@ class Shortcuts:
         if deviation_px > self.max_deviation_px or self.chain.points[a] == self.chain.points[b] \
                 or not self.sight.is_free(a, b):
             return None
+        if self._is_straight(run):
+            return 0
         loss = self.cover.loss_if_shortcut(run)
         return loss if loss <= self.budget_cells else None
 
     def _take(self, run: list[int], deviation_px: float, loss: int) -> None:
         self.budget_cells -= loss
-        self.cover.shortcut(run)
+        if self._is_straight(run):
+            self.cover.merge(run)
+        else:
+            self.cover.shortcut(run)
         self.chain.shortcut(run, deviation_px=deviation_px)
+
+    def _is_straight(self, run: list[int]) -> bool:
+        """Whether the path goes straight through ``run``'s inner points: then one link covers
+        what its links cover (the discs' union is the new link's disc)."""
+        return all(self.chain.turn_at[v] < COLLINEAR_RAD for v in run[1:-1])
 
 
 class Chain:
@@ -242,6 +267,8 @@ class Chain:
         distance from a → b is convex along u → v)."""
         a, b = run[0], run[-1]
         near = [self._distance(v, a, b) for v in run]
+        if max(near) > within_px:
+            return max(near)
         bound = max(max(near[i], near[i + 1]) + self.deviation.get(u, 0.0)
                     for i, u in enumerate(run[:-1]))
         if bound <= within_px:
@@ -311,16 +338,19 @@ class LinkCover:
     """How many links' swept discs cover each cell, and what replacing links would lose.
 
     ``counts`` (H, W) uint16 over every cell; a cell is covered when its count is > 0, as in
-    ``metrics.swept_disc_mask`` of the plan with every link's waypoints (``pieces``), so the
-    coverage here is the metric's. ``at_stake``: the target cells the plan covered at the start,
-    the only cells whose loss counts. Link discs are cached by their points' indices."""
+    ``metrics.swept_disc_mask`` of the plan with every link's waypoints (``pieces``).
+    ``at_stake``: the target cells the plan covered at the start, the only cells whose loss
+    counts. Each link is counted by its discs, cached by its points' indices: its own (those of
+    its pieces, as one), or, for a link that merged a straight run, the run's links' discs, whose
+    union it is (its count is not redone: only the float rounding of a cell exactly at the
+    radius could tell them apart, and ``smooth_plan`` measures the result with the metric)."""
 
     def __init__(self, pieces: Pieces, *, target: np.ndarray, radius_px: float) -> None:
         self.pieces = pieces
         self.radius_px = radius_px
         self.target = target
         self.counts: np.ndarray = np.zeros(target.shape, np.uint16)
-        self.discs: dict[tuple[int, int], SegmentDisc | None] = {}
+        self.discs: dict[tuple[int, int], list[SegmentDisc]] = {}
         n = len(pieces.points)
         for i, j in [(i, i + 1) for i in range(n - 1)] or [(0, 0)] * n:
             self._add(i, j, +1)
@@ -334,8 +364,7 @@ class LinkCover:
     def loss_if_shortcut(self, run: list[int]) -> int:
         """Covered target cells of the start that ``run``'s links replaced by the link
         run[0] → run[-1] would lose: those only the old discs cover, outside the new one."""
-        old = [d for d in (self._disc(u, v) for u, v in zip(run[:-1], run[1:], strict=True))
-               if d is not None]
+        old = self._run_discs(run)
         if not old:
             return 0
         r0, c0 = min(d.row0 for d in old), min(d.col0 for d in old)
@@ -357,29 +386,35 @@ class LinkCover:
         return int(len(rows) - np.count_nonzero(kept))
 
     def shortcut(self, run: list[int]) -> None:
+        """Count the link run[0] → run[-1] instead of ``run``'s links."""
         for u, v in zip(run[:-1], run[1:], strict=True):
             self._add(u, v, -1)
         self._add(run[0], run[-1], +1)
 
-    def _add(self, i: int, j: int, sign: int) -> None:
-        disc = self._disc(i, j)
-        if disc is None:
-            return
-        counts = self.counts[disc.window]
-        if sign > 0:
-            counts += disc.mask
-        else:
-            counts -= disc.mask
+    def merge(self, run: list[int]) -> None:
+        """The link run[0] → run[-1] of a straight run: counted by the run's links' discs."""
+        self.discs[(run[0], run[-1])] = self._run_discs(run)
 
-    def _disc(self, i: int, j: int) -> SegmentDisc | None:
+    def _run_discs(self, run: list[int]) -> list[SegmentDisc]:
+        return [d for u, v in zip(run[:-1], run[1:], strict=True) for d in self._discs(u, v)]
+
+    def _add(self, i: int, j: int, sign: int) -> None:
+        for disc in self._discs(i, j):
+            counts = self.counts[disc.window]
+            if sign > 0:
+                counts += disc.mask
+            else:
+                counts -= disc.mask
+
+    def _discs(self, i: int, j: int) -> list[SegmentDisc]:
         key = (i, j)
         if key not in self.discs:
             ends = self.pieces(i, j)
-            discs = [d for d in (segment_disc(self.counts.shape, start, end,
-                                              radius_px=self.radius_px)
-                                 for start, end in zip(ends[:-1], ends[1:], strict=True))
-                     if d is not None]
-            self.discs[key] = _union(discs)
+            union = _union([d for d in (segment_disc(self.counts.shape, start, end,
+                                                     radius_px=self.radius_px)
+                                        for start, end in zip(ends[:-1], ends[1:], strict=True))
+                            if d is not None])
+            self.discs[key] = [] if union is None else [union]
         return self.discs[key]
 
 

@@ -16,7 +16,7 @@ import pytest
 
 from common import messages as m
 from common.grid import encode_png
-from services.cpp_planner import algorithms, maps, plan_cli
+from services.cpp_planner import algorithms, maps, plan_cli, smoothing
 from services.cpp_planner.geometry import poses_from_points
 from services.cpp_planner.handler import HandlerConfig, build_problem, handle, smoothing_params
 from services.cpp_planner.map_correction import correct_free_space
@@ -58,6 +58,7 @@ def test_a_smoothed_plan_covers_as_much_stays_free_and_turns_less(house, plans, 
     assert after.coverage_path_pct >= before.coverage_path_pct - CFG.smooth_max_loss_pct - 1e-9
     assert smoothed.coverage_before_pct == pytest.approx(before.coverage_path_pct, abs=1e-9)
     assert smoothed.coverage_after_pct == pytest.approx(after.coverage_path_pct, abs=1e-9)
+    assert not smoothed.is_rolled_back
     assert after.n_poses_outside == 0 and after.n_links_blocked == 0
     assert after.rotation_rad < (0.5 if name == "grid_tsp" else 0.95) * before.rotation_rad
     assert after.path_length_m <= before.path_length_m + 1e-6
@@ -128,6 +129,18 @@ def test_a_turn_that_covers_the_target_is_kept_within_the_loss_allowed():
     assert loose.poses[:, :2].tolist() == [[50.0, 20.0], [50.0, 180.0]]
     covered = swept_disc_mask(free.shape, loose.poses[:, :2], radius_px=4.0, is_swept=True)
     assert not covered[55:58, 97:104].any()
+
+
+def test_a_smoothed_plan_that_measures_short_of_the_coverage_is_rolled_back(monkeypatch):
+    free = _room(100, 200)
+    rows, cols = np.array([50.0, 50.0, 53.0, 50.0]), np.array([20.0, 80.0, 100.0, 180.0])
+    target = np.zeros_like(free)
+    target[55:58, 97:104] = True  # only the bump at (53, 100) reaches it
+    monkeypatch.setattr(smoothing, "simplify", lambda points, **_: [0, len(points) - 1])
+    smoothed = smooth_plan(_problem(free, target), _poses(rows, cols), _params(max_link_px=1e9))
+    assert smoothed.is_rolled_back and smoothed.stats()["smooth_rolled_back"] == 1.0
+    assert np.array_equal(smoothed.poses, _poses(rows, cols))
+    assert smoothed.coverage_after_pct == smoothed.coverage_before_pct > 0
 
 
 def test_the_planner_smooths_unless_the_request_says_not_to():
