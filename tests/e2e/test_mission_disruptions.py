@@ -49,8 +49,12 @@ def test_mission_completes_through_a_planner_swap_and_a_tracker_kill(stack_log, 
             truth = node.subscribe("ground_truth", Latest[m.GroundTruth]())
             statuses = node.subscribe("goal_status", Latest[m.GoalStatus]())
             mission_id = f"disrupt-{uuid.uuid4().hex[:6]}"
-            reply = node.request("mission", m.MissionCommand(stamp=0.0, command="start",
-                                                             mission_id=mission_id), timeout_s=10.0)
+            # goal by goal: what is tested is surviving the swap and the kill; continuous
+            # execution has its own mission test (with the forward-only planner swapped in for
+            # 70 % of the room it took this test from ~100 to 396 s wall, over the suite's budget)
+            reply = node.request("mission", m.MissionCommand(
+                stamp=0.0, command="start", mission_id=mission_id, execution="waypoints"),
+                timeout_s=10.0)
             assert isinstance(reply, m.ExecutiveState), reply
             assert reply.mission_state is m.MissionState.RUNNING, reply
 
