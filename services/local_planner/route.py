@@ -13,7 +13,7 @@ when there is none; vertex 1 the goal; then the ahead waypoints) and which verte
   no farther to the side than the tolerance allows: turning back on the spot to close the last
   centimetres along the way in (seen in a mission: a 1.3 rad turn for 8 cm) buys nothing.
 - **Arcs**: a waypoint the path turns at by more than ``fillet_above_rad`` without stopping (the
-  executive sends a corner so where the arc has room, ``services.executive.turns``) is rounded
+  executive sends a corner that way where the arc has room, ``services.executive.turns``) is rounded
   by a circular arc of ``fillet_radius_m`` (``common.fillet``): the arc's points become path
   points (``via``) and the waypoint moves to the arc's middle, so the robot drives the corner at
   the curvature's regulated speed instead of stopping to turn on the spot.
@@ -178,10 +178,6 @@ class Route:
     def waypoints_left(self) -> list[Vertex]:
         """The waypoints (not path points) as given, from the one the next vertex belongs to."""
         return [w for w in self.waypoints[self.owner[self.next - 1]:] if not w.via]
-
-    def current_waypoint(self) -> Vertex | None:
-        """The first vertex from the next one on that is a waypoint (not a path point)."""
-        return next((v for v in self.vertices[self.next - 1:] if not v.via), None)
 
     def advance(self) -> None:
         self.next += 1
