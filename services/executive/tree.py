@@ -325,7 +325,15 @@ class ExecutePlan(py_trees.behaviour.Behaviour):
         self.cfg, self.mission, self.ports = cfg, mission, ports
         self.goal: m.Goal | None = None
         self.sent_at = -math.inf
-        self.continuous = (mission.execution or cfg.execution) == "continuous"
+        self.execution = mission.execution or cfg.execution
+
+    @property
+    def continuous(self) -> bool:
+        """Whether goals carry the waypoints ahead: the mission's execution, ``auto`` deciding by
+        the local planner answering now (it may be swapped mid-mission)."""
+        if self.execution == "auto":
+            return self.ports.planner_reverses()
+        return self.execution == "continuous"
 
     def initialise(self) -> None:
         self.goal = None
