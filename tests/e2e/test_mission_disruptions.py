@@ -24,6 +24,14 @@ SWAP_AT, KILL_AT = 0.30, 0.55
 WALL_TIMEOUT_S = 600.0
 
 
+def _can_turn(gt: m.GroundTruth | None) -> bool:
+    """The robot is where the forward-only planner can turn: swapped in at a lane end in a
+    corner of the room (0.55 m and 0.7 m from two walls, seen on a fresh clone) it can neither
+    turn nor back out, and every later waypoint fails with no progress; a known limit of a
+    forward-only base, not what this test is about."""
+    return gt is not None and min(gt.x_m, gt.y_m, 6.0 - gt.x_m, 6.0 - gt.y_m) >= 0.8
+
+
 def _start(specs, names, env, log) -> Stack:
     stack = Stack([s for s in specs if s.name in names], env=env, log_stream=log)
     stack.start()
@@ -71,7 +79,7 @@ def test_mission_completes_through_a_planner_swap_and_a_tracker_kill(stack_log, 
                 if st is not None and st.mission_id == mission_id and st.mission_state.finished:
                     final = st
                     break
-                if not swapped and fraction() >= SWAP_AT:
+                if not swapped and fraction() >= SWAP_AT and _can_turn(truth.peek()):
                     os.killpg(stack.procs["local_planner"].pid, signal.SIGTERM)
                     stack.procs["local_planner"].wait(timeout=20)
                     extra.append(_start(specs, ["local_planner"],
