@@ -159,11 +159,8 @@ class GoalRunner:
     ) -> None:
         self.planner_name = planner_name
         self.collision_margin_m = collision_margin_m
-        self.plan = make_planner(planner_name, collision_margin_m=collision_margin_m)
         self.route_cfg = route_cfg or RouteConfig()
-        self.plan_route = make_route_planner(planner_name, collision_margin_m=collision_margin_m,
-                                             route_cfg=self.route_cfg)
-        self.max_speed_mps = self.route_cfg.max_v_mps
+        self._build_planners()
         self.forward_only = forward_only
         behaviours = ("rotate", "wait") if forward_only else ProgressConfig.behaviours
         progress = ProgressConfig(behaviours=behaviours)
@@ -181,15 +178,23 @@ class GoalRunner:
         planners are rebuilt for it, the goal under way goes on."""
         if max_speed_mps == self.max_speed_mps:
             return
-        self.max_speed_mps = max_speed_mps
         self.route_cfg = replace(self.route_cfg, max_v_mps=max_speed_mps)
-        self.plan = make_planner(self.planner_name, collision_margin_m=self.collision_margin_m,
-                                 max_speed_mps=max_speed_mps)
-        self.plan_route = make_route_planner(
-            self.planner_name, collision_margin_m=self.collision_margin_m,
-            route_cfg=self.route_cfg, max_speed_mps=max_speed_mps)
+        self._build_planners()
         if self.active is not None and self.active.route is not None:
             self.active.route.cfg = self.route_cfg
+
+    @property
+    def max_speed_mps(self) -> float:
+        """The speed limit the planners drive under (the route's top speed)."""
+        return self.route_cfg.max_v_mps
+
+    def _build_planners(self) -> None:
+        """The goal and route control functions for the route's top speed."""
+        self.plan = make_planner(self.planner_name, collision_margin_m=self.collision_margin_m,
+                                 max_speed_mps=self.max_speed_mps)
+        self.plan_route = make_route_planner(
+            self.planner_name, collision_margin_m=self.collision_margin_m,
+            route_cfg=self.route_cfg, max_speed_mps=self.max_speed_mps)
 
     def take_path(self, path: m.NavPath) -> None:
         """Keep the navigation service's newest path of a goal; it is applied in ``step`` once
