@@ -1,7 +1,14 @@
 """A full coverage mission (every service a process) that survives what operators do to it: at 30 %
 coverage the DWA local planner is stopped and the forward-only one started in its place; at 55 %
-the coverage tracker is SIGKILLed and restarted. The mission still succeeds, without collisions,
-and the restarted tracker has lost at most its save interval of coverage."""
+the coverage tracker is SIGKILLed and restarted, and the DWA is swapped back in. The mission
+still succeeds, without collisions, both planners drove goals of it, and the restarted tracker
+has lost at most its save interval of coverage.
+
+The swap back bounds the forward-only planner's share of the mission to the room's middle: left
+to the end it drove the lane ends in the room's corners, where a forward-only base can be stranded
+(it can neither turn nor back out; seen on fresh clones, every later waypoint failing with no
+progress until the 600 s limit). That is a known limit of the base, not what this test is about.
+"""
 
 from __future__ import annotations
 
@@ -14,7 +21,7 @@ import pytest
 from e2e_harness import REPO, wait_alive
 
 from common import messages as m
-from common.bus import Latest, Node, bus_from_env
+from common.bus import Fifo, Latest, Node, bus_from_env
 from common.demo import private_group
 from common.launcher import Stack, load_compose
 
@@ -55,7 +62,9 @@ def test_mission_completes_through_a_planner_swap_and_a_tracker_kill(stack_log, 
             progress = node.subscribe("progress", Latest[m.CoverageProgress]())
             state = node.subscribe("executive_state", Latest[m.ExecutiveState]())
             truth = node.subscribe("ground_truth", Latest[m.GroundTruth]())
-            statuses = node.subscribe("goal_status", Latest[m.GoalStatus]())
+            statuses = node.subscribe("goal_status", Fifo[m.GoalStatus](maxlen=4096))
+            drivers: set[str] = set()  # the planners that reached goals of the mission
+            last_goal: m.GoalStatus | None = None
             mission_id = f"disrupt-{uuid.uuid4().hex[:6]}"
             # goal by goal: what is tested is surviving the swap and the kill; continuous
             # execution has its own mission test (with the forward-only planner swapped in for
@@ -76,6 +85,9 @@ def test_mission_completes_through_a_planner_swap_and_a_tracker_kill(stack_log, 
             final = None
             while time.monotonic() < deadline:
                 st = state.take_new(0.5) or state.peek()
+                for last_goal in statuses.drain():
+                    if last_goal.state == "succeeded":
+                        drivers.add(last_goal.planner)
                 if st is not None and st.mission_id == mission_id and st.mission_state.finished:
                     final = st
                     break
@@ -90,25 +102,30 @@ def test_mission_completes_through_a_planner_swap_and_a_tracker_kill(stack_log, 
                     before_kill = fraction()
                     os.killpg(stack.procs["coverage_tracker"].pid, signal.SIGKILL)
                     stack.procs["coverage_tracker"].wait(timeout=10)
-                    extra.append(_start(specs, ["coverage_tracker"], env, log))
-                    wait_alive(node, ["coverage_tracker"])
+                    swapped_in = extra[-1]
+                    swapped_in.stop()  # ... and the DWA back in place of the forward-only planner
+                    extra.append(_start(specs, ["coverage_tracker", "local_planner"], env, log))
+                    wait_alive(node, ["coverage_tracker", "local_planner"])
                     status = node.request("coverage_cmd", m.CoverageCommand(stamp=0.0),
                                           timeout_s=10.0)
                     assert isinstance(status, m.CoverageStatus)
                     after_kill = status.fraction
                     killed = True
             assert swapped and killed, f"mission ended before the disruptions ({fraction():.2f})"
-            assert final is not None, "mission did not end in time"
-            # the swapped-in pure_pursuit cannot drive the wall lanes, so its replans may run
-            # into the cap (INCOMPLETE, plan_cap); anything else is a failure of the recovery
-            assert final.mission_state in (m.MissionState.SUCCEEDED, m.MissionState.INCOMPLETE) \
-                and all(g.reason is m.SectionGiveUp.PLAN_CAP for g in final.sections_given_up), final
+            st, gt = state.peek(), truth.peek()
+            assert final is not None, (
+                f"mission did not end in {WALL_TIMEOUT_S:.0f} s wall: coverage {fraction():.3f}, "
+                f"sim {gt.stamp if gt else float('nan'):.0f} s, robot at "
+                f"{(round(gt.x_m, 2), round(gt.y_m, 2), round(gt.yaw_rad, 2)) if gt else None}, "
+                f"waypoint {st.waypoint_index if st else '?'}/{st.waypoints_total if st else '?'}, "
+                f"reached {st.waypoints_reached if st else '?'}, failed "
+                f"{st.waypoints_failed_by_reason if st else '?'}, last goal {last_goal}")
+            assert final.mission_state is m.MissionState.SUCCEEDED, final
             assert after_kill >= before_kill - 0.05, (before_kill, after_kill)
             assert fraction() >= 0.88
             gt = truth.peek()
             assert gt is not None and gt.collisions == 0
-            last = statuses.peek()
-            assert last is not None and last.planner == "pure_pursuit"  # the swapped-in planner drove
+            assert drivers == {"dwa", "pure_pursuit"}, drivers  # both drove goals of the mission
     finally:
         for s in extra:
             s.stop()
