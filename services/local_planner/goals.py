@@ -14,8 +14,8 @@ final status again (the executive re-sends until it hears back); a goal with a n
 A goal whose position is reached but whose final in-place turn is blocked by the rectangle
 succeeds with the reason ``Reason.YAW_BLOCKED`` (the executive's goals are position-only except
 reverse excursions). A forward-only planner recovers with rotate and wait only (never v < 0),
-and aims at the goal (and the previous waypoint) moved out of the no-turn band along walls
-(``turn_room``): it has no other way out of a corner.
+and aims at the goal (and the previous waypoint; on a route, every point up to the next stop)
+moved out of the no-turn band along walls (``turn_room``): it has no other way out of a corner.
 Between goals the command is zero (the executive sends the next goal a tick later); a route
 never has a gap between its waypoints.
 
@@ -69,6 +69,9 @@ from services.local_planner.turn_room import TurnRoomConfig, with_turn_room
 PlannerFn = Callable[[RobotState, GoalPose, np.ndarray, "tuple[float, float] | None"], Command]
 RouteFn = Callable[[RobotState, Target, np.ndarray], Command]
 FINISHED_MEMORY = 64
+# a forward-only base moves the route's points out of the no-turn band up to this many past the
+# next vertex (the carrot's reach, 0.9 m at most, holds fewer but for a dense navigation path)
+MAX_AIMED_AHEAD = 16
 VIA_TOLERANCE_M = 0.30  # a path point counts as passed this close (or across its normal line)
 
 
@@ -341,7 +344,8 @@ class GoalRunner:
         """A cycle of continuous execution: pass the next vertex (and make the one after it the
         active goal, this very cycle), or drive toward the route's carrot."""
         stop = self._brake(state, obstacles)
-        from_aim, aim = self._route_aim(state, route, obstacles)
+        moved = self._route_aim(state, route, obstacles)
+        aim = moved.get(route.next)
         if route.passed(state, at=aim):
             vertex = route.current
             assert vertex is not None
@@ -374,7 +378,7 @@ class GoalRunner:
             if abs(state.v_mps) > self.route_cfg.standstill_mps:
                 return stop, None
             goal.after_stop = False
-        return self._drive_route(stamp_s, state, obstacles, goal, route, (from_aim, aim))
+        return self._drive_route(stamp_s, state, obstacles, goal, route, moved)
 
     def _timeout(self, stamp_s: float, goal: ActiveGoal) -> m.GoalStatus | None:
         """The goal's TIMED_OUT end once its timeout has run out, else None; a stamp that went
@@ -389,9 +393,10 @@ class GoalRunner:
 
     def _drive_route(
         self, stamp_s: float, state: RobotState, obstacles: np.ndarray, goal: ActiveGoal,
-        route: Route, aims: tuple[tuple[float, float] | None, tuple[float, float] | None],
+        route: Route, moved: dict[int, tuple[float, float]],
     ) -> tuple[Command, m.GoalStatus | None]:
-        """Toward the route's carrot behind the timeout, the progress guard and the safety."""
+        """Toward the route's carrot behind the timeout, the progress guard and the safety
+        (``moved``: route points a forward-only base aims at elsewhere, from ``_route_aim``)."""
         stop = self._brake(state, obstacles)
         if (timed_out := self._timeout(stamp_s, goal)) is not None:
             return stop, timed_out
@@ -401,7 +406,7 @@ class GoalRunner:
             return stop, self._finish(
                 stamp_s, m.GoalState.ABORTED, decision.reason, failure=m.GoalFailure.NO_PROGRESS
             )
-        target = route.target(state, from_at=aims[0], at=aims[1])
+        target = route.target(state, moved=moved)
         try:
             command = decision.command or self.plan_route(state, target, obstacles)
         except InvalidInputError as exc:
@@ -421,19 +426,27 @@ class GoalRunner:
 
     def _route_aim(
         self, state: RobotState, route: Route, obstacles: np.ndarray
-    ) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
-        """Where a forward-only planner aims at the route's segment into the next vertex (its
-        start and end, as ``_aim`` does for a goal and its previous waypoint): moved out of the
-        no-turn band along walls; None for a point that stays where it is."""
+    ) -> dict[int, tuple[float, float]]:
+        """Where a forward-only planner aims at the route's points that its carrot can reach
+        (the start of the segment it is on, through the next stop), by index into
+        ``route.points``: moved out of the no-turn band along walls, as ``_aim`` moves a goal
+        and its previous waypoint; a point that stays where it is is left out. All of them,
+        not only the segment's ends: the carrot runs on past a pass-through vertex, and toward
+        the stop's point as it was sent it pulls the robot back into the band, where it cannot
+        turn when it gets there (seen: a lane along a wall driven 5 cm off its shifted line,
+        the base stranded at the lane's end, every later waypoint failing with no progress)."""
         if not self.forward_only or route.current is None \
                 or obstacles.ndim != 2 or obstacles.shape[-1] != 2:
-            return None, None
+            return {}
         points = obstacles[np.isfinite(obstacles).all(axis=1)]
-        moved: list[tuple[float, float] | None] = []
-        for x_m, y_m in route.points[route.next - 1:route.next + 1]:
-            shifted = self._shifted(state, float(x_m), float(y_m), points)
-            moved.append(None if shifted == (float(x_m), float(y_m)) else shifted)
-        return moved[0], moved[1]
+        last = min(route.next_stop(), route.next + MAX_AIMED_AHEAD)
+        moved: dict[int, tuple[float, float]] = {}
+        for index in range(route.next - 1, last + 1):
+            x_m, y_m = (float(v) for v in route.points[index])
+            shifted = self._shifted(state, x_m, y_m, points)
+            if shifted != (x_m, y_m):
+                moved[index] = shifted
+        return moved
 
     def _aim(
         self, state: RobotState, goal: ActiveGoal, obstacles: np.ndarray

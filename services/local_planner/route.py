@@ -38,6 +38,7 @@ Map frame; positions in metres. Pure: no bus, no clock.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -194,19 +195,17 @@ class Route:
         lateral_m = vertex.tolerance_m if vertex.stop else self.cfg.pass_lateral_m
         return 0.0 <= along <= self.cfg.pass_beyond_m and abs(lateral) <= lateral_m
 
-    def target(self, state: RobotState, *, at: tuple[float, float] | None = None,
-               from_at: tuple[float, float] | None = None) -> Target:
-        """The carrot for ``state`` (see the module docstring); ``at`` moves the next vertex,
-        ``from_at`` the one before it (the start of the segment the robot is on)."""
-        if at is not None or from_at is not None:
-            moved = Route.__new__(Route)
-            moved.cfg, moved.vertices, moved.next = self.cfg, self.vertices, self.next
-            moved.points = self.points.copy()
-            if at is not None:
-                moved.points[self.next] = at
-            if from_at is not None:
-                moved.points[self.next - 1] = from_at
-            return moved.target(state)
+    def target(self, state: RobotState, *,
+               moved: Mapping[int, tuple[float, float]] | None = None) -> Target:
+        """The carrot for ``state`` (see the module docstring); ``moved`` puts points (by index
+        into ``points``) elsewhere for this cycle, as a forward-only base aims at them."""
+        if moved:
+            shifted = Route.__new__(Route)
+            shifted.cfg, shifted.vertices, shifted.next = self.cfg, self.vertices, self.next
+            shifted.points = self.points.copy()
+            for index, xy in moved.items():
+                shifted.points[index] = xy
+            return shifted.target(state)
         cfg = self.cfg
         j = self.next
         a, b = self.points[j - 1], self.points[j]
@@ -215,7 +214,7 @@ class Route:
         t = 0.0 if length < 1e-9 else float(np.clip(
             ((state.x_m - a[0]) * seg[0] + (state.y_m - a[1]) * seg[1]) / length**2, 0.0, 1.0))
         from_xy = a + t * seg
-        stop = self._next_stop()
+        stop = self.next_stop()
         vertex = self.vertices[j - 1]
         along, _ = self._normal_offsets(state.x_m - b[0], state.y_m - b[1])
         if along > 0.0:  # beyond the vertex's normal line, not passed: back to the vertex
@@ -244,7 +243,7 @@ class Route:
         return Target(float(carrot[0]), float(carrot[1]), float(from_xy[0]), float(from_xy[1]),
                       to_circle_m, to_stop + cfg.stop_overrun_m, False, vertex.tolerance_m)
 
-    def _next_stop(self) -> int:
+    def next_stop(self) -> int:
         """Index (into points) of the first stop at or after the next vertex; the window's end."""
         for k in range(self.next, len(self.points)):
             if self.vertices[k - 1].stop:

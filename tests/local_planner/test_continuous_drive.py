@@ -71,6 +71,23 @@ def test_a_forward_only_base_leaves_a_corner_stop_of_a_route():
     assert run.min_clearance_m > 0.0 and min(c.v_mps for c in run.commands) >= 0.0
 
 
+def test_a_forward_only_base_drives_a_lane_along_a_wall_where_it_can_turn_at_its_end():
+    # indoor_square's boustrophedon (smoothed) along the south wall: a lane 0.57 m from it, a
+    # pass-through waypoint, the lane's end in the south-east corner and a reverse excursion
+    # back from it, then north. The carrot ran on toward the lane's points as sent, so the
+    # robot drove 2 cm off the wall's no-turn band, reached the end where it could not turn,
+    # and every later waypoint failed with no progress
+    plan = np.array([(4.32, 1.52, -1.57), (4.08, 0.57, -1.83), (4.62, 0.57, 0.0),
+                     (5.18, 0.57, 0.0), (5.52, 0.57, 0.0), (5.18, 0.57, 0.0),
+                     (4.88, 1.52, 1.88), (4.84, 2.5, 1.61), (4.8, 3.48, 1.61)])
+    runner = GoalRunner("pure_pursuit", forward_only=True)
+    run = drive_plan(runner, plan, ROOM, start=RobotState(4.32, 1.6, -1.57), cfg=CONTINUOUS,
+                     max_time_s=60.0)
+    assert [s.state for s in run.results.values()] == ["succeeded"] * len(plan), run.results
+    assert run.min_clearance_m > 0.0 and min(c.v_mps for c in run.commands) >= 0.0
+    assert min(s.y_m for s in run.states if s.x_m > 4.6) >= 0.59  # out of the band (was 0.566)
+
+
 def u_turn(end_y_m: float) -> np.ndarray:
     """Up a lane at x = 2.0 to ``end_y_m``, 0.55 m across, down the next lane (boustrophedon)."""
     up = [(2.0, y, 1.57) for y in np.linspace(1.5, end_y_m, 4)]
