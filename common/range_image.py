@@ -102,7 +102,8 @@ def _encode(msg: m.LidarPoints, points: np.ndarray, ranges_m: np.ndarray, table:
     range_mm = np.rint(ranges_m * MM_PER_M)
     on_grid = (range_mm >= 1) & (range_mm <= 65535)
     rebuilt = table.directions(cell) * (range_mm / np.float32(MM_PER_M))[:, None]  # as decoded
-    on_grid &= np.abs(rebuilt - msg.points).max(axis=1) <= MAX_ERROR_M
+    close = np.abs(rebuilt - msg.points) <= MAX_ERROR_M  # per axis (a reduction along the short
+    on_grid &= close[:, 0] & close[:, 1] & close[:, 2]  # axis costs ten times these columns)
     on_grid &= _increasing(cell, on_grid)
     if (~on_grid).sum() > max_outlier_share * len(points):
         return None

@@ -65,3 +65,17 @@ def test_a_cloud_without_a_beam_grid_is_refused():
     cloud = m.LidarPoints(stamp=1.0, points=rng.uniform(-5, 5, (2000, 3)).astype(np.float32),
                           ring=rng.integers(0, 16, 2000).astype(np.uint16))
     assert encode_revolution(cloud) is None
+
+
+def test_a_point_off_its_beam_by_more_than_1_mm_on_one_axis_travels_verbatim(revolutions):
+    rev = revolutions[0]
+    points = rev.points.copy()
+    far = int(np.argmax(np.linalg.norm(points, axis=1)))
+    points[far, 2] += 1.5e-3  # z only, metres away: its range and column stay those of its beam
+    moved = m.LidarPoints(stamp=rev.stamp, points=points, ring=rev.ring,
+                          sensor_in_base=rev.sensor_in_base)
+    data = encode_revolution(moved)
+    assert data is not None
+    decoded = decode_revolution(data)
+    assert_within_1mm(decoded, moved)
+    assert np.array_equal(decoded.points[far], points[far])
