@@ -8,6 +8,9 @@ transform from its pixels to the map frame in metres (from the grid that comes w
 map view shows the robot on its map. Rerun's 2D views draw y downward: ``world`` and ``map`` each
 carry one static transform that flips y, so the map frame is drawn y-up, as the map is. Robot-frame
 data (lidar, scans) stays under the key's own path.
+
+Constant styles (colours, radii) go once per entity, static; each sample then carries only what
+changes (positions, vectors), and Rerun draws it in the entity's latest style.
 """
 
 from __future__ import annotations
@@ -26,6 +29,20 @@ TIMELINE = "sim_time"
 WORLD, MAP = "world", "map"  # the entity roots in the map frame: metres, and images placed in it
 Y_UP = rr.Transform3D(scale=[1.0, -1.0, 1.0])  # map frame -> the 2D view's y-down drawing
 TRUTH_PAIRED = (m.PoseEstimate, m.LaserScan)  # logged with the ground truth of their stamp
+ODOM_STYLE = rr.Points2D.from_fields(radii=0.03)
+TRUTH_STYLE = rr.Arrows2D.from_fields(colors=(40, 200, 40))
+POSE_STYLE = rr.Arrows2D.from_fields(colors=(40, 120, 255))
+SCAN_STYLE = rr.Points2D.from_fields(radii=0.02, colors=(255, 80, 80))
+CLOUD_STYLE = rr.Points2D.from_fields(radii=0.02, colors=(255, 160, 0))
+GOAL_STYLE = rr.Points2D.from_fields(radii=0.08, colors=(255, 0, 255))
+HANDLERS: dict[type[m.Message], str] = {  # message type -> the RerunLogger method that logs it
+    m.LidarPoints: "_lidar", m.Odometry: "_odom", m.GroundTruth: "_truth", m.PoseEstimate: "_pose",
+    m.CmdVel: "_cmd", m.LaserScan: "_scan", m.Cloud2D: "_cloud", m.CoverageProgress: "_progress",
+    m.CoverageMap: "_covered", m.Path: "_path", m.Goal: "_goal", m.GoalStatus: "_status",
+    m.ExecutiveState: "_executive", m.Clock: "_clock", m.TrueWorld: "_true_world",
+    m.NavPath: "_nav_path", m.CostGrid: "_costs", m.AreaOfInterest: "_area",
+}
+VIEWED = frozenset(HANDLERS)  # the message types the view shows (the others need no decoding)
 
 
 def open_recording(*, recording_id: str, rrd_path: str | None, live_urls: Sequence[str],
@@ -72,14 +89,10 @@ class RerunLogger:
     def __init__(self) -> None:
         self.placed: dict[str, tuple[float, float, float, int]] = {}  # image entity: its grid
         self.last_area_png = b""
-        self._handlers: dict[type, Callable] = {
-            m.LidarPoints: self._lidar, m.Odometry: self._odom, m.GroundTruth: self._truth,
-            m.PoseEstimate: self._pose, m.CmdVel: self._cmd, m.LaserScan: self._scan,
-            m.Cloud2D: self._cloud, m.CoverageProgress: self._progress, m.CoverageMap: self._covered,
-            m.Path: self._path, m.Goal: self._goal, m.GoalStatus: self._status,
-            m.ExecutiveState: self._executive, m.Clock: self._clock, m.TrueWorld: self._true_world,
-            m.NavPath: self._nav_path, m.CostGrid: self._costs, m.AreaOfInterest: self._area,
-        }
+        self.last_obstacles: list[m.Prism] | None = None
+        self.styled: set[str] = set()  # entities whose constant style is logged
+        self._handlers: dict[type, Callable] = {cls: getattr(self, name)
+                                                for cls, name in HANDLERS.items()}
 
     def log(self, path: str, msg: m.Message, *, truth: m.GroundTruth | None) -> None:
         """``truth``: for a ``TRUTH_PAIRED`` message, the ground truth of (nearly) its stamp, which
@@ -94,7 +107,7 @@ class RerunLogger:
             rr.log(f"{path}/error_m", rr.Scalars(math.hypot(msg.x_m - truth.x_m,
                                                              msg.y_m - truth.y_m)))
         if isinstance(msg, m.LaserScan) and truth is not None:
-            self._in_world(path, msg.points(), truth, (255, 80, 80))
+            self._in_world(path, msg.points(), truth)
 
     def log_map(self, msg: m.MapMsg) -> None:
         """The map and its area of interest; the covered mask, on the same grid, is placed too."""
@@ -118,25 +131,30 @@ class RerunLogger:
         rr.log(path, rr.Points3D(msg.points, colors=_ring_colors(msg.ring), radii=0.01))
 
     def _odom(self, path: str, msg: m.Odometry) -> None:
-        rr.log(f"world/{path}", rr.Points2D([[msg.x_m, msg.y_m]], radii=0.03))
+        self._styled(f"world/{path}", ODOM_STYLE)
+        rr.log(f"world/{path}", rr.Points2D([[msg.x_m, msg.y_m]]))
         rr.log(f"{path}/v_mps", rr.Scalars(msg.v_mps))
 
     def _truth(self, path: str, msg: m.GroundTruth) -> None:
-        rr.log(f"world/{path}", _arrow(msg.x_m, msg.y_m, msg.yaw_rad, (40, 200, 40)))
+        self._styled(f"world/{path}", TRUTH_STYLE)
+        rr.log(f"world/{path}", _arrow(msg.x_m, msg.y_m, msg.yaw_rad))
         rr.log(f"{path}/collisions", rr.Scalars(msg.collisions))
 
     def _pose(self, path: str, msg: m.PoseEstimate) -> None:
-        rr.log(f"world/{path}", _arrow(msg.x_m, msg.y_m, msg.yaw_rad, (40, 120, 255)))
+        self._styled(f"world/{path}", POSE_STYLE)
+        rr.log(f"world/{path}", _arrow(msg.x_m, msg.y_m, msg.yaw_rad))
 
     def _cmd(self, path: str, msg: m.CmdVel) -> None:
         rr.log(f"{path}/v_mps", rr.Scalars(msg.v_mps))
         rr.log(f"{path}/w_radps", rr.Scalars(msg.w_radps))
 
     def _scan(self, path: str, msg: m.LaserScan) -> None:
-        rr.log(path, rr.Points2D(msg.points(), radii=0.02, colors=(255, 80, 80)))
+        self._styled(path, SCAN_STYLE)
+        rr.log(path, rr.Points2D(msg.points()))
 
     def _cloud(self, path: str, msg: m.Cloud2D) -> None:
-        rr.log(path, rr.Points2D(msg.points, radii=0.02, colors=(255, 160, 0)))
+        self._styled(path, CLOUD_STYLE)
+        rr.log(path, rr.Points2D(msg.points))
 
     def _progress(self, path: str, msg: m.CoverageProgress) -> None:
         rr.log(f"{path}/fraction", rr.Scalars(msg.fraction))
@@ -175,7 +193,8 @@ class RerunLogger:
                                                  opacity=0.4, draw_order=-6.0))
 
     def _goal(self, path: str, msg: m.Goal) -> None:
-        rr.log(f"world/{path}", rr.Points2D([[msg.x_m, msg.y_m]], radii=0.08, colors=(255, 0, 255)))
+        self._styled(f"world/{path}", GOAL_STYLE)
+        rr.log(f"world/{path}", rr.Points2D([[msg.x_m, msg.y_m]]))
 
     def _status(self, path: str, msg: m.GoalStatus) -> None:
         if msg.state != m.GoalState.ACTIVE.value or msg.reason:
@@ -189,7 +208,11 @@ class RerunLogger:
         rr.log(f"{path}/waypoints_reached", rr.Scalars(msg.waypoints_reached))
 
     def _true_world(self, path: str, msg: m.TrueWorld) -> None:
-        """Outlines of the obstacles the map lacks; those above the robot (table tops) dimmer."""
+        """Outlines of the obstacles the map lacks; those above the robot (table tops) dimmer.
+        Logged again only when they change."""
+        if msg.obstacles == self.last_obstacles:
+            return
+        self.last_obstacles = list(msg.obstacles)
         outlines = [_outline(p) for p in msg.obstacles]
         colors = [(255, 60, 60) if p.z_m < 0.55 else (255, 170, 170) for p in msg.obstacles]
         rr.log(f"world/{path}", rr.LineStrips2D(outlines, colors=colors,
@@ -211,12 +234,19 @@ class RerunLogger:
     def _clock(self, path: str, msg: m.Clock) -> None:
         rr.log(f"{path}/real_time_factor", rr.Scalars(msg.real_time_factor))
 
-    def _in_world(self, path: str, points_base: np.ndarray, truth: m.GroundTruth, color) -> None:
+    def _in_world(self, path: str, points_base: np.ndarray, truth: m.GroundTruth) -> None:
         if points_base.size == 0:
             return
         c, s = math.cos(truth.yaw_rad), math.sin(truth.yaw_rad)
         world = points_base @ np.array([[c, s], [-s, c]]) + (truth.x_m, truth.y_m)
-        rr.log(f"world/{path}", rr.Points2D(world, radii=0.02, colors=color))
+        self._styled(f"world/{path}", SCAN_STYLE)
+        rr.log(f"world/{path}", rr.Points2D(world))
+
+    def _styled(self, entity: str, style: rr.AsComponents) -> None:
+        """The entity's constant style, logged once (static)."""
+        if entity not in self.styled:
+            self.styled.add(entity)
+            rr.log(entity, style, static=True)
 
 
 def _png_height(png: bytes) -> int:
@@ -235,9 +265,8 @@ def _outline(p: m.Prism) -> np.ndarray:
     return corners @ np.array([[c, s], [-s, c]]) + (p.x_m, p.y_m)
 
 
-def _arrow(x: float, y: float, yaw: float, color) -> rr.Arrows2D:
-    return rr.Arrows2D(origins=[[x, y]], vectors=[[0.4 * math.cos(yaw), 0.4 * math.sin(yaw)]],
-                       colors=color)
+def _arrow(x: float, y: float, yaw: float) -> rr.Arrows2D:
+    return rr.Arrows2D(origins=[[x, y]], vectors=[[0.4 * math.cos(yaw), 0.4 * math.sin(yaw)]])
 
 
 def _ring_colors(ring: np.ndarray) -> np.ndarray:

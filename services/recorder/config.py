@@ -21,8 +21,10 @@ class RecorderConfig:
     truth_max_dt_s: float = option(0.05, "Rerun view: poses (their localisation error) and scans "
                                    "(placed in the map frame) are paired with the ground truth "
                                    "nearest in stamp, at most this far [s]")
-    view_period_s: float = option(0.25, "Rerun view: at most one sample per key this often [sim s] "
-                                  "(the raw log keeps every one)")
+    view_period_s: float = option(0.5, "Rerun view: at most one sample per key this often [sim s] "
+                                 "(the raw log keeps every one)")
+    view_scan_period_s: float = option(1.0, "Rerun view: one planar scan or cloud per key this "
+                                       "often [sim s]")
     view_lidar_period_s: float = option(2.0, "Rerun view: one lidar revolution this often [sim s]")
     batch_period_s: float = option(0.05, "handle the samples received in batches this often "
                                    "[wall s] (one wake-up per batch, not per sample)")

@@ -5,8 +5,9 @@ once (``--spawn``, ``--connect-url``), one recording id per mission, a blueprint
 Reads: covnav/** (every key of the registry, answered queries included as ``query_log``
 records; unknown keys are ignored), covnav/map (query, once, for the Rerun view)
 Writes: the raw log and the Rerun recording; nothing on the bus. Entity paths mirror the keys;
-time = sim stamps. The view shows each key at most every ``view_period_s`` and the lidar every
-``view_lidar_period_s`` sim seconds (only those samples are decoded); the raw log keeps every
+time = sim stamps. The view shows each key at most every ``view_period_s``, planar scans and
+clouds every ``view_scan_period_s`` and the lidar every ``view_lidar_period_s`` sim seconds
+(only those samples are decoded, and only of the types the view shows); the raw log keeps every
 sample, stamped by wall receive time and sim time. Each viewed pose and scan is paired with the
 ground truth nearest in stamp: the localisation error, and the scan placed in the map frame.
 Time sanity as in every service (``Node.judge``), on the samples the view takes: clock samples

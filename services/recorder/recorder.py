@@ -13,7 +13,7 @@ from common import messages as m
 from common.bus import Fifo, Node, RequestError
 from common.keys import KEYS, Key
 from common.mcaplog import LogWriter, stamp_of
-from common.rerun_adapter import TRUTH_PAIRED, RerunLogger, close_recording, open_recording
+from common.rerun_adapter import TRUTH_PAIRED, VIEWED, RerunLogger, close_recording, open_recording
 from common.viewer import ViewerError, spawn
 from services.recorder.config import RecorderConfig
 
@@ -36,6 +36,7 @@ class Recorder:
         self.view = RerunLogger()
         self.raw = LogWriter(cfg.mcap_path()) if cfg.mcap_path() else None
         self.keys = {k.expr(node.bus.robot): k for k in KEYS.values() if k.kind == "pub"}
+        self.periods_s = view_periods_s(cfg)
         self.last_viewed: dict[str, float] = {}
         self.truths: deque[tuple[float, bytes]] = deque(maxlen=TRUTHS_KEPT)  # (stamp, payload)
         self.map_logged = False
@@ -68,7 +69,7 @@ class Recorder:
             self.raw.write(k, expr, payload, wall_ns=wall_ns, stamp_s=stamp_s)
         if k.name == "ground_truth" and stamp_s is not None:
             self.truths.append((stamp_s, payload))
-        if stamp_s is not None and not self._due(k.name, stamp_s):
+        if k.message not in VIEWED or (stamp_s is not None and not self._due(k, stamp_s)):
             return
         try:
             msg = m.decode(payload, k.message)
@@ -93,11 +94,10 @@ class Recorder:
             self.node.drops.reject("ground_truth", str(exc))
             return None
 
-    def _due(self, name: str, stamp_s: float) -> bool:
+    def _due(self, k: Key, stamp_s: float) -> bool:
         """Whether the view takes this sample (its key's period has passed, or time went back)."""
-        period_s = self.cfg.view_lidar_period_s if name == "lidar" else self.cfg.view_period_s
-        last_s = self.last_viewed.get(name)
-        return last_s is None or not 0.0 <= stamp_s - last_s < period_s
+        last_s = self.last_viewed.get(k.name)
+        return last_s is None or not 0.0 <= stamp_s - last_s < self.periods_s[k.message]
 
     def close(self) -> None:
         if self.raw is not None:
@@ -106,6 +106,15 @@ class Recorder:
                      "%d undecodable samples", self.cfg.mcap_path(), self.raw.range_images,
                      self.raw.raw_lidar, self.raw.undecodable)
         close_recording()
+
+
+def view_periods_s(cfg: RecorderConfig) -> dict[type[m.Message], float]:
+    """The view's period per viewed message type [sim s]: a lidar revolution every
+    ``view_lidar_period_s``, a planar scan or cloud every ``view_scan_period_s``, the rest every
+    ``view_period_s``."""
+    special = {m.LidarPoints: cfg.view_lidar_period_s, m.LaserScan: cfg.view_scan_period_s,
+               m.Cloud2D: cfg.view_scan_period_s}
+    return {cls: special.get(cls, cfg.view_period_s) for cls in VIEWED}
 
 
 def _spawned_viewer(cfg: RecorderConfig) -> list[str]:

@@ -80,7 +80,8 @@ def recorded(tmp_path_factory) -> dict[str, Path]:
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         record(RecorderConfig(rrd=str(tmp / "file.rrd"), raw_log=False, recording_id="mission-a",
-                              connect_url=f"rerun+http://127.0.0.1:{port}/relay"))
+                              connect_url=f"rerun+http://127.0.0.1:{port}/relay",
+                              view_scan_period_s=0.2))
         _settled(tmp / "live.rrd")
     finally:
         relay.terminate()
@@ -108,7 +109,7 @@ def test_the_localisation_error_pairs_each_pose_with_its_ground_truth(recorded):
 
 def test_a_scan_is_placed_in_the_map_frame_by_the_truth_of_its_own_stamp(recorded):
     # the return 1 m ahead of a robot at (t, 2.5) facing +y is at (t, 3.5); the truth viewed
-    # last (up to 0.25 s older, the view's period) would put it behind
+    # last (up to view_period_s older) would put it behind; scans viewed every 0.2 s
     points = _column(recorded["file"], f"/world/covnav/{ROBOT}/perception/scan", "Points2D:positions")
     scan_stamps = np.round(np.arange(0.0, 1.0, 0.1), 2)
     assert len(points) >= 3
