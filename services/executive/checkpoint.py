@@ -1,8 +1,8 @@
 """The executive's mission checkpoint: what a restarted executive needs to go on with a mission.
 
-One JSON document (``FORMAT``, ``VERSION``), written beside its final name, fsynced and renamed
-over it (``os.replace`` is atomic on POSIX), so a reader finds the previous checkpoint or the
-new one, never half of one. It holds:
+One JSON document (``FORMAT``, ``VERSION``), written atomically (``common.statefile``: beside
+its final name, fsynced, renamed over it), so a reader finds the previous checkpoint or the new
+one, never half of one. It holds:
 
 - ``mission``: the start's options (id, algorithm, sections asked for, region PNG, planner
   params, execution, speed limit, keep_coverage) and the mission state (running, paused, or how
@@ -27,7 +27,6 @@ from __future__ import annotations
 import base64
 import json
 import logging
-import os
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +37,7 @@ import numpy as np
 from common import messages as m
 from common.grid import decode_png, encode_png
 from common.mapclient import KnownMap
+from common.statefile import move_aside, write_atomically
 from services.executive.tree import FailedWaypoint, Mission
 
 log = logging.getLogger("covnav.executive")
@@ -73,14 +73,7 @@ def map_key(known: KnownMap) -> dict[str, Any]:
 
 def save(path: Path, checkpoint: Checkpoint) -> None:
     """Write ``checkpoint`` to ``path`` atomically (temp file, fsync, rename)."""
-    data = encode(checkpoint)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    write_atomically(path, encode(checkpoint))
 
 
 def load(path: Path, known: KnownMap) -> Checkpoint | None:
@@ -101,9 +94,8 @@ def load(path: Path, known: KnownMap) -> Checkpoint | None:
             return None
         _check_fits(checkpoint.mission, known.region.shape)
     except CheckpointError as exc:
-        aside = path.with_name(path.name + ".corrupt")
         try:
-            os.replace(path, aside)
+            aside = move_aside(path)
         except OSError as move_error:
             log.warning("corrupt checkpoint %s (%s), and it cannot be moved aside (%s): starting "
                         "without a mission", path, exc, move_error)
