@@ -41,6 +41,18 @@ class SimConfig:
                                     "computed from data older than this [sim s]; 0 = never wait")
     max_wait_per_tick_s: float = option(0.25, "longest wall-clock wait for the controller per tick")
     map_dir: str = option("out/maps", "where the world's a-priori map (PNG + YAML) is written")
+    checkpoint_path: str = option("out/sim_checkpoint_{robot}.json",
+                                  "where the sim's state (robot, clock, run-time obstacles, "
+                                  "scenario progress) is written, atomically, every "
+                                  "checkpoint_interval_s and at a clean stop, and resumed from "
+                                  "on start when it is of this world and scenario; "
+                                  "'' = not persisted")
+    checkpoint_interval_s: float = option(2.0, "write the checkpoint this often [sim s]: a "
+                                          "SIGKILL loses at most this much; a resumed clock "
+                                          "jumps ahead by up to this (keep it under the time "
+                                          "sanity margin, COVNAV_TIME_MAX_AHEAD_S)")
+    fresh: bool = option(False, "start from the world's start: do not resume the checkpoint "
+                         "(the first write replaces it)")
 
     def __post_init__(self) -> None:
         if self.speed != "max":
@@ -60,6 +72,9 @@ class SimConfig:
         if min(self.max_speed_mps, self.max_turn_radps, self.max_accel_mps2,
                self.max_turn_accel_radps2) <= 0:
             raise ValueError("velocity and acceleration limits must be positive")
+        if not (math.isfinite(self.checkpoint_interval_s) and self.checkpoint_interval_s > 0):
+            raise ValueError("checkpoint_interval_s must be a positive number, got "
+                             f"{self.checkpoint_interval_s}")
 
     @property
     def real_time_factor(self) -> float:

@@ -267,6 +267,20 @@ class Physics:
         self.in_contact = False
         return True
 
+    def restore(self, pose: tuple[float, float, float], wheel_vel: tuple[float, float], *,
+                collisions: int, in_contact: bool) -> None:
+        """Put the base back as a checkpoint had it: at ``pose`` (x, y, yaw; no overlap check, it
+        stood there touching what it touched), the motors running ``wheel_vel`` (v, ω), the
+        collision count and contact state as they were."""
+        x, y, yaw = pose
+        pb.resetBasePositionAndOrientation(self.robot, [x, y, 0.0],
+                                           pb.getQuaternionFromEuler([0, 0, yaw]),
+                                           physicsClientId=self.client)
+        pb.performCollisionDetection(physicsClientId=self.client)
+        self.wheel_vel = wheel_vel
+        self.collisions = collisions
+        self.in_contact = in_contact
+
     def pose(self) -> tuple[float, float, float]:
         pos, orn = pb.getBasePositionAndOrientation(self.robot, physicsClientId=self.client)
         return pos[0], pos[1], pb.getEulerFromQuaternion(orn)[2]

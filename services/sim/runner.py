@@ -8,8 +8,16 @@ Sim control travels on the obstacles queryable (``ObstacleRequest.action``): ``a
 for time, and ``teleport`` (the robot to x_m, y_m, yaw_rad at once: a kidnapping, unseen by
 odometry; refused with IN_OBSTACLE / INVALID_REQUEST where the body cannot be). While paused
 the clock is re-published with ``paused=True`` every ``PAUSED_PERIOD_S``. Every clock sample
-carries this process's ``epoch`` (random at start): time starting again at 0 under a new epoch
-is how the other services tell a restarted sim from a bad stamp (``common.timesanity``).
+carries the run's ``epoch`` (random at a fresh start, the checkpoint's when resumed): time
+starting again at 0 under a new epoch is how the other services tell a fresh sim from a bad stamp
+(``common.timesanity``).
+
+Checkpoints (``services/sim/checkpoint.py``, at ``checkpoint_path``): the simulator's state is
+written every ``checkpoint_interval_s`` of sim time and at a clean stop. A sim started with a
+checkpoint of its world and scenario there (and without ``--fresh``) goes on from it, as a real
+base does after a process restart: the robot where it was, the run-time obstacles and the
+scenario's progress restored, and the clock keeps its epoch and goes on after the last stamp the
+previous process can have published, so the other services see time go on, not restart.
 """
 
 from __future__ import annotations
@@ -19,10 +27,12 @@ import logging
 import math
 import time
 import uuid
+from pathlib import Path
 
 from common import messages as m
 from common.bus import Latest, Node
 from common.grid import encode_png
+from services.sim import checkpoint
 from services.sim.config import SimConfig
 from services.sim.export import export_world_maps
 from services.sim.maps import build_region
@@ -60,18 +70,46 @@ def make_loop(node: Node, cfg: SimConfig):
                        region_png=encode_png(region), resolution_m=occ.spec.resolution_m,
                        origin_x_m=occ.spec.origin_x_m, origin_y_m=occ.spec.origin_y_m,
                        max_speed_mps=world.max_speed_mps)
-    return SimLoop(node, cfg, sim, map_msg)
+    path = Path(cfg.checkpoint_path.format(robot=node.bus.robot)) if cfg.checkpoint_path else None
+    epoch = resume(sim, path, fresh=cfg.fresh)
+    return SimLoop(node, cfg, sim, map_msg, checkpoint_path=path, epoch=epoch)
+
+
+def resume(sim: Simulator, path: Path | None, *, fresh: bool) -> str | None:
+    """Restore ``sim`` from the checkpoint at ``path`` and return its clock epoch; None (``sim``
+    untouched) when there is none to resume or ``fresh`` says not to."""
+    if path is None:
+        return None
+    if fresh:
+        log.info("fresh start: the checkpoint %s, if any, is not resumed", path)
+        return None
+    saved = checkpoint.load(path, sim)
+    if saved is None:
+        return None
+    sim.restore(saved.state, clock_s=saved.resume_at_s)
+    x, y, yaw = saved.state.robot_in_map
+    log.info("resumed from the checkpoint %s of t=%.2f s: robot at (%.2f, %.2f, %.2f), %d "
+             "run-time obstacles (%d walking), %d collisions so far; the clock goes on from "
+             "t=%.2f s (epoch %s)", path, saved.state.sim_t_s, x, y, yaw,
+             len(saved.state.obstacles), len(saved.state.walkers), saved.state.collisions,
+             saved.resume_at_s, saved.epoch)
+    return saved.epoch
 
 
 class SimLoop:
-    def __init__(self, node: Node, cfg: SimConfig, sim: Simulator, map_msg: m.MapMsg) -> None:
+    def __init__(self, node: Node, cfg: SimConfig, sim: Simulator, map_msg: m.MapMsg, *,
+                 checkpoint_path: Path | None = None, epoch: str | None = None) -> None:
         self.cfg = cfg
         self.sim = sim
         self.map_msg = map_msg
         self.drops = node.drops
         self.cmd: Latest[m.CmdVel] = Latest()
         node.subscribe("cmd_vel", self.cmd, check_stamps=False)  # the sim's own clock is sim_t
-        self.epoch = uuid.uuid4().hex[:12]
+        self.epoch = epoch or uuid.uuid4().hex[:12]
+        self.checkpoint_path = checkpoint_path
+        self.world_key = checkpoint.world_key(sim.world, sim.scenario)
+        self.next_checkpoint_s = sim.sim_t + cfg.checkpoint_interval_s
+        self.checkpoint_failing = False
         self.pubs = {name: node.publisher(name)
                      for name in ("clock", "lidar", "odom", "ground_truth", "initial_pose",
                                   "true_world")}
@@ -82,8 +120,8 @@ class SimLoop:
         self.last_cmd_stamp = -math.inf
         self.cmd_data_stamp = -math.inf
         self.wall_t0 = time.monotonic()
-        self.sim_t0 = 0.0
-        self.rtf_window = (time.monotonic(), 0.0)
+        self.sim_t0 = sim.sim_t
+        self.rtf_window = (time.monotonic(), sim.sim_t)
         self.rtf = 0.0
         self.held_ticks = 0  # ticks the sim waited for the controller
         self.stale_ticks = 0  # ... of which the wait ran out (ticked on with a stale command)
@@ -106,6 +144,8 @@ class SimLoop:
                                        paused=self.paused, epoch=self.epoch))
         for name in sorted(tick.messages):
             self.pubs[name].put(tick.messages[name])
+        if self.sim.sim_t >= self.next_checkpoint_s - 1e-9:
+            self._checkpoint(final=False)
         self._pace()
         return True
 
@@ -151,7 +191,30 @@ class SimLoop:
         if self.sim.sim_t - self.cmd_data_stamp > bound:
             self.stale_ticks += 1
 
+    def _checkpoint(self, *, final: bool) -> None:
+        """Write the simulator's state. ``resume_at_s`` bounds the stamps this process publishes
+        before its next write: the state's own at a clean stop, else one interval and one tick
+        later (the tick that crosses ``next_checkpoint_s`` writes)."""
+        self.next_checkpoint_s = self.sim.sim_t + self.cfg.checkpoint_interval_s
+        if self.checkpoint_path is None:
+            return
+        state = self.sim.snapshot()
+        resume_at_s = state.sim_t_s if final else self.next_checkpoint_s + self.sim.tick_s
+        try:
+            checkpoint.save(self.checkpoint_path, checkpoint.Checkpoint(
+                state=state, world_key=self.world_key, epoch=self.epoch, resume_at_s=resume_at_s))
+        except OSError as exc:
+            if not self.checkpoint_failing:
+                log.error("cannot write the checkpoint %s (%s): a restarted sim would not go on "
+                          "from here", self.checkpoint_path, exc)
+            self.checkpoint_failing = True
+            return
+        if self.checkpoint_failing:
+            log.info("the checkpoint %s is written again", self.checkpoint_path)
+        self.checkpoint_failing = False
+
     def close(self) -> None:
+        self._checkpoint(final=True)
         log.info("stopped at t=%.2f s sim after %d ticks: held %d ticks for the controller "
                  "(%.1f s wall), %d of them ran out of wait (ticked with a command older than "
                  "%.2f s sim)", self.sim.sim_t, self.sim.ticks, self.held_ticks, self.held_wall_s,

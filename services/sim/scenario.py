@@ -53,6 +53,16 @@ class Event:
     line: int = 0  # line of the event in its file (0: built in code)
 
 
+@dataclass(frozen=True)
+class ScenarioProgress:
+    """How far a scenario has run, per event in file order: fired, armed (a ``passed_within_m``
+    remove whose obstacle the robot came near), and how often a refused add was re-armed."""
+
+    fired: tuple[bool, ...]
+    armed: tuple[bool, ...]
+    retries: tuple[int, ...]
+
+
 @dataclass
 class Scenario:
     events: list[Event]
@@ -62,6 +72,20 @@ class Scenario:
         self._fired = [False] * len(self.events)
         self._armed = [False] * len(self.events)
         self._retries = [0] * len(self.events)
+
+    def progress(self) -> ScenarioProgress:
+        return ScenarioProgress(tuple(self._fired), tuple(self._armed), tuple(self._retries))
+
+    def restore(self, progress: ScenarioProgress) -> None:
+        """Go on from ``progress`` (of this scenario); ValueError, unchanged, when it has another
+        number of events."""
+        counts = {len(progress.fired), len(progress.armed), len(progress.retries)}
+        if counts != {len(self.events)}:
+            raise ValueError(f"progress of {sorted(counts)} events, the scenario has "
+                             f"{len(self.events)}")
+        self._fired = list(progress.fired)
+        self._armed = list(progress.armed)
+        self._retries = list(progress.retries)
 
     def rearm(self, event: Event) -> int:
         """Let a refused event fire again at the next chance; returns how often it was re-armed

@@ -5,12 +5,19 @@ their registry name, so the same class drives the service (runner.py), the tests
 Determinism: one seeded ``numpy.random.Generator`` feeds odometry and lidar noise in a fixed
 order; pybullet's solver is deterministic; obstacles are kept in insertion order. Two simulators
 with the same world, config, seed and command sequence produce identical messages.
+
+Checkpoints: ``snapshot`` is everything a restarted simulator needs to go on as the robot would
+(``SimState``: the base's pose and motor speeds, odometry, collisions, the run-time obstacles, the
+walkers, the scenario's progress, the initial-pose hint, the noise generator's state, the sim
+time); ``restore`` puts a new simulator in that state, its clock going on from a given time.
+The file that holds it is ``checkpoint.py``'s.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +29,7 @@ from services.sim.lidar import Lidar, LidarModel
 from services.sim.odometry import OdometryParams, OdomState, integrate_wheels
 from services.sim.physics import Limits, Physics
 from services.sim.raycast import PrismScene
-from services.sim.scenario import Event, Scenario
+from services.sim.scenario import Event, Scenario, ScenarioProgress
 from services.sim.walker import WalkerState, WalkSpec, step_walker
 from services.sim.world import SHAPES, Obstacle, World
 
@@ -44,6 +51,24 @@ class ObstacleError(ValueError):
 
 class CommandError(ValueError):
     """A cmd_vel that is not finite or absurdly large."""
+
+
+@dataclass(frozen=True)
+class SimState:
+    """What a simulator is at sim time ``sim_t_s``, beyond its world, scenario and config."""
+
+    sim_t_s: float
+    robot_in_map: tuple[float, float, float]  # x [m], y [m], yaw [rad]
+    wheel_vel: tuple[float, float]  # what the motors run: v [m/s], ω [rad/s]
+    odom: OdomState
+    collisions: int
+    in_contact: bool
+    obstacles: tuple[tuple[str, Obstacle], ...]  # the run-time ones, in insertion order
+    walkers: tuple[tuple[str, WalkSpec, WalkerState], ...]  # which of them walk, and where to
+    scenario: ScenarioProgress | None
+    initial_pose: m.InitialPose | None  # the hint, None once a teleport withdrew it
+    true_world_version: int
+    rng_state: dict[str, Any]  # ``numpy.random.Generator.bit_generator.state``
 
 
 @dataclass(frozen=True)
@@ -78,7 +103,9 @@ class Simulator:
         self._true_world_urgent = True  # an add / remove not yet published
         self._true_world_sent = (-1, -math.inf)  # (version, sim time) last published
         self.physics_per_tick = max(1, round(cfg.physics_hz / cfg.odom_hz))
-        self.ticks = 0
+        self.tick_s = self.physics_per_tick * self.physics.dt_s  # sim time per tick
+        self.ticks = 0  # ticks of this simulator (since start or restore)
+        self.t0_s = 0.0  # the sim time at tick 0 (a restored simulator goes on from there)
         self.sim_t = 0.0
         # The initial-pose hint: at t = 0 the robot stands at the world's start and odometry
         # reads zero. Re-published unchanged at its key's rate, so a localizer that starts (or
@@ -154,6 +181,18 @@ class Simulator:
         self.scene.set_obstacles(self.world.obstacles + tuple(self.physics.bodies.values()))
 
     def _obstacle_problem(self, obstacle_id: str, o: Obstacle) -> str:
+        problem = self._obstacle_shape_problem(obstacle_id, o)
+        if problem:
+            return problem
+        x, y, _ = self.physics.pose()
+        near = math.hypot(o.x_m - x, o.y_m - y) < o.bound_radius_m + PANTHER.robot_radius_m
+        if near and o.z_m < PANTHER.lidar_xyz_m[2]:
+            return (f"obstacle at ({o.x_m:.2f}, {o.y_m:.2f}) would overlap the robot at "
+                    f"({x:.2f}, {y:.2f})")
+        return ""
+
+    def _obstacle_shape_problem(self, obstacle_id: str, o: Obstacle) -> str:
+        """What makes ``o`` no obstacle of this world, wherever the robot is ("" for nothing)."""
         xmin, ymin, xmax, ymax = self.world.bounds_m
         if not obstacle_id:
             return "obstacle_id is required"
@@ -168,11 +207,6 @@ class Simulator:
                     f"got {o.size_m}")
         if not (xmin <= o.x_m <= xmax and ymin <= o.y_m <= ymax):
             return f"pose ({o.x_m:.2f}, {o.y_m:.2f}) is outside the world {self.world.bounds_m}"
-        x, y, _ = self.physics.pose()
-        near = math.hypot(o.x_m - x, o.y_m - y) < o.bound_radius_m + PANTHER.robot_radius_m
-        if near and o.z_m < PANTHER.lidar_xyz_m[2]:
-            return (f"obstacle at ({o.x_m:.2f}, {o.y_m:.2f}) would overlap the robot at "
-                    f"({x:.2f}, {y:.2f})")
         return ""
 
     # --- time ------------------------------------------------------------------------------------
@@ -187,7 +221,7 @@ class Simulator:
                                          params=self.odom_params, rng=self.rng)
         before_s = self.sim_t
         self.ticks += 1
-        self.sim_t = self.ticks * self.physics_per_tick * self.physics.dt_s
+        self.sim_t = self.t0_s + self.ticks * self.tick_s
         messages = self._state_messages()
         if _revolutions(self.sim_t, self.cfg.lidar_hz) > _revolutions(before_s, self.cfg.lidar_hz):
             messages["lidar"] = self.scan()
@@ -287,6 +321,69 @@ class Simulator:
         lx, ly, lz = PANTHER.lidar_xyz_m
         return m.LidarPoints(stamp=self.sim_t, points=points, ring=ring,
                              sensor_in_base=(lx, ly, lz, 0.0))
+
+    # --- checkpoint ------------------------------------------------------------------------------
+
+    def snapshot(self) -> SimState:
+        """The state a restarted simulator goes on from (``restore``)."""
+        physics = self.physics
+        return SimState(
+            sim_t_s=self.sim_t, robot_in_map=physics.pose(), wheel_vel=physics.wheel_vel,
+            odom=replace(self.odom), collisions=physics.collisions,
+            in_contact=physics.in_contact, obstacles=tuple(self.unmapped_obstacles()),
+            walkers=tuple((k, spec, state) for k, (spec, state) in self.walkers.items()),
+            scenario=self.scenario.progress() if self.scenario is not None else None,
+            initial_pose=self.initial_pose, true_world_version=self.true_world_version,
+            rng_state=dict(self.rng.bit_generator.state))
+
+    def state_problem(self, state: SimState) -> str:
+        """Why ``state`` cannot be restored into this simulator ("" when it can)."""
+        if self.ticks or self.extra:
+            return "only a simulator that has not run yet can be restored"
+        xmin, ymin, xmax, ymax = self.world.bounds_m
+        x, y, _ = state.robot_in_map
+        if not (xmin <= x <= xmax and ymin <= y <= ymax):
+            return f"the robot at ({x:.2f}, {y:.2f}) is outside the world {self.world.bounds_m}"
+        ids = [k for k, _ in state.obstacles]
+        if len(set(ids)) != len(ids):
+            return "an obstacle id appears twice"
+        if not {k for k, _, _ in state.walkers} <= set(ids):
+            return "a walker is none of the obstacles"
+        problems = [self._obstacle_shape_problem(k, o) for k, o in state.obstacles]
+        if any(problems):
+            return next(p for p in problems if p)
+        events = len(self.scenario.events) if self.scenario is not None else None
+        done = len(state.scenario.fired) if state.scenario is not None else None
+        if events != done:
+            return f"scenario progress of {done} events, this scenario has {events}"
+        try:
+            type(self.rng.bit_generator)().state = state.rng_state
+        except (ValueError, TypeError, KeyError) as exc:
+            return f"not a state of the noise generator ({type(exc).__name__}: {exc})"
+        return ""
+
+    def restore(self, state: SimState, *, clock_s: float) -> None:
+        """Go on from ``state`` (``state_problem`` says whether it fits; ValueError, nothing
+        changed, when it does not), the clock from ``clock_s`` >= ``state.sim_t_s``: the first
+        tick is stamped one tick after it."""
+        problem = self.state_problem(state) or (
+            f"clock {clock_s} s is before the state's {state.sim_t_s} s"
+            if not clock_s >= state.sim_t_s else "")
+        if problem:
+            raise ValueError(problem)
+        self.physics.restore(state.robot_in_map, state.wheel_vel, collisions=state.collisions,
+                             in_contact=state.in_contact)
+        self.odom = replace(state.odom)
+        for obstacle_id, o in state.obstacles:
+            self.extra[obstacle_id] = self.physics.add_obstacle(o)
+        self.walkers = {k: (spec, walker) for k, spec, walker in state.walkers}
+        if self.scenario is not None and state.scenario is not None:
+            self.scenario.restore(state.scenario)
+        self.initial_pose = state.initial_pose
+        self.rng.bit_generator.state = state.rng_state
+        self.t0_s = self.sim_t = clock_s
+        self.true_world_version = state.true_world_version
+        self._world_changed()  # a new version: the obstacles as restored go out at the first tick
 
     def close(self) -> None:
         self.physics.close()

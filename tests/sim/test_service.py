@@ -27,7 +27,8 @@ def sim_node(tmp_path_factory):
     proc = subprocess.Popen(
         [sys.executable, "-m", "services.sim.main", "--robot", robot, "--speed", "2",
          "--lidar-channels", "32", "--lidar-columns", "512",
-         "--map-dir", str(tmp_path_factory.mktemp("maps")), "--log-level", "WARNING"],
+         "--map-dir", str(tmp_path_factory.mktemp("maps")), "--log-level", "WARNING",
+         "--checkpoint-path", str(tmp_path_factory.mktemp("checkpoint") / "sim.json")],
         cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)})
     node = Node("simtest", BusConfig(robot=robot))
     try:
