@@ -76,6 +76,7 @@ def main() -> int:
         "COVNAV_LOCAL_PLANNER_PLANNER": args.planner,
         "COVNAV_LOCALIZER_METHOD": "ground_truth",
         "COVNAV_ZENOH_GROUP": group,
+        "COVNAV_SIM_CHECKPOINT_PATH": "",  # each bench run starts at the world's start
     }
     specs = [s for s in load_compose() if s.name in SERVICES]
     if args.trace:

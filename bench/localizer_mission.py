@@ -61,6 +61,7 @@ def localizer_stack(world: str, method: str, *, speed: str = "max", seed: int = 
     group = private_group()
     env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": world, "COVNAV_SIM_SPEED": speed,
            "COVNAV_SIM_SEED": str(seed), "COVNAV_LOCALIZER_METHOD": method,
+           "COVNAV_SIM_CHECKPOINT_PATH": "",  # each bench run starts at the world's start
            **(extra_env or {})}
     specs = [s for s in load_compose() if s.name in DRIVE_SERVICES]
     stack = Stack(specs, env=env, quiet=True, log_stream=sys.stderr)

@@ -41,7 +41,8 @@ def record(world: str, path: str, *, scan_range_m: float, seed: int, timeout_s: 
     route = mb.WORLDS[world]
     group = private_group()
     env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": world, "COVNAV_SIM_SPEED": "max",
-           "COVNAV_SIM_SEED": str(seed), "COVNAV_PERCEPTION_MAX_RANGE_M": str(scan_range_m)}
+           "COVNAV_SIM_SEED": str(seed), "COVNAV_PERCEPTION_MAX_RANGE_M": str(scan_range_m),
+           "COVNAV_SIM_CHECKPOINT_PATH": ""}  # each recording starts at the world's start
     specs = [s for s in load_compose() if s.name in ("sim", "perception")]
     stack = Stack(specs, env=env, quiet=True, log_stream=sys.stderr)
     stack.start()

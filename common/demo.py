@@ -21,6 +21,7 @@ import math
 import random
 import sys
 import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -149,8 +150,13 @@ class Evaluator:
 
 
 def stack_env(opts: DemoOptions) -> dict[str, str]:
-    """Env overrides that configure the compose services for this demo."""
+    """Env overrides that configure the compose services for this demo. The files a service
+    keeps across its restarts (the tracker's state, the executive's and the sim's checkpoints)
+    go to a directory of this call's own: a service the launcher restarts during the demo goes on
+    from them, a new demo (on the same group too) starts afresh, its robot at the world's
+    start."""
     group = opts.group or private_group()
+    state_dir = f"out/demo/{group.split(':')[1]}-{uuid.uuid4().hex[:8]}"
     env = {
         "COVNAV_SIM_WORLD": opts.world,
         "COVNAV_SIM_SPEED": opts.speed,
@@ -161,9 +167,9 @@ def stack_env(opts: DemoOptions) -> dict[str, str]:
         "COVNAV_EXECUTIVE_VIRTUAL_BOUNDARY": "true" if opts.virtual_boundary else "false",
         "COVNAV_RECORDER_RRD": opts.record or "",
         "COVNAV_ZENOH_GROUP": group,
-        "COVNAV_COVERAGE_TRACKER_STATE_PATH": f"out/demo/{group.split(':')[1]}/coverage_state.npz",
-        "COVNAV_EXECUTIVE_CHECKPOINT_PATH":
-            f"out/demo/{group.split(':')[1]}/executive_checkpoint.json",
+        "COVNAV_COVERAGE_TRACKER_STATE_PATH": f"{state_dir}/coverage_state.npz",
+        "COVNAV_EXECUTIVE_CHECKPOINT_PATH": f"{state_dir}/executive_checkpoint.json",
+        "COVNAV_SIM_CHECKPOINT_PATH": f"{state_dir}/sim_checkpoint.json",
     }
     return {**env, **opts.env}
 

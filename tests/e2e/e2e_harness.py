@@ -19,8 +19,8 @@ REPO = Path(__file__).resolve().parents[2]
 def running(services: list[str], log_path: Path, env: dict[str, str] | None = None
             ) -> Iterator[tuple[Stack, Node]]:
     """Start ``services`` from compose.yaml; yield the stack and a Node on the same group. The
-    tracker's state and the executive's checkpoint live beside ``log_path``: a stack never
-    resumes another's mission."""
+    tracker's state and the executive's and the sim's checkpoints live beside ``log_path``: a
+    stack never resumes another's mission, nor starts its robot where another's stopped."""
     group = private_group()
     specs = [s for s in load_compose(REPO / "compose.yaml", every_profile=True) if s.name in services]
     stack = Stack(specs, env={"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_SPEED": "max",
@@ -39,7 +39,8 @@ def running(services: list[str], log_path: Path, env: dict[str, str] | None = No
 def private_state_env(directory: Path) -> dict[str, str]:
     """Env that puts the files a stack keeps across restarts in ``directory``."""
     return {"COVNAV_COVERAGE_TRACKER_STATE_PATH": str(directory / "coverage_state.npz"),
-            "COVNAV_EXECUTIVE_CHECKPOINT_PATH": str(directory / "executive_checkpoint.json")}
+            "COVNAV_EXECUTIVE_CHECKPOINT_PATH": str(directory / "executive_checkpoint.json"),
+            "COVNAV_SIM_CHECKPOINT_PATH": str(directory / "sim_checkpoint.json")}
 
 
 def wait_alive(node: Node, services: list[str], timeout_s: float = 60.0) -> None:

@@ -60,7 +60,8 @@ def _cmdline_has(pid: int, text: bytes) -> bool:
 @pytest.mark.e2e
 def test_up_restarts_a_dead_service_and_ctrl_c_leaves_nothing(tmp_path):
     env = {**os.environ, "COVNAV_ZENOH_GROUP": private_group(), "COVNAV_SIM_SPEED": "1",
-           "COVNAV_SIM_MAP_DIR": str(tmp_path / "maps")}
+           "COVNAV_SIM_MAP_DIR": str(tmp_path / "maps"),
+           "COVNAV_SIM_CHECKPOINT_PATH": str(tmp_path / "sim_checkpoint.json")}
     log = (tmp_path / "up.log").open("w")
     up = subprocess.Popen([sys.executable, "-m", "common.cli", "up", "-f", str(REPO / "compose.yaml"),
                            "sim", "cpp_planner", "perception"], cwd=REPO, env=env, stdout=log,

@@ -52,6 +52,7 @@ def test_mission_completes_through_a_planner_swap_and_a_tracker_kill(stack_log, 
            "COVNAV_SIM_MAP_DIR": str(tmp_path / "maps"),
            "COVNAV_COVERAGE_TRACKER_STATE_PATH": str(tmp_path / "coverage.npz"),
            "COVNAV_EXECUTIVE_CHECKPOINT_PATH": str(tmp_path / "executive_checkpoint.json"),
+           "COVNAV_SIM_CHECKPOINT_PATH": str(tmp_path / "sim_checkpoint.json"),
            "COVNAV_COVERAGE_TRACKER_SAVE_INTERVAL_S": "1.0"}
     log = stack_log.open("w")
     stack = _start(specs, [s.name for s in specs], env, log)

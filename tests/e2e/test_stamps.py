@@ -2,9 +2,10 @@
 stamped 1e12, AreaOfInterests whose region is not a PNG and a LidarPoints with a 2-element
 sensor mount are each dropped with one log line; every service stays up and keeps working (the
 local planner drives to a goal, the tracker's progress advances, the executive ticks, perception
-publishes scans). Then the sim is restarted: its new clock epoch, restarting at 0, is accepted
-as a declared reset and the stack follows the new time (the amcl localizer starts again at the
-initial pose, as the restarted robot does)."""
+publishes scans). Then the sim is restarted fresh (``--fresh``: not from its checkpoint, which
+would go on with its clock, tests/e2e/test_sim_restart.py): its new clock epoch, restarting at 0,
+is accepted as a declared reset and the stack follows the new time (the amcl localizer starts
+again at the initial pose, as the restarted robot does)."""
 
 from __future__ import annotations
 
@@ -121,7 +122,8 @@ def restart_sim(stack: Stack, node: Node, log_path) -> Stack:
     os.killpg(stack.procs["sim"].pid, signal.SIGTERM)
     stack.procs["sim"].wait(timeout=20)
     spec = next(s for s in load_compose("compose.yaml") if s.name == "sim")
-    again = Stack([spec], env=stack.extra_env, log_stream=log_path.open("a"))
+    again = Stack([spec], env={**stack.extra_env, "COVNAV_SIM_FRESH": "true"},
+                  log_stream=log_path.open("a"))
     again.start()
     wait_alive(node, ["sim"])
     return again

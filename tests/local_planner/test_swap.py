@@ -34,6 +34,7 @@ def test_goal_sequence_survives_a_planner_swap(tmp_path):
         "COVNAV_LOCALIZER_METHOD": "ground_truth",
         "COVNAV_LOCAL_PLANNER_PLANNER": "dwa",
         "COVNAV_SIM_MAP_DIR": str(tmp_path / "maps"),
+        "COVNAV_SIM_CHECKPOINT_PATH": str(tmp_path / "sim_checkpoint.json"),
     }
     specs = {s.name: s for s in load_compose(REPO / "compose.yaml") if s.name in SERVICES}
     log = (tmp_path / "stack.log").open("w")

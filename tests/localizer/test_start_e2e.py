@@ -67,7 +67,8 @@ def _turn_until(node: Node, truth: Latest, filtered: Latest, until_s: float) -> 
 def test_amcl_localises_from_the_hint_with_no_pose_injected(world, localizer_late, tmp_path):
     group = private_group()
     env = {"COVNAV_ZENOH_GROUP": group, "COVNAV_SIM_WORLD": world, "COVNAV_SIM_SPEED": "max",
-           "COVNAV_SIM_MAP_DIR": str(tmp_path / "maps"), "COVNAV_LOCALIZER_SEED": "0"}
+           "COVNAV_SIM_MAP_DIR": str(tmp_path / "maps"), "COVNAV_LOCALIZER_SEED": "0",
+           "COVNAV_SIM_CHECKPOINT_PATH": str(tmp_path / "sim_checkpoint.json")}
     specs = {s.name: s for s in load_compose(REPO / "compose.yaml")}
     log_path = tmp_path / "stack.log"
     log = log_path.open("w")
