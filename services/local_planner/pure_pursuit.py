@@ -67,10 +67,13 @@ class PurePursuitConfig:
     collision_margin_m: float = 0.015  # as the DWA's
     collision_tolerance_m: float = 0.005
     rotate_margin_m: float = 0.01  # in-place turns: the only way out for a forward-only base
+    # forward arcs only; down to a 0.22 m radius: nose into a corner with 1.6 cm to spare (seen in
+    # a mission, 0.59 m and 0.65 m from two walls), nothing wider was free, and every later
+    # waypoint failed with no progress
     escape: EscapeConfig = EscapeConfig(
         allow_reversing=False,
         collision_margin_m=0.01,
-        curvatures_radpm=(0.0, 0.8, -0.8, 1.6, -1.6, 3.0, -3.0),
+        curvatures_radpm=(0.0, 0.8, -0.8, 1.6, -1.6, 3.0, -3.0, 4.5, -4.5),
     )
 
 

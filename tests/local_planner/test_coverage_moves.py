@@ -10,6 +10,7 @@ from local_planner_sim import drive_dwa, move, room_points, to_base, true_cleara
 
 from common import messages as m
 from services.local_planner.dwa import DwaConfig
+from services.local_planner.footprint import Footprint
 from services.local_planner.goals import GoalRunner
 from services.local_planner.motion import (
     GoalPose,
@@ -101,6 +102,28 @@ def test_forward_only_runner_never_reverses_even_in_recovery():
     assert final is not None and final.state == "aborted"
     assert final.failure is m.GoalFailure.NO_PROGRESS and "rotate, wait" in final.reason
     assert min(c.v_mps for c in commands) >= 0.0
+
+
+def test_a_forward_only_base_nose_into_a_corner_arcs_out_and_goes_on():
+    # seen in a Table 5.5 mission: 0.59 m and 0.65 m from the south and west walls, facing the
+    # corner with 1.6 cm of clearance; no spin, back-up or escape arc was free, and every later
+    # waypoint failed with no progress (99 in a row)
+    runner = GoalRunner("pure_pursuit", forward_only=True)
+    state = RobotState(0.587, 0.646, -0.924)
+    assert true_clearance_m(ROOM, state, Footprint()) < 0.02
+    runner.offer(m.Goal(stamp=0.0, goal_id="g", x_m=2.53, y_m=0.53, tolerance_m=0.08,
+                        timeout_s=60.0), 0.0, state)
+    final, commands, clearance = None, [], math.inf
+    for k in range(1, 1200):
+        command, final = runner.step(0.05 * k, state, to_base(ROOM, state))
+        commands.append(command)
+        if final is not None:
+            break
+        state = move(state, command)
+        clearance = min(clearance, true_clearance_m(ROOM, state, Footprint()))
+    assert final is not None and final.state == "succeeded", final
+    assert clearance > 0.0 and min(c.v_mps for c in commands) >= 0.0
+    assert 0.05 * len(commands) < 10.0  # out at once, no recovery needed
 
 
 def test_corner_waypoint_moves_out_of_the_no_turn_band():
