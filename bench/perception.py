@@ -20,13 +20,12 @@ from bench.fixtures.perception import os0_cloud
 from services.perception.filters import (
     SensorMount,
     finite_mask,
-    outside_box_mask,
     radial_mask,
     sensor_to_base,
     z_band_mask,
 )
 from services.perception.outliers import statistical_inlier_mask
-from services.perception.pipeline import PerceptionConfig, process
+from services.perception.pipeline import PerceptionConfig, outside_robot_mask, process
 from services.perception.scan import points_to_scan
 from services.perception.voxel import voxel_downsample
 
@@ -77,7 +76,7 @@ def _time_stages(
 ) -> dict[str, float]:
     base = sensor_to_base(points, sensor_in_base=mount)
     keep = finite_mask(base)
-    keep &= outside_box_mask(base, box_min_m=cfg.box_min_m, box_max_m=cfg.box_max_m)
+    keep &= outside_robot_mask(base, cfg=cfg)
     keep &= z_band_mask(base, z_min_m=cfg.z_min_m, z_max_m=cfg.z_max_m)
     keep &= radial_mask(base, max_range_m=cfg.max_range_m)
     xy = base[keep, :2]
@@ -87,7 +86,7 @@ def _time_stages(
     stages: dict[str, Callable[[], object]] = {
         "to_base": lambda: sensor_to_base(points, sensor_in_base=mount),
         "finite": lambda: finite_mask(base),
-        "box": lambda: outside_box_mask(base, box_min_m=cfg.box_min_m, box_max_m=cfg.box_max_m),
+        "box": lambda: outside_robot_mask(base, cfg=cfg),
         "z": lambda: z_band_mask(base, z_min_m=cfg.z_min_m, z_max_m=cfg.z_max_m),
         "radial": lambda: radial_mask(base, max_range_m=cfg.max_range_m),
         "compact": lambda: base[keep, :2],

@@ -2,7 +2,7 @@
 
 Stages, each switchable in ``PerceptionConfig``:
   0. move the points into the BASE frame and drop non-finite ones (no-return slots);
-  1. box filter: the robot's own body and sensor mount;
+  1. box filter: the robot's own body and sensor mount, two boxes (``box_*``, ``upper_box_*``);
   2. z crop: the ground and whatever is too high to be an obstacle (heights in the base frame);
   3. radial crop to ``max_range_m`` (the thesis used 5 m), horizontal distance from the base;
   4. 3D → 2D scan: the closest surface per azimuth bin, de-noised (``scan.points_to_scan``);
@@ -49,11 +49,20 @@ class PerceptionInputError(ValueError):
 class PerceptionConfig:
     """Every perception parameter, with its default in this one place."""
 
+    # The self-view (services/sim/lidar.py) spills past the body only below its top (0.35 m):
+    # rays grazing its edges, 1.5 cm range noise, up to 4.4 cm out in a Table 5.5 run. Above it
+    # only the mast and plate return, well inside the footprint. So the margin is kept low down
+    # only: 5 cm at every height hid an obstacle that came that close (the planners keep 1-1.5 cm).
     use_box_filter: bool = option(True, "stage 1: drop the robot's own body and sensor mount")
     box_min_m: tuple[float, float, float] = option(
         (-0.45, -0.47, -0.10), "body box min corner, base frame [m] (0.80 x 0.84 body + margin)")
     box_max_m: tuple[float, float, float] = option(
-        (0.45, 0.47, 0.75), "body box max corner, base frame [m] (up to above the sensor head)")
+        (0.45, 0.47, 0.45), "body box max corner, base frame [m] (0.35 m body top + margin)")
+    upper_box_min_m: tuple[float, float, float] = option(
+        (-0.405, -0.425, -0.10), "box above the body, min corner, base frame [m] (footprint + 5 mm)")
+    upper_box_max_m: tuple[float, float, float] = option(
+        (0.405, 0.425, 0.75), "box above the body, max corner, base frame [m] (up to above the "
+        "sensor head)")
     use_z_crop: bool = option(True, "stage 2: drop the ground and what is too high to hit")
     z_min_m: float = option(0.10, "lowest obstacle height, base frame [m] (ground at z = 0)")
     z_max_m: float = option(1.00, "highest obstacle height [m] (the robot's height + margin)")
@@ -75,8 +84,11 @@ class PerceptionConfig:
     def __post_init__(self) -> None:
         if not self.z_min_m < self.z_max_m:
             raise ValueError("PerceptionConfig: z_min_m must be below z_max_m")
-        if not all(lo < hi for lo, hi in zip(self.box_min_m, self.box_max_m, strict=True)):
-            raise ValueError("PerceptionConfig: box_min_m must be below box_max_m on every axis")
+        for lows, highs in ((self.box_min_m, self.box_max_m),
+                            (self.upper_box_min_m, self.upper_box_max_m)):
+            if not all(lo < hi for lo, hi in zip(lows, highs, strict=True)):
+                raise ValueError("PerceptionConfig: a box's min corner must be below its max "
+                                 "corner on every axis")
         if not (self.max_range_m > 0 and self.voxel_leaf_m > 0 and self.outlier_k >= 1):
             raise ValueError("PerceptionConfig: max_range_m, voxel_leaf_m, outlier_k must be > 0")
         if not self.scan_max_range_m > 0:
@@ -162,12 +174,19 @@ def _check_cloud(points_sensor: object) -> None:
         raise PerceptionInputError(f"cloud shape must be (N, 3), got {points_sensor.shape}")
 
 
+def outside_robot_mask(points_base: np.ndarray, *, cfg: PerceptionConfig) -> np.ndarray:
+    """True for points outside both boxes of the box filter (the robot's own returns)."""
+    lower = outside_box_mask(points_base, box_min_m=cfg.box_min_m, box_max_m=cfg.box_max_m)
+    return lower & outside_box_mask(points_base, box_min_m=cfg.upper_box_min_m,
+                                    box_max_m=cfg.upper_box_max_m)
+
+
 def _crop_mask(points_base: np.ndarray, *, cfg: PerceptionConfig) -> tuple[np.ndarray, list[int]]:
     """Combined keep mask of the finite check and the three crops; the count after each one."""
     keep = finite_mask(points_base)
     counts = [int(keep.sum())]
     if cfg.use_box_filter:
-        keep &= outside_box_mask(points_base, box_min_m=cfg.box_min_m, box_max_m=cfg.box_max_m)
+        keep &= outside_robot_mask(points_base, cfg=cfg)
     counts.append(int(keep.sum()))
     if cfg.use_z_crop:
         keep &= z_band_mask(points_base, z_min_m=cfg.z_min_m, z_max_m=cfg.z_max_m)

@@ -7,10 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from bench.fixtures.perception import Scene, os0_cloud
+from bench.fixtures.perception import Box3D, Scene, os0_cloud
 from services.perception.filters import (
     SensorMount,
-    outside_box_mask,
     radial_mask,
     sensor_to_base,
     z_band_mask,
@@ -19,6 +18,7 @@ from services.perception.outliers import statistical_inlier_mask
 from services.perception.pipeline import (
     PerceptionConfig,
     PerceptionInputError,
+    outside_robot_mask,
     process,
 )
 from services.perception.scan import points_to_scan
@@ -50,11 +50,25 @@ def test_sensor_to_base_applies_mount_yaw_and_offset():
 def test_box_filter_removes_every_body_return_and_nothing_outside():
     cfg = PerceptionConfig()
     base = sensor_to_base(_cloud(with_ground=False), sensor_in_base=MOUNT)
-    keep = outside_box_mask(base, box_min_m=cfg.box_min_m, box_max_m=cfg.box_max_m)
+    keep = outside_robot_mask(base, cfg=cfg)
     body_hits = (np.abs(base[:, 0]) < 0.45) & (np.abs(base[:, 1]) < 0.47)
     assert body_hits.sum() > 100  # the robot really sees itself
     assert not keep[body_hits].any()
     assert keep[~body_hits].all()
+
+
+@pytest.mark.parametrize("noise_m", [0.0, 0.015])
+def test_an_obstacle_a_centimetre_from_the_body_stays_in_the_cloud(noise_m):
+    # Table 5.5's 0.6 m box with its face 1 cm beside the robot's left side, within the body's
+    # length: the planners keep 1-1.5 cm, so the cloud must show it there, not 5 cm out
+    box = Box3D((-0.2, 0.43, 0.0), (0.4, 1.03, 0.6))
+    result = process(_cloud(Scene(furniture=(box,)), range_noise_m=noise_m),
+                     sensor_in_base=MOUNT, cfg=PerceptionConfig())
+    cloud = result.cloud2d_m
+    footprint_gap_m = np.maximum(np.abs(cloud[:, 0]) - 0.40, np.abs(cloud[:, 1]) - 0.42)
+    beside = (cloud[:, 1] > 0.0) & (np.abs(cloud[:, 0]) < 0.4)
+    assert footprint_gap_m.min() > -0.01  # no point of the robot itself
+    assert beside.sum() >= 5 and footprint_gap_m[beside].min() < 0.025
 
 
 def test_z_crop_removes_the_ground_plane_and_the_ceiling():
