@@ -152,10 +152,12 @@ def drive_plan(
     max_time_s: float = 300.0,
     footprint: Footprint | None = None,
     turning: ArcRoom | None = None,
+    sense: Callable[[RobotState, int], np.ndarray] | None = None,
 ) -> PlanRun:
     """Drive ``plan`` (N, 3) with ``runner`` as the executive would: goals from ``goal_for`` (and
     ``with_ahead`` when ``cfg.execution`` is continuous), statuses read at the executive's
-    10 Hz tick; the base follows each command exactly (``move``)."""
+    10 Hz tick; the base follows each command exactly (``move``). ``sense(state, tick)`` gives
+    the base-frame obstacles of each cycle (default: ``world_points`` within sensor range)."""
     footprint = footprint or Footprint()
     run = PlanRun(states=[start])
     state, t, index = start, 0.0, 0
@@ -177,7 +179,8 @@ def drive_plan(
                 index, goal = index + 1, None
                 if cfg.execution != "continuous":
                     break
-        command, status = runner.step(t, state, to_base(world_points, state))
+        obstacles = sense(state, tick) if sense is not None else to_base(world_points, state)
+        command, status = runner.step(t, state, obstacles)
         if status is not None:
             statuses[status.goal_id] = status
         run.commands.append(command)

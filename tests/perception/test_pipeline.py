@@ -171,12 +171,23 @@ def test_outlier_filter_cleans_spurious_returns_in_the_pipeline():
             assert bad <= max_bad
 
 
-def test_voxel_downsample_gives_one_centroid_per_cell():
-    points = np.array([[0.01, 0.01], [0.03, 0.04], [0.07, 0.01], [-0.01, 0.02]], np.float32)
+def test_voxel_downsample_keeps_each_cells_point_nearest_the_robot():
+    points = np.array([[0.03, 0.04], [0.01, 0.01], [0.07, 0.01], [-0.01, 0.02]], np.float32)
     out = voxel_downsample(points, leaf_m=0.05)
-    expected = {(0.02, 0.025), (0.07, 0.01), (-0.01, 0.02)}
+    expected = {(0.01, 0.01), (0.07, 0.01), (-0.01, 0.02)}
     assert {(round(float(x), 4), round(float(y), 4)) for x, y in out} == expected
     assert voxel_downsample(np.zeros((0, 2), np.float32), leaf_m=0.05).shape == (0, 2)
+
+
+def test_voxel_downsample_keeps_a_box_corner_where_it_is():
+    # the outline of a box's corner pointing at the robot, 1 mm apart: a centroid of the cell
+    # holding the corner lies inside the box; the kept point is the corner itself
+    corner = np.array([0.41, 0.43])  # 1 cm off the front-left corner of the footprint
+    side = np.linspace(0.0, 0.3, 301)[:, None]
+    outline = np.vstack([corner + side * [1.0, 0.0], corner + side * [0.0, 1.0]])
+    out = voxel_downsample(outline.astype(np.float32), leaf_m=0.05)
+    gap_m = np.maximum(np.abs(out[:, 0]) - 0.40, np.abs(out[:, 1]) - 0.42)
+    assert gap_m.min() == pytest.approx(0.01, abs=1e-6)
 
 
 def test_cloud2d_is_in_the_base_frame_and_downsampled():
