@@ -29,13 +29,12 @@ class ExecutiveConfig:
     wall_lane_tolerance_m: float = option(0.05, "tolerance of the waypoints on wall lanes [m]")
     wall_lane_join_tolerance_m: float = option(0.25, "tolerance of a wall lane's first waypoint, "
                                                "where the robot joins the lane [m]")
-    execution: str = option("waypoints", "waypoints: send one waypoint and wait for its result "
+    execution: str = option("auto", "waypoints: send one waypoint and wait for its result "
                             "before the next (the thesis' Pseudocode 1); continuous: send each "
                             "goal with the plan's next waypoints, which the local planner drives "
                             "through without stopping; auto: continuous with a local planner "
-                            "that reverses, waypoints with a forward-only one (pure pursuit on "
-                            "smoothed plans stalled in continuous missions); the default stays "
-                            "waypoints: continuous, with the DWA, struck Table 5.5's box")
+                            "that reverses, waypoints with a forward-only one (whose missions "
+                            "take as long either way: its replans, not its stops, dominate)")
     window_waypoints: int = option(10, "continuous: waypoints per goal, the goal included (the "
                                    "local planner slows to a stop at the window's end)")
     stop_turn_rad: float = option(0.785, "continuous: a waypoint where the path turns by more than "
