@@ -35,7 +35,10 @@ pytestmark = pytest.mark.e2e
 
 SERVICES = ["sim", "perception", "localizer", "cpp_planner", "local_planner", "coverage_tracker",
             "executive"]
-ENV = {"COVNAV_SIM_WORLD": "tiny_room", "COVNAV_LOCALIZER_METHOD": "ground_truth"}
+# at twice real time, not as fast as it goes: the kill test's resumed mission has 3 waypoints
+# left, and at --speed max they were driven (the mission done) before the kill landed
+ENV = {"COVNAV_SIM_WORLD": "tiny_room", "COVNAV_LOCALIZER_METHOD": "ground_truth",
+       "COVNAV_SIM_SPEED": "2"}
 REGION = "1.5,1.5 3.5,3.0"
 STOP_S = 0.5  # the pause's zero command comes within this much sim time
 MAX_DECEL_MPS2 = 1.5  # the sim's linear braking limit (services/sim/config.py)
@@ -153,7 +156,10 @@ def test_pause_stops_the_robot_resume_goes_on_with_the_same_plan_and_cancel_ends
 
 def test_an_executive_sigkill_resumes_the_mission_from_its_checkpoint(ctx):
     before_start = ctx.coverage()
-    code, started = ctx.mission("start", "--region", REGION, "--resume", "--mission-id", "kill")
+    # goal by goal: continuous execution can finish this small area's last waypoints before the
+    # kill lands (seen on a loaded fresh clone: the restarted executive found the mission done)
+    code, started = ctx.mission("start", "--region", REGION, "--resume", "--mission-id", "kill",
+                                "--execution", "waypoints")
     assert code == 0 and started["mission_state"] == "running", started
     kept = ctx.coverage()  # --resume: the coverage of the canceled mission stays
     assert kept.mission_id == "kill" and before_start.fraction > 0.1
