@@ -37,7 +37,7 @@ import numpy as np
 from common import messages as m
 from common.grid import decode_png, encode_png
 from common.mapclient import KnownMap
-from common.statefile import move_aside, write_atomically
+from common.statefile import decode_versioned, move_aside, write_atomically
 from services.executive.tree import FailedWaypoint, Mission
 
 log = logging.getLogger("covnav.executive")
@@ -152,17 +152,8 @@ def encode(checkpoint: Checkpoint) -> bytes:
 
 def decode(data: bytes) -> Checkpoint:
     """The checkpoint in ``data``; CheckpointError when it is not one this build reads."""
-    try:
-        doc = json.loads(data)
-        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-            raise CheckpointError(f"not a {FORMAT} document")
-        if doc.get("version") != VERSION:
-            raise CheckpointError(f"version {doc.get('version')!r}, this build reads {VERSION}")
-        return _decode(doc)
-    except CheckpointError:
-        raise
-    except (ValueError, KeyError, TypeError, AttributeError, m.MessageError) as exc:
-        raise CheckpointError(f"{type(exc).__name__}: {exc}") from None
+    return decode_versioned(data, fmt=FORMAT, version=VERSION, decode=_decode,
+                            error=CheckpointError)
 
 
 def _decode(doc: dict[str, Any]) -> Checkpoint:

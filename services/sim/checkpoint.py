@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from common import messages as m
-from common.statefile import move_aside, write_atomically
+from common.statefile import decode_versioned, move_aside, write_atomically
 from services.sim.odometry import OdomState
 from services.sim.scenario import Scenario, ScenarioProgress
 from services.sim.simulator import SimState, Simulator
@@ -151,17 +151,8 @@ def encode(checkpoint: Checkpoint) -> bytes:
 
 def decode(data: bytes) -> Checkpoint:
     """The checkpoint in ``data``; CheckpointError when it is not one this build reads."""
-    try:
-        doc = json.loads(data)
-        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-            raise CheckpointError(f"not a {FORMAT} document")
-        if doc.get("version") != VERSION:
-            raise CheckpointError(f"version {doc.get('version')!r}, this build reads {VERSION}")
-        checkpoint = _decode(doc)
-    except CheckpointError:
-        raise
-    except (ValueError, KeyError, TypeError, AttributeError, m.MessageError) as exc:
-        raise CheckpointError(f"{type(exc).__name__}: {exc}") from None
+    checkpoint = decode_versioned(data, fmt=FORMAT, version=VERSION, decode=_decode,
+                                  error=CheckpointError)
     _check_numbers(checkpoint)
     return checkpoint
 

@@ -47,16 +47,22 @@ def test_a_sim_revolution_comes_back_within_1_mm_and_much_smaller(revolutions):
     assert len(encoder.table.elevations_rad) <= 32
 
 
-def test_points_off_the_grid_travel_verbatim(revolutions):
-    rev = revolutions[0]
-    points = rev.points.copy()
-    points[[3, 100]] = [[0.123, -4.5, 0.77], [-0.01, 0.0, -0.02]]  # no beam points there
+def round_trip(rev: m.LidarPoints, points: np.ndarray) -> m.LidarPoints:
+    """``rev`` with ``points`` in place of its own, encoded and decoded (within 1 mm)."""
     moved = m.LidarPoints(stamp=rev.stamp, points=points, ring=rev.ring,
                           sensor_in_base=rev.sensor_in_base)
     data = encode_revolution(moved)
     assert data is not None
     decoded = decode_revolution(data)
     assert_within_1mm(decoded, moved)
+    return decoded
+
+
+def test_points_off_the_grid_travel_verbatim(revolutions):
+    rev = revolutions[0]
+    points = rev.points.copy()
+    points[[3, 100]] = [[0.123, -4.5, 0.77], [-0.01, 0.0, -0.02]]  # no beam points there
+    decoded = round_trip(rev, points)
     assert np.array_equal(decoded.points[[3, 100]], points[[3, 100]])
 
 
@@ -72,10 +78,5 @@ def test_a_point_off_its_beam_by_more_than_1_mm_on_one_axis_travels_verbatim(rev
     points = rev.points.copy()
     far = int(np.argmax(np.linalg.norm(points, axis=1)))
     points[far, 2] += 1.5e-3  # z only, metres away: its range and column stay those of its beam
-    moved = m.LidarPoints(stamp=rev.stamp, points=points, ring=rev.ring,
-                          sensor_in_base=rev.sensor_in_base)
-    data = encode_revolution(moved)
-    assert data is not None
-    decoded = decode_revolution(data)
-    assert_within_1mm(decoded, moved)
+    decoded = round_trip(rev, points)
     assert np.array_equal(decoded.points[far], points[far])
