@@ -433,7 +433,7 @@ class GoalRunner:
         and its previous waypoint; a point that stays where it is is left out. All of them,
         not only the segment's ends: the carrot runs on past a pass-through vertex, and toward
         the stop's point as it was sent it pulls the robot back into the band, where it cannot
-        turn when it gets there (seen: a lane along a wall driven 5 cm off its shifted line,
+        turn when it gets there (seen: a lane along a wall driven 3 cm off its shifted line,
         the base stranded at the lane's end, every later waypoint failing with no progress)."""
         if not self.forward_only or route.current is None \
                 or obstacles.ndim != 2 or obstacles.shape[-1] != 2:
