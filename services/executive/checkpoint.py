@@ -37,10 +37,11 @@ import numpy as np
 from common import messages as m
 from common.grid import decode_png, encode_png
 from common.mapclient import KnownMap
-from common.statefile import decode_versioned, move_aside, write_atomically
+from common.statefile import decode_versioned, read_if_any, set_aside, write_atomically
 from services.executive.tree import FailedWaypoint, Mission
 
 log = logging.getLogger("covnav.executive")
+NO_MISSION = "starting without a mission"  # what an executive does without a checkpoint
 
 FORMAT = "covnav-executive-checkpoint"
 VERSION = 1
@@ -79,12 +80,8 @@ def save(path: Path, checkpoint: Checkpoint) -> None:
 def load(path: Path, known: KnownMap) -> Checkpoint | None:
     """The checkpoint at ``path`` for the map ``known``; None when there is none, when it is of
     another map (left in place, with a warning) or corrupt (moved aside, with a warning)."""
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        return None
-    except OSError as exc:
-        log.warning("cannot read the checkpoint %s (%s): starting without a mission", path, exc)
+    data = read_if_any(path, log, then=NO_MISSION)
+    if data is None:
         return None
     try:
         checkpoint = decode(data)
@@ -94,14 +91,7 @@ def load(path: Path, known: KnownMap) -> Checkpoint | None:
             return None
         _check_fits(checkpoint.mission, known.region.shape)
     except CheckpointError as exc:
-        try:
-            aside = move_aside(path)
-        except OSError as move_error:
-            log.warning("corrupt checkpoint %s (%s), and it cannot be moved aside (%s): starting "
-                        "without a mission", path, exc, move_error)
-            return None
-        log.warning("corrupt checkpoint %s (%s): moved to %s; starting without a mission",
-                    path, exc, aside)
+        set_aside(path, f"corrupt checkpoint ({exc})", log, then=NO_MISSION)
         return None
     return checkpoint
 

@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from common import messages as m
-from common.statefile import decode_versioned, move_aside, write_atomically
+from common.statefile import decode_versioned, read_if_any, set_aside, write_atomically
 from services.sim.odometry import OdomState
 from services.sim.scenario import Scenario, ScenarioProgress
 from services.sim.simulator import SimState, Simulator
@@ -45,6 +45,7 @@ from services.sim.walker import WalkerState, WalkSpec
 from services.sim.world import Obstacle, World
 
 log = logging.getLogger("covnav.sim")
+FRESH = "starting fresh"  # what a sim does without a checkpoint it can resume
 
 FORMAT = "covnav-sim-checkpoint"
 VERSION = 1
@@ -80,37 +81,23 @@ def save(path: Path, checkpoint: Checkpoint) -> None:
 def load(path: Path, sim: Simulator) -> Checkpoint | None:
     """The checkpoint at ``path`` if it fits ``sim`` (its world and scenario; ``sim`` has not run
     yet); None when there is none or it cannot be read, or after moving it aside (see above)."""
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        return None
-    except OSError as exc:
-        log.warning("cannot read the checkpoint %s (%s): starting fresh", path, exc)
+    data = read_if_any(path, log, then=FRESH)
+    if data is None:
         return None
     key = world_key(sim.world, sim.scenario)
     try:
         checkpoint = decode(data)
         if checkpoint.world_key != key:
-            _set_aside(path, f"it is of another world or scenario ({checkpoint.world_key}; "
-                       f"this one: {key})", OTHER_WORLD_SUFFIX)
+            set_aside(path, f"it is of another world or scenario ({checkpoint.world_key}; "
+                      f"this one: {key})", log, then=FRESH, suffix=OTHER_WORLD_SUFFIX)
             return None
         problem = sim.state_problem(checkpoint.state)
         if problem:
             raise CheckpointError(problem)
     except CheckpointError as exc:
-        _set_aside(path, f"it cannot be read ({exc})")
+        set_aside(path, f"it cannot be read ({exc})", log, then=FRESH)
         return None
     return checkpoint
-
-
-def _set_aside(path: Path, why: str, suffix: str | None = None) -> None:
-    try:
-        aside = move_aside(path, suffix) if suffix else move_aside(path)
-    except OSError as exc:
-        log.warning("checkpoint %s not resumed: %s; it cannot be moved aside (%s), the next "
-                    "write replaces it; starting fresh", path, why, exc)
-        return
-    log.warning("checkpoint %s not resumed: %s; moved to %s, starting fresh", path, why, aside)
 
 
 def encode(checkpoint: Checkpoint) -> bytes:
